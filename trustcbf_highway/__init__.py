@@ -1,0 +1,35 @@
+"""trustcbf-highway: trust-based rate-tunable control barrier functions for highway-env.
+
+Implements Parwana, Mustafa & Panagou, "Trust-based Rate-Tunable Control Barrier Functions for
+Non-Cooperative Multi-Agent Systems" (CDC 2022) and brings it to highway-env merge and
+intersection scenarios. Importing the package registers its gymnasium environment IDs
+(idempotently); nothing else happens at import time.
+"""
+
+from __future__ import annotations
+
+from importlib.metadata import PackageNotFoundError, version
+
+from trustcbf_highway.errors import (
+    BenchmarkError,
+    ConfigError,
+    ScenarioError,
+    SolverError,
+    SolverNotFoundError,
+    TrustCBFError,
+)
+
+try:
+    __version__ = version("trustcbf-highway")
+except PackageNotFoundError:  # running from a source tree that was not installed
+    __version__ = "0.0.0+unknown"
+
+__all__ = [
+    "__version__",
+    "TrustCBFError",
+    "ConfigError",
+    "SolverError",
+    "SolverNotFoundError",
+    "ScenarioError",
+    "BenchmarkError",
+]
