@@ -28,7 +28,9 @@ class ControllerConfig(ConfigBase):
 
 
 def test_misspelled_key_names_the_closest_valid_one():
-    with pytest.raises(ConfigError, match=r"unknown key 'alpah' in ControllerConfig; did you mean 'alpha'\?"):
+    with pytest.raises(
+        ConfigError, match=r"unknown key 'alpah' in ControllerConfig; did you mean 'alpha'\?"
+    ):
         ControllerConfig.from_dict({"alpah": 1.0})
 
 
@@ -38,7 +40,9 @@ def test_unknown_key_without_close_match_lists_valid_keys():
 
 
 def test_range_error_shows_allowed_range():
-    with pytest.raises(ConfigError, match=r"ControllerConfig.alpha must be in \(0.0, inf\), got -1"):
+    with pytest.raises(
+        ConfigError, match=r"ControllerConfig.alpha must be in \(0.0, inf\), got -1"
+    ):
         ControllerConfig(alpha=-1)
     with pytest.raises(ConfigError, match=r"steps must be in \[1, inf\), got 0"):
         ControllerConfig(steps=0)
@@ -47,13 +51,16 @@ def test_range_error_shows_allowed_range():
 def test_type_errors():
     with pytest.raises(ConfigError, match=r"alpha must be a number, got 'x'"):
         ControllerConfig(alpha="x")
-    with pytest.raises(ConfigError, match=r"mode must be one of 'trust', 'fixed', 'none', got 'fast'"):
+    with pytest.raises(
+        ConfigError, match=r"mode must be one of 'trust', 'fixed', 'none', got 'fast'"
+    ):
         ControllerConfig(mode="fast")
     with pytest.raises(ConfigError, match=r"solver must be one of 'daqp', 'cvxpy', got 'daqq'"):
         ControllerConfig(solver="daqq")
     with pytest.raises(ConfigError, match=r"steps must be an integer"):
         ControllerConfig(steps=1.5)
     with pytest.raises(ConfigError, match="true or false"):
+
         @dataclass(frozen=True)
         class B(ConfigBase):
             flag: bool = False

@@ -1,0 +1,266 @@
+"""Barrier functions h_ij with gradients w.r.t. both agents (paper §III, Eq. (cbf_condition)).
+
+Pairwise barriers are written for **m neighbours at once** (arrays with a leading axis m), on the
+position and velocity that every :class:`~trustcbf_highway.vehicles.dynamics.Dynamics` exposes, so
+one implementation serves the unicycle, the bicycle and the integrators.
+
+Position barriers are quadratic forms of the relative position ``r = p_i - p_j``:
+
+    h0(r) = rᵀ M r - c,   ∂h0/∂p_i = 2 M r = -∂h0/∂p_j,
+
+``DiscBarrier``: M = I, c = R² (collision discs of combined radius R).
+``EllipseBarrier``: M = R(φ) diag(1/a², 1/b²) R(φ)ᵀ, c = 1 — an ellipse with semi-axes a (along
+the road or the other car's heading φ) and b (across): long along the lane, narrow across, so
+side-by-side driving in adjacent lanes is safe (DESIGN §2). φ can differ per neighbour; it is a
+parameter of the barrier (its derivative w.r.t. the other car's heading is neglected).
+
+For an ego of relative degree 2 (bicycle, double integrator) and a double-integrator neighbour
+``y_j = (p_j, v_j)`` the high-order barrier (DESIGN §2)
+
+    h = ḣ0 + κ h0 = 2 (M r)·(v_i - v_j) + κ h0
+
+is used, and the trust-tuned α_ij acts on ``ḣ ≥ -α h``. Its gradients:
+
+    ∂h/∂p_i = 2 M (v_i - v_j) + 2 κ M r,   ∂h/∂v_i = 2 M r,   and the negatives for p_j, v_j.
+
+Static barriers (no trust, fixed α): :class:`HalfPlaneBarrier` (road edges, nᵀp ≥ c) and
+:class:`StoppingDistanceBarrier` (end of a merge lane: the ego can still stop before it).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from trustcbf_highway.errors import ConfigError
+from trustcbf_highway.vehicles.dynamics import Dynamics
+
+__all__ = [
+    "BarrierEval",
+    "StaticEval",
+    "QuadraticBarrier",
+    "DiscBarrier",
+    "EllipseBarrier",
+    "pairwise_barrier",
+    "HalfPlaneBarrier",
+    "StoppingDistanceBarrier",
+]
+
+
+@dataclass(frozen=True)
+class BarrierEval:
+    """Barrier values and gradients for m neighbours.
+
+    Attributes
+    ----------
+    h : (m,) ndarray
+        Barrier value used in the CBF condition (h0 for first order, ḣ0 + κ h0 for high order).
+    h0 : (m,) ndarray
+        The underlying position barrier (h0 ≥ 0 ⇔ no overlap of the safety shapes).
+    dh_dxi : (m, n_i) ndarray
+        ∂h/∂x_i w.r.t. the ego state.
+    dh_dyj : (m, n_j) ndarray
+        ∂h/∂y_j w.r.t. each neighbour's state (positions, or positions and velocities).
+    """
+
+    h: np.ndarray
+    h0: np.ndarray
+    dh_dxi: np.ndarray
+    dh_dyj: np.ndarray
+
+
+@dataclass(frozen=True)
+class StaticEval:
+    """Values and gradients of k static barriers: ``h (k,)``, ``dh_dxi (k, n_i)``."""
+
+    h: np.ndarray
+    dh_dxi: np.ndarray
+
+
+class QuadraticBarrier:
+    """h0(r) = rᵀ M r - c for relative positions r; M (2,2) or (m,2,2), c scalar or (m,)."""
+
+    def matrices(self, m: int) -> tuple[np.ndarray, np.ndarray]:
+        """Return ``M (m,2,2)`` and ``c (m,)``."""
+        raise NotImplementedError
+
+    def h0(self, r: np.ndarray) -> np.ndarray:
+        M, c = self.matrices(len(r))
+        return np.einsum("mi,mij,mj->m", r, M, r) - c
+
+
+@dataclass(frozen=True)
+class DiscBarrier(QuadraticBarrier):
+    """h0 = |p_i - p_j|² - R²; R [m] the sum of both agents' radii (plus margin)."""
+
+    radius: float
+
+    def __post_init__(self) -> None:
+        if not self.radius > 0:
+            raise ConfigError(f"DiscBarrier.radius must be > 0 m, got {self.radius}")
+
+    def matrices(self, m: int) -> tuple[np.ndarray, np.ndarray]:
+        return np.broadcast_to(np.eye(2), (m, 2, 2)), np.full(m, self.radius**2)
+
+
+class EllipseBarrier(QuadraticBarrier):
+    """h0 = (r_∥/a)² + (r_⊥/b)² - 1 in the frame rotated by φ (road or other car heading).
+
+    Parameters
+    ----------
+    semi_long, semi_lat : float
+        a, b [m]: e.g. a = length + margin, b = width + margin.
+    heading : float or (m,) ndarray
+        φ [rad], the direction of the long axis.
+    """
+
+    def __init__(self, semi_long: float, semi_lat: float, heading: float | np.ndarray = 0.0):
+        if not (semi_long > 0 and semi_lat > 0):
+            raise ConfigError(
+                f"EllipseBarrier semi-axes must be > 0 m, got ({semi_long}, {semi_lat})"
+            )
+        self.semi_long = float(semi_long)
+        self.semi_lat = float(semi_lat)
+        self.heading = np.asarray(heading, dtype=float)
+
+    def matrices(self, m: int) -> tuple[np.ndarray, np.ndarray]:
+        phi = np.broadcast_to(self.heading, (m,))
+        c, s = np.cos(phi), np.sin(phi)
+        ia, ib = 1.0 / self.semi_long**2, 1.0 / self.semi_lat**2
+        M = np.empty((m, 2, 2))
+        M[:, 0, 0] = ia * c * c + ib * s * s
+        M[:, 1, 1] = ia * s * s + ib * c * c
+        M[:, 0, 1] = M[:, 1, 0] = (ia - ib) * c * s
+        return M, np.ones(m)
+
+
+def pairwise_barrier(
+    shape: QuadraticBarrier,
+    dynamics: Dynamics,
+    x_i: np.ndarray,
+    y_j: np.ndarray,
+    *,
+    order: int | None = None,
+    kappa: float = 1.0,
+) -> BarrierEval:
+    """Evaluate h_ij and its gradients for one ego and m neighbours.
+
+    Parameters
+    ----------
+    shape : QuadraticBarrier
+        The position barrier h0.
+    dynamics : Dynamics
+        The ego's model (gives position, velocity and their Jacobians).
+    x_i : (n_i,) ndarray
+        Ego state.
+    y_j : (m, 2) or (m, 4) ndarray
+        Neighbour states: positions (single integrators) or positions and velocities.
+    order : {1, 2}, optional
+        1: h = h0 on the ego's barrier point. 2: high-order h = ḣ0 + κ h0 (needs velocities in
+        ``y_j``). Default: the ego's relative degree.
+    kappa : float
+        κ [1/s] of the high-order form.
+
+    Returns
+    -------
+    BarrierEval
+    """
+    y_j = np.atleast_2d(np.asarray(y_j, dtype=float))
+    m, n_j = y_j.shape
+    order = dynamics.relative_degree if order is None else order
+    p_i = dynamics.position(x_i)
+    J_p = dynamics.position_jacobian(x_i)
+    r = p_i[None, :] - y_j[:, :2]
+    M, c = shape.matrices(m)
+    Mr = np.einsum("mij,mj->mi", M, r)
+    h0 = np.einsum("mi,mi->m", r, Mr) - c
+    if order == 1:
+        g0 = 2.0 * Mr
+        dh_dxi = g0 @ J_p
+        dh_dyj = np.zeros((m, n_j))
+        dh_dyj[:, :2] = -g0
+        return BarrierEval(h=h0, h0=h0, dh_dxi=dh_dxi, dh_dyj=dh_dyj)
+    if order != 2:
+        raise ConfigError(f"barrier order must be 1 or 2, got {order}")
+    if n_j < 4:
+        raise ConfigError("a high-order (order=2) barrier needs neighbour velocities: y_j (m, 4)")
+    if not kappa > 0:
+        raise ConfigError(f"high-order barrier kappa must be > 0 1/s, got {kappa}")
+    v_i = dynamics.velocity(x_i)
+    J_v = dynamics.velocity_jacobian(x_i)
+    v_rel = v_i[None, :] - y_j[:, 2:4]
+    g0 = 2.0 * Mr
+    h0_dot = np.einsum("mi,mi->m", g0, v_rel)
+    h = h0_dot + kappa * h0
+    d_dp = 2.0 * np.einsum("mij,mj->mi", M, v_rel) + kappa * g0
+    dh_dxi = d_dp @ J_p + g0 @ J_v
+    dh_dyj = np.zeros((m, n_j))
+    dh_dyj[:, :2] = -d_dp
+    dh_dyj[:, 2:4] = -g0
+    return BarrierEval(h=h, h0=h0, dh_dxi=dh_dxi, dh_dyj=dh_dyj)
+
+
+@dataclass(frozen=True)
+class HalfPlaneBarrier:
+    """Static half-plane ``h0 = nᵀ p - c ≥ 0`` (a road edge), first or high order.
+
+    Parameters
+    ----------
+    normal : (2,) array-like
+        Direction into the safe side (normalised internally).
+    offset : float
+        c [m].
+    kappa : float
+        κ [1/s] used when the ego has relative degree 2: h = nᵀ v + κ h0.
+    """
+
+    normal: tuple[float, float]
+    offset: float
+    kappa: float = 1.0
+
+    def evaluate(self, dynamics: Dynamics, x_i: np.ndarray) -> StaticEval:
+        n = np.asarray(self.normal, dtype=float)
+        norm = np.linalg.norm(n)
+        if norm == 0:
+            raise ConfigError("HalfPlaneBarrier.normal must be non-zero")
+        n = n / norm
+        p = dynamics.position(x_i)
+        h0 = float(n @ p - self.offset)
+        grad = n @ dynamics.position_jacobian(x_i)
+        if dynamics.relative_degree == 1:
+            return StaticEval(h=np.array([h0]), dh_dxi=grad[None, :])
+        h = float(n @ dynamics.velocity(x_i)) + self.kappa * h0
+        dh = n @ dynamics.velocity_jacobian(x_i) + self.kappa * grad
+        return StaticEval(h=np.array([h]), dh_dxi=dh[None, :])
+
+
+@dataclass(frozen=True)
+class StoppingDistanceBarrier:
+    """End of a lane: ``h = (s_end - margin - s) - max(v_s, 0)² / (2 b_max) ≥ 0`` (DESIGN §7).
+
+    s = eᵀ p and v_s = eᵀ v along the lane direction e. The ego can always stop before the lane
+    end when h ≥ 0; the barrier has relative degree 1 in the acceleration. It is only meaningful
+    for models with a velocity state (bicycle, double integrator).
+    """
+
+    direction: tuple[float, float]
+    s_end: float
+    b_max: float = 5.0
+    margin: float = 2.0
+
+    def evaluate(self, dynamics: Dynamics, x_i: np.ndarray) -> StaticEval:
+        if dynamics.relative_degree != 2:
+            raise ConfigError("StoppingDistanceBarrier needs a model with a velocity state")
+        if not self.b_max > 0:
+            raise ConfigError(f"StoppingDistanceBarrier.b_max must be > 0, got {self.b_max}")
+        e = np.asarray(self.direction, dtype=float)
+        e = e / np.linalg.norm(e)
+        s = float(e @ dynamics.position(x_i))
+        v_s = float(e @ dynamics.velocity(x_i))
+        v_pos = max(v_s, 0.0)
+        h = (self.s_end - self.margin - s) - v_pos**2 / (2.0 * self.b_max)
+        dh = -(e @ dynamics.position_jacobian(x_i)) - (v_pos / self.b_max) * (
+            e @ dynamics.velocity_jacobian(x_i)
+        )
+        return StaticEval(h=np.array([h]), dh_dxi=dh[None, :])
