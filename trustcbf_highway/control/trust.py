@@ -1,0 +1,566 @@
+"""Trust metric of Parwana, Mustafa & Panagou (CDC 2022), Section "Design of Trust Metric".
+
+For an intact agent i and a neighbour j with barrier h_ij, ``A = ∂h_ij/∂x_j`` and the allowed
+half-space ``A ẋ_j ≥ b`` (Eq. ``eq::allowed_halfspace``, ``b`` comes from the LP of Eq. ``eq::LP``,
+computed elsewhere), this module computes
+
+* the worst-case *actual motion* ``a_j = ŷ_j − b_j A/‖A‖`` (Eq. ``eq::actual_motion`` for a ball
+  of radius ``b_j`` around the estimate ``ŷ_j``, DESIGN §1.2),
+* the signed margin ``d`` of ``a_j`` from the hyperplane and the distance score
+  ``ρ_d = f_d(d)`` (Eq. ``eq::rho_d``),
+* the direction score ``ρ_θ`` — the paper's angle ratio (Eq. ``eq::rho_theta``) or the road form
+  of DESIGN §2 (projection of j's deviation from its nominal acceleration),
+* the final trust ``ρ ∈ [−1, 1]`` (Eq. ``eq::trust``), hard or sigmoid-blended (Remark after
+  Algorithm 1).
+
+Conventions and choices (callers must know these)
+-------------------------------------------------
+* **Shapes.** Vectors are stacked along the *last* axis: ``A``, ``a_j``, ``n_hat`` … have shape
+  ``(m, k)`` for m neighbours in a k-dimensional motion space (or ``(k,)`` for one neighbour);
+  scalar quantities (``b``, ``d``, ``ρ`` …) have shape ``(m,)`` (or are scalars). All functions
+  broadcast and are loop-free. A 0-d result is returned as a numpy scalar.
+* **Sign of d** (DESIGN §1.4): ``d = (A·a_j − b)/‖A‖``; ``d ≥ 0`` means j leaves i a feasible QP.
+  The paper prints ``b − Av`` but its text and figure mean this signed distance.
+* **ρ_d for d < 0.** The default ``tanh(β d)`` is used on the whole real line, so an incompatible
+  motion gives ``ρ_d ∈ (−1, 0)`` (the paper only defines f_d on ℝ⁺); ρ is clipped to [−1, 1].
+* **ρ̄_d must lie in (0, 1)**: the paper prints ρ̄_d = 1.0, outside its own range; with
+  ``f_d = tanh`` that makes ρ ≤ 0 always. A :class:`~trustcbf_highway.errors.ConfigError` is raised.
+* **Degenerate vectors never give NaN**: a zero vector has no direction and is taken as orthogonal
+  to everything (angle π/2); ``‖A‖ = 0`` gives ``ŝ = 0``, ``a_j = ŷ_j`` and ``d = −b``; the angle
+  ratio is regularised as ``(θ_n + ε)/(θ_a + ε)``.
+* :func:`projected_direction_score` returns ρ_θ only; pass ``return_delta=True`` for
+  ``(ρ_θ, δ)``. :func:`paper_trust` uses the angle form with the worst-case ``a_j``; with
+  ``TrustConfig.direction == "projection"`` it needs the keyword arguments ``accel``,
+  ``accel_nominal`` and ``s_hat_a`` (``n_hat`` may then be None).
+* The smooth trust is Lipschitz but, for ρ_θ < ½, not exactly monotone in ρ_d just above ρ̄_d
+  (a bump of height ≤ 0.28/sharpness); the hard form is monotone non-decreasing in ρ_d.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from trustcbf_highway.config import ConfigBase, param
+from trustcbf_highway.errors import ConfigError
+
+__all__ = [
+    "ANGLE_EPS",
+    "TrustConfig",
+    "TrustResult",
+    "actual_motion",
+    "angle_between",
+    "direction_score",
+    "distance_margin",
+    "distance_score",
+    "paper_trust",
+    "projected_direction_score",
+    "trust_metric",
+    "unit_vector",
+]
+
+#: Regulariser of the angle ratio θ_n/θ_a in :func:`direction_score` [rad].
+ANGLE_EPS = 1e-9
+
+FloatArray = NDArray[np.float64]
+ScoreFn = Callable[[FloatArray], ArrayLike]
+
+
+# -- helpers ------------------------------------------------------------------------------------
+_N2_LO, _N2_HI = 1e-300, 1e300  # squared norms in this range need no rescaling
+
+
+def _ret(x: Any) -> Any:
+    """Return ``x`` as a float ndarray, or as a numpy scalar when it is 0-d."""
+    return np.asarray(x, dtype=float)[()]
+
+
+def _dot(u: FloatArray, v: FloatArray) -> FloatArray:
+    """Batched dot product over the last axis (broadcasting; einsum raises no FP warnings)."""
+    return np.asarray(np.einsum("...k,...k->...", u, v))
+
+
+def _unit(v: FloatArray) -> tuple[FloatArray, FloatArray, bool]:
+    """``(v/‖v‖, ‖v‖, all_nonzero)`` for ``v`` (..., k); zero vectors map to the zero vector.
+
+    Fast path: plain ``√(v·v)`` when every squared norm is well inside the float range. Otherwise
+    ``v`` is first rescaled by ``max|v|`` so that tiny vectors keep their direction and huge ones
+    do not overflow (the norm itself may then be ``inf``).
+    """
+    n2 = _dot(v, v)
+    if n2.size and _N2_LO < n2.min() and n2.max() < _N2_HI:
+        n = np.sqrt(n2)
+        return v / n[..., None], n, True
+    mu = np.max(np.abs(v), axis=-1)
+    vs = v / np.where(mu > 0.0, mu, 1.0)[..., None]
+    ns = np.sqrt(_dot(vs, vs))
+    with np.errstate(over="ignore"):
+        n = mu * ns
+    return vs / np.where(ns > 0.0, ns, 1.0)[..., None], n, False
+
+
+def unit_vector(v: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Unit vector and norm of ``v``, overflow/underflow-safe; a zero vector maps to 0.
+
+    Parameters
+    ----------
+    v : array_like, shape (..., k)
+
+    Returns
+    -------
+    v_hat : ndarray, shape (..., k)
+        ``v/‖v‖``, or the zero vector where ``v = 0``.
+    norm : ndarray or float, shape (...)
+        ``‖v‖`` (``inf`` only if it exceeds the float range).
+    """
+    v_hat, n, _ = _unit(np.asarray(v, dtype=float))
+    return v_hat, _ret(n)
+
+
+def _angle_units(uh: FloatArray, vh: FloatArray) -> FloatArray:
+    """Angle between unit vectors, ``2 atan2(‖û − v̂‖, ‖û + v̂‖)`` (accurate near 0 and π)."""
+    dm, dp = uh - vh, uh + vh
+    return 2.0 * np.arctan2(np.sqrt(_dot(dm, dm)), np.sqrt(_dot(dp, dp)))
+
+
+def _angle(
+    uh: FloatArray, nu: FloatArray, fu: bool, vh: FloatArray, nv: FloatArray, fv: bool
+) -> FloatArray:
+    theta = _angle_units(uh, vh)
+    if not (fu and fv):  # some vector is (possibly) zero: no direction -> orthogonal
+        theta = np.where((nu == 0.0) | (nv == 0.0), 0.5 * np.pi, theta)
+    return theta
+
+
+def _check_rho_d_bar(rho_d_bar: ArrayLike, where: str = "rho_d_bar") -> None:
+    if isinstance(rho_d_bar, (float, int)) and 0.0 < rho_d_bar < 1.0:
+        return
+    r = np.asarray(rho_d_bar, dtype=float)
+    ok = (r > 0.0) & (r < 1.0)
+    if not np.all(ok):
+        bad = float(r[~ok].ravel()[0]) if r.ndim else float(r)
+        raise ConfigError(
+            f"{where} must lie in the open interval (0, 1), got {bad!r}: rho_d = f_d(d) = "
+            "tanh(beta*d) < 1, so with rho_d_bar >= 1 the branch rho_d >= rho_d_bar of Eq. (trust) "
+            "never fires and rho <= 0 always (trust can only fall); with rho_d_bar <= 0 every "
+            "compatible motion is trusted. The paper prints rho_d_bar = 1.0, outside its own "
+            "stated range (0, 1); use a value inside it (e.g. 0.5)."
+        )
+
+
+def _check_positive(name: str, x: Any) -> None:
+    if isinstance(x, (float, int)) and x > 0.0:
+        return
+    if not np.all(np.asarray(x, dtype=float) > 0.0):
+        raise ConfigError(f"{name} must be > 0, got {np.asarray(x).tolist()!r}")
+
+
+# -- Eq. (actual_motion) -------------------------------------------------------------------------
+def actual_motion(A: ArrayLike, y_hat: ArrayLike, b_j: ArrayLike) -> FloatArray:
+    """Worst-case motion of j inside its uncertainty ball, Eq. (actual_motion), DESIGN §1.2.
+
+    ``a_j = argmin_{‖y − ŷ_j‖ ≤ b_j} A·y = ŷ_j − b_j A/‖A‖``.
+
+    Parameters
+    ----------
+    A : array_like, shape (m, k) or (k,)
+        ``∂h_ij/∂x_j`` for each neighbour [units of h per unit of x_j].
+    y_hat : array_like, shape (m, k) or (k,)
+        Estimate ŷ_j of ẋ_j [units of ẋ_j].
+    b_j : array_like, shape (m,) or scalar
+        Radius of the uncertainty ball F̂_j [units of ẋ_j], ≥ 0.
+
+    Returns
+    -------
+    a_j : ndarray, shape (m, k) or (k,)
+        Worst-case motion; equals ``ŷ_j`` where ``A = 0`` (no direction to be worst in).
+    """
+    s_hat, _, _ = _unit(np.asarray(A, dtype=float))
+    return _shift(y_hat, b_j, s_hat)
+
+
+def _shift(y_hat: ArrayLike, b_j: ArrayLike, s_hat: FloatArray) -> FloatArray:
+    """``ŷ_j − b_j ŝ`` with broadcasting of ``b_j`` (m,) against (m, k)."""
+    return np.asarray(y_hat, dtype=float) - np.asarray(b_j, dtype=float)[..., None] * s_hat
+
+
+# -- Eq. (rho_d) ----------------------------------------------------------------------------------
+def distance_margin(
+    A: ArrayLike, a_j: ArrayLike, b: ArrayLike, normalize: bool = True
+) -> FloatArray | float:
+    """Signed margin of j's motion from the allowed half-space ``A v ≥ b`` (Eq. rho_d, DESIGN §1.4).
+
+    ``d = (A·a_j − b)/‖A‖`` (``normalize=True``, a distance in units of ẋ_j) or ``d = A·a_j − b``
+    (``normalize=False``, units of ḣ). ``d ≥ 0`` means j leaves i a feasible QP (the paper prints
+    ``d = b − Av`` but means this signed distance).
+
+    Parameters
+    ----------
+    A : array_like, shape (m, k) or (k,)
+        Half-space normal ``∂h_ij/∂x_j``.
+    a_j : array_like, shape (m, k) or (k,)
+        j's (worst-case) actual motion, Eq. (actual_motion).
+    b : array_like, shape (m,) or scalar
+        Half-space offset ``−α h − max_{u_i} ∂h/∂x_i ẋ_i`` (Eq. allowed_halfspace).
+    normalize : bool
+        Divide by ‖A‖.
+
+    Returns
+    -------
+    d : ndarray, shape (m,), or float
+        Where ``A = 0`` (no normal: the constraint does not depend on j), ``d = A·a_j − b = −b``
+        in both forms. Near ``A = 0`` the normalised margin is ill-conditioned (it scales as
+        ``1/‖A‖``); it is computed overflow-safely and may saturate to ±inf but is never NaN.
+    """
+    A = np.asarray(A, dtype=float)
+    s_hat, n, fast = _unit(A)
+    return _ret(_margin(A, s_hat, n, fast, np.asarray(a_j, dtype=float), b, normalize))
+
+
+def _margin(
+    A: FloatArray,
+    s_hat: FloatArray,
+    n: FloatArray,
+    fast: bool,
+    a_j: FloatArray,
+    b: ArrayLike,
+    normalize: bool,
+) -> FloatArray:
+    b = np.asarray(b, dtype=float)
+    if fast:  # every ‖A‖ is a normal positive number
+        proj = _dot(s_hat, a_j)
+        return proj - b / n if normalize else n * proj - b
+    # rescaled: A = mu * As with max|As| = 1, so neither A·a_j nor ‖A‖ overflows on the way
+    mu = np.max(np.abs(A), axis=-1)
+    As = A / np.where(mu > 0.0, mu, 1.0)[..., None]
+    ns = np.sqrt(_dot(As, As))
+    proj = _dot(As, a_j)  # A·a_j / mu
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        if normalize:
+            d = proj / np.where(ns > 0.0, ns, 1.0) - b / np.where(n > 0.0, n, 1.0)
+        else:
+            d = mu * proj - b
+    return d
+
+
+def distance_score(
+    d: ArrayLike, beta: float | ArrayLike = 1.0, f_d: ScoreFn | None = None
+) -> FloatArray | float:
+    """Distance-based trust score ``ρ_d = f_d(d)``, Eq. (rho_d).
+
+    Parameters
+    ----------
+    d : array_like, shape (m,) or scalar
+        Margin from :func:`distance_margin` [units of ẋ_j, or of ḣ if not normalised].
+    beta : float or array_like, > 0
+        Scale of the default ``f_d(d) = tanh(β d)`` [1/unit of d]; ignored when ``f_d`` is given.
+    f_d : callable, optional
+        Custom monotonically increasing, Lipschitz map with ``f_d(0) = 0`` and values in [0, 1] on
+        ℝ⁺, applied elementwise to the float array ``d``.
+
+    Returns
+    -------
+    rho_d : ndarray, shape (m,), or float
+        In (−1, 1) for the default (negative for an incompatible motion ``d < 0``).
+    """
+    d = np.asarray(d, dtype=float)
+    if f_d is not None:
+        return _ret(f_d(d))
+    _check_positive("beta", beta)
+    with np.errstate(over="ignore"):
+        return _ret(np.tanh(np.multiply(beta, d)))
+
+
+# -- Eq. (rho_theta) ------------------------------------------------------------------------------
+def angle_between(u: ArrayLike, v: ArrayLike) -> FloatArray | float:
+    """Angle between vectors, in [0, π] (the paper's inner-product angle, Preliminaries).
+
+    Computed as ``2 atan2(‖û − v̂‖, ‖û + v̂‖)``, accurate near 0 and π and overflow-safe.
+
+    Parameters
+    ----------
+    u, v : array_like, shape (..., k), broadcastable
+        Vectors (any length).
+
+    Returns
+    -------
+    theta : ndarray, shape (...), or float
+        Angle [rad]. If either vector is zero it has no direction information, which is taken as
+        orthogonal to everything: ``θ = π/2`` (neither aligned with nor opposed to the other; the
+        midpoint keeps the ratio of Eq. (rho_theta) finite and neutral).
+    """
+    uh, nu, fu = _unit(np.asarray(u, dtype=float))
+    vh, nv, fv = _unit(np.asarray(v, dtype=float))
+    return _ret(_angle(uh, nu, fu, vh, nv, fv))
+
+
+def direction_score(
+    n_hat: ArrayLike,
+    a_j: ArrayLike,
+    s_hat: ArrayLike,
+    f_theta: ScoreFn | None = None,
+    eps: float = ANGLE_EPS,
+) -> FloatArray | float:
+    """Paper's direction-based trust score ``ρ_θ = f_θ(θ_n/θ_a)``, Eq. (rho_theta).
+
+    ``θ_n = angle(n̂_j, ŝ)``, ``θ_a = angle(a_j, ŝ)``. ``θ_a < θ_n`` (j turned towards the direction
+    ``ŝ`` that raises h, giving up nominal motion for safety) gives a higher score.
+
+    Parameters
+    ----------
+    n_hat : array_like, shape (m, k) or (k,)
+        Nominal direction of motion of j (need not be unit).
+    a_j : array_like, shape (m, k) or (k,)
+        Actual motion of j, Eq. (actual_motion).
+    s_hat : array_like, shape (m, k) or (k,)
+        Half-space normal ``ŝ = A/‖A‖`` (``A`` itself is fine: angles are scale-free).
+    f_theta : callable, optional
+        Monotone increasing Lipschitz map ℝ⁺ → [0, 1] with ``f_θ(0) = 0``; default ``tanh(2x)``.
+    eps : float
+        Regulariser [rad]: the ratio is ``(θ_n + ε)/(θ_a + ε)``, which is 1 when both angles are
+        0, ``θ_n/ε`` (huge, saturating f_θ to its limit) when only θ_a = 0, and differs from
+        ``θ_n/θ_a`` by a relative ``O(ε/θ_a)`` otherwise (continuous, never NaN or inf).
+
+    Returns
+    -------
+    rho_theta : ndarray, shape (m,), or float
+        In [0, 1) for the default f_θ. A zero vector counts as orthogonal (angle π/2).
+    """
+    sh, ns, fs = _unit(np.asarray(s_hat, dtype=float))
+    return _ret(_direction(n_hat, np.asarray(a_j, dtype=float), sh, ns, fs, f_theta, eps))
+
+
+def _direction(
+    n_hat: ArrayLike,
+    a_j: FloatArray,
+    sh: FloatArray,
+    ns: FloatArray,
+    fs: bool,
+    f_theta: ScoreFn | None,
+    eps: float,
+) -> FloatArray:
+    n_hat = np.asarray(n_hat, dtype=float)
+    if n_hat.shape == a_j.shape:  # one batched pass over both vectors
+        vh, nv, fv = _unit(np.stack((n_hat, a_j)))
+        theta_n, theta_a = _angle(vh, nv, fv, sh, ns, fs)
+    else:
+        nh, nn, fn = _unit(n_hat)
+        ah, na, fa = _unit(a_j)
+        theta_n = _angle(nh, nn, fn, sh, ns, fs)
+        theta_a = _angle(ah, na, fa, sh, ns, fs)
+    ratio = (theta_n + eps) / (theta_a + eps)
+    if f_theta is not None:
+        return np.asarray(f_theta(ratio), dtype=float)
+    return np.tanh(2.0 * ratio)
+
+
+def projected_direction_score(
+    a_j: ArrayLike,
+    a_nominal: ArrayLike,
+    s_hat_a: ArrayLike,
+    k: float | ArrayLike = 1.0,
+    return_delta: bool = False,
+) -> Any:
+    """Road form of the direction score (DESIGN §2, replacing Eq. (rho_theta) for vehicles).
+
+    ``δ = ŝ_a·(a_j − a_j^n)`` with ``ŝ_a = (∂h/∂v_j)/‖∂h/∂v_j‖`` and ``ρ_θ = ½(1 + tanh(k δ))``.
+    ``δ > 0``: j gives up its nominal acceleration for i's safety (ρ_θ > ½); a car following its
+    nominal gets exactly ½.
+
+    Parameters
+    ----------
+    a_j : array_like, shape (m, k) or (k,)
+        j's estimated acceleration [m/s²].
+    a_nominal : array_like, shape (m, k) or (k,)
+        j's nominal acceleration a_j^n (what an indifferent driver would do) [m/s²].
+    s_hat_a : array_like, shape (m, k) or (k,)
+        ``∂h/∂v_j`` (normalised here; a zero vector gives δ = 0, ρ_θ = ½: no information).
+    k : float or array_like, > 0
+        Gain [s²/m].
+    return_delta : bool
+        Also return δ.
+
+    Returns
+    -------
+    rho_theta : ndarray, shape (m,), or float
+        In [0, 1].
+    delta : ndarray, shape (m,), or float
+        Only if ``return_delta``: the signed deviation δ [m/s²].
+    """
+    _check_positive("direction gain k", k)
+    s, _, _ = _unit(np.asarray(s_hat_a, dtype=float))
+    with np.errstate(over="ignore", invalid="ignore"):
+        delta = _dot(s, np.asarray(a_j, dtype=float)) - _dot(s, np.asarray(a_nominal, dtype=float))
+        if np.isnan(delta).any():  # inf - inf, only for |a| near the float maximum
+            delta = np.where(np.isnan(delta), 0.0, delta)
+        rho_theta = 0.5 * (1.0 + np.tanh(np.multiply(k, delta)))
+    if return_delta:
+        return _ret(rho_theta), _ret(delta)
+    return _ret(rho_theta)
+
+
+# -- Eq. (trust) ----------------------------------------------------------------------------------
+def trust_metric(
+    rho_d: ArrayLike,
+    rho_theta: ArrayLike,
+    rho_d_bar: float | ArrayLike,
+    smooth: bool = True,
+    sharpness: float = 20.0,
+) -> FloatArray | float:
+    """Final trust score, Eq. (trust), optionally sigmoid-blended (Remark after Algorithm 1).
+
+    Hard form::
+
+        ρ = (ρ_d − ρ̄_d) ρ_θ         if ρ_d ≥ ρ̄_d
+        ρ = (ρ_d − ρ̄_d)(1 − ρ_θ)    if ρ_d < ρ̄_d
+
+    Smooth form (Lipschitz, so α̇ = f_α(ρ) keeps Theorem 1's assumptions): the branches are blended
+    with ``σ = σ(sharpness·(ρ_d − ρ̄_d))``, ``ρ = (ρ_d − ρ̄_d)(σ ρ_θ + (1 − σ)(1 − ρ_θ))``. It equals
+    the hard form at ρ_d = ρ̄_d and differs from it by at most ``|ρ_d − ρ̄_d| σ(−sharpness·|ρ_d −
+    ρ̄_d|)`` (< 4e-3 for |ρ_d − ρ̄_d| > 0.3 at sharpness 20).
+
+    Parameters
+    ----------
+    rho_d : array_like, shape (m,) or scalar
+        Distance score, Eq. (rho_d).
+    rho_theta : array_like, shape (m,) or scalar
+        Direction score, Eq. (rho_theta) or DESIGN §2; clipped to [0, 1].
+    rho_d_bar : float or array_like
+        Desired minimum robustness ρ̄_d, must lie in (0, 1) (else :class:`ConfigError`).
+    smooth : bool
+        Sigmoid blend (default) or the paper's hard switch.
+    sharpness : float, > 0
+        Slope of the sigmoid [1/unit of ρ_d].
+
+    Returns
+    -------
+    rho : ndarray, shape (m,), or float
+        Trust in [−1, 1] (clipped): 1 = cooperative, −1 = adversarial.
+    """
+    _check_rho_d_bar(rho_d_bar)
+    e = np.subtract(rho_d, rho_d_bar, dtype=float)
+    rt = np.minimum(np.maximum(np.asarray(rho_theta, dtype=float), 0.0), 1.0)
+    with np.errstate(over="ignore", invalid="ignore"):
+        if smooth:
+            _check_positive("sharpness", sharpness)
+            sigma = 0.5 * (1.0 + np.tanh((0.5 * sharpness) * e))  # logistic σ, overflow-free
+            weight = (1.0 - rt) + sigma * (2.0 * rt - 1.0)  # σ ρ_θ + (1 − σ)(1 − ρ_θ) ∈ [0, 1]
+        else:
+            weight = np.where(e >= 0.0, rt, 1.0 - rt)
+        rho = e * weight  # |weight| ≤ 1: no overflow
+    return _ret(np.minimum(np.maximum(rho, -1.0), 1.0))
+
+
+# -- configuration and the paper's pipeline ------------------------------------------------------
+@dataclass(frozen=True)
+class TrustConfig(ConfigBase):
+    """Parameters of the trust metric (Eqs. rho_d, rho_theta, trust; DESIGN §1.4–1.6, §2)."""
+
+    beta: float = param(1.0, gt=0.0, doc="scale β of ρ_d = tanh(β d) [1/unit of d]")
+    rho_d_bar: float = param(
+        0.5, doc="desired minimum robustness ρ̄_d in (0, 1) of Eq. (trust) (paper prints 1.0)"
+    )
+    smooth: bool = param(True, doc="sigmoid blend of the two branches of Eq. (trust)")
+    sharpness: float = param(20.0, gt=0.0, doc="slope of that sigmoid [1/unit of ρ_d]")
+    normalize_margin: bool = param(True, doc="d = (A a_j - b)/||A|| (else A a_j - b)")
+    direction: str = param(
+        "angle",
+        choices=("angle", "projection"),
+        doc="ρ_θ: paper's angle ratio (Eq. rho_theta) or road projection form (DESIGN §2)",
+    )
+    direction_gain: float = param(
+        1.0, gt=0.0, doc="k in ρ_θ = (1 + tanh(k δ))/2 of the projection form [s²/m]"
+    )
+
+    def validate(self) -> None:
+        _check_rho_d_bar(self.rho_d_bar, where="TrustConfig.rho_d_bar")
+
+
+@dataclass(frozen=True)
+class TrustResult:
+    """Per-neighbour outputs of :func:`paper_trust`: arrays of shape (m, k) and (m,).
+
+    For a single neighbour (inputs of shape (k,)) ``a_j`` has shape (k,) and the scores are
+    numpy scalars.
+    """
+
+    a_j: FloatArray
+    """Worst-case actual motion, Eq. (actual_motion)."""
+    d: FloatArray
+    """Signed margin, Eq. (rho_d) / DESIGN §1.4."""
+    rho_d: FloatArray
+    """Distance score, Eq. (rho_d)."""
+    rho_theta: FloatArray
+    """Direction score, Eq. (rho_theta) or DESIGN §2."""
+    rho: FloatArray
+    """Trust in [−1, 1], Eq. (trust)."""
+
+
+def paper_trust(
+    A: ArrayLike,
+    y_hat: ArrayLike,
+    b_j: ArrayLike,
+    b: ArrayLike,
+    n_hat: ArrayLike | None,
+    config: TrustConfig,
+    *,
+    accel: ArrayLike | None = None,
+    accel_nominal: ArrayLike | None = None,
+    s_hat_a: ArrayLike | None = None,
+    f_d: ScoreFn | None = None,
+    f_theta: ScoreFn | None = None,
+) -> TrustResult:
+    """Trust of every neighbour, Algorithm 1 lines 4–6.
+
+    Chains Eq. (actual_motion), Eq. (rho_d), Eq. (rho_theta) (or DESIGN §2) and Eq. (trust),
+    vectorised over the m neighbours.
+
+    Parameters
+    ----------
+    A : array_like, shape (m, k) or (k,)
+        ``∂h_ij/∂x_j``; its direction ``ŝ = A/‖A‖`` is the half-space normal.
+    y_hat : array_like, shape (m, k) or (k,)
+        Estimate of ẋ_j.
+    b_j : array_like, shape (m,) or scalar
+        Uncertainty radius of the estimate (≥ 0).
+    b : array_like, shape (m,) or scalar
+        Allowed-half-space offset (Eq. allowed_halfspace, from the LP of Eq. LP).
+    n_hat : array_like, shape (m, k) or (k,), or None
+        Nominal direction of j (angle form; may be None for the projection form).
+    config : TrustConfig
+    accel, accel_nominal, s_hat_a : array_like, shape (m, k') or (k',), optional
+        Required when ``config.direction == "projection"``: j's estimated acceleration, its
+        nominal acceleration and ``∂h/∂v_j`` (see :func:`projected_direction_score`).
+    f_d, f_theta : callable, optional
+        Custom score maps (see :func:`distance_score`, :func:`direction_score`).
+
+    Returns
+    -------
+    TrustResult
+        ``a_j = ŷ_j − b_j ŝ``, ``d``, ``ρ_d``, ``ρ_θ`` (the angle form uses the worst-case
+        ``a_j``), ``ρ``.
+    """
+    A = np.asarray(A, dtype=float)
+    s_hat, n, fast = _unit(A)
+    a_j = _shift(y_hat, b_j, s_hat)
+    d = _ret(_margin(A, s_hat, n, fast, a_j, b, config.normalize_margin))
+    rho_d = distance_score(d, config.beta, f_d)
+    if config.direction == "angle":
+        if n_hat is None:
+            raise ConfigError("paper_trust: n_hat is required for TrustConfig.direction='angle'")
+        rho_theta = _ret(_direction(n_hat, a_j, s_hat, n, fast, f_theta, ANGLE_EPS))
+    else:
+        given = {"accel": accel, "accel_nominal": accel_nominal, "s_hat_a": s_hat_a}
+        missing = [name for name, v in given.items() if v is None]
+        if missing:
+            raise ConfigError(
+                "paper_trust: TrustConfig.direction='projection' needs "
+                f"{', '.join(missing)} (j's acceleration, its nominal and dh/dv_j)"
+            )
+        rho_theta = projected_direction_score(accel, accel_nominal, s_hat_a, config.direction_gain)
+    rho = trust_metric(rho_d, rho_theta, config.rho_d_bar, config.smooth, config.sharpness)
+    return TrustResult(a_j=_ret(a_j), d=d, rho_d=rho_d, rho_theta=rho_theta, rho=rho)
