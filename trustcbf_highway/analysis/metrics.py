@@ -262,6 +262,7 @@ def _interaction_row(
         counts = np.cumsum(finite)
         with np.errstate(invalid="ignore", divide="ignore"):
             running = np.cumsum(np.where(finite, rho, 0.0)) / counts
+        running[-1] = mean_rho  # the same rounding as the interaction's sign everywhere else
         ok = _sign_matches(running, label)
         if ok[-1]:
             wrong = np.flatnonzero(~ok)
