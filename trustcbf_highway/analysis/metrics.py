@@ -88,7 +88,9 @@ DEFAULT_AGGR_THRESHOLD = -0.1
 INFEASIBLE_QP_STATUSES = ("relaxed", "fallback")
 _TIME_EPS_S = 1e-9
 
-# Column name -> dtype of the two step frames; None = leave to pandas' inference (strings, ids).
+# Column name -> dtype of the two step frames. "object" = Python objects with None for missing
+# (labels and statuses: the same on pandas 2 and 3 and after a CSV round trip); None = leave the
+# column as it is (the episode id, whatever its type).
 EGO_STEP_DTYPES: dict[str, str | None] = {
     "episode": None,
     "ego": "int64",
@@ -101,23 +103,23 @@ EGO_STEP_DTYPES: dict[str, str | None] = {
     "omega_radps": "float64",
     "a_ref_mps2": "float64",
     "omega_ref_radps": "float64",
-    "qp_status": None,
+    "qp_status": "object",
     "solve_time_us": "float64",
     "fallback": "bool",
     "slack": "float64",
     "goal_reached": "bool",
     "crashed": "bool",
     "collision_with": "Int64",
-    "collision_label": None,
+    "collision_label": "object",
     "ego_at_fault": "boolean",
-    "controller": None,
+    "controller": "object",
 }
 PAIR_STEP_DTYPES: dict[str, str | None] = {
     "episode": None,
     "ego": "int64",
     "t_s": "float64",
     "neighbour": "int64",
-    "label": None,
+    "label": "object",
     "h": "float64",
     "alpha": "float64",
     "rho": "float64",
@@ -131,9 +133,15 @@ PAIR_STEP_DTYPES: dict[str, str | None] = {
 
 
 def cast_frame(frame: pd.DataFrame, dtypes: Mapping[str, str | None]) -> pd.DataFrame:
-    """Return ``frame`` with the columns of ``dtypes`` cast (those mapped to ``None`` untouched)."""
-    casts = {c: t for c, t in dtypes.items() if t is not None and c in frame.columns}
-    return frame.astype(casts) if casts else frame
+    """Return ``frame`` with the columns of ``dtypes`` cast (those mapped to ``None`` untouched;
+    ``"object"`` columns hold Python objects with ``None`` for missing values)."""
+    casts = {c: t for c, t in dtypes.items() if t not in (None, "object") and c in frame.columns}
+    out = frame.astype(casts) if casts else frame.copy()
+    for c, t in dtypes.items():
+        if t == "object" and c in out.columns:
+            col = out[c].astype(object)
+            out[c] = col.where(col.notna(), None)
+    return out
 
 
 def _nan(x: Any) -> float:
@@ -297,11 +305,11 @@ _INTERACTION_DTYPES: dict[str, str | None] = {
     "episode": None,
     "ego": "int64",
     "neighbour": "int64",
-    "label": None,
+    "label": "object",
     "n_steps": "int64",
     "first_t_s": "float64",
     "mean_rho": "float64",
-    "predicted": None,
+    "predicted": "object",
     "time_to_classify_s": "float64",
     "acted": "bool",
     "onset_s": "float64",
@@ -651,7 +659,7 @@ METRIC_DOCS: dict[str, str] = {
 #: name -> dtype of the metric columns (nullable so that failed episodes can hold NA).
 METRIC_DTYPES: dict[str, str | None] = {
     "collided": "boolean",
-    "collision_label": None,
+    "collision_label": "object",
     "ego_at_fault": "boolean",
     "success": "boolean",
     "time_to_goal_s": "float64",

@@ -772,7 +772,7 @@ def _check_scenarios(scenarios: Iterable[str]) -> None:
 
 
 def run_benchmark(
-    spec: BenchmarkSpec | Mapping[str, Any],
+    spec: BenchmarkSpec | Mapping[str, Any] | str | os.PathLike[str],
     *,
     out_dir: str | os.PathLike[str] | None = None,
     n_jobs: int = 1,
@@ -788,7 +788,7 @@ def run_benchmark(
     Parameters
     ----------
     spec
-        The grid (a mapping is read with :meth:`BenchmarkSpec.from_dict`).
+        The grid, a mapping (:meth:`BenchmarkSpec.from_dict`) or a YAML/JSON file of one.
     out_dir
         Folder to stream results into and resume from (layout in the module docstring); ``None``
         keeps everything in memory.
@@ -817,7 +817,9 @@ def run_benchmark(
         Bad backend/n_jobs, missing optional packages, unknown env IDs (default ``episode_fn``),
         or an ``out_dir`` written for a different spec.
     """
-    if not isinstance(spec, BenchmarkSpec):
+    if isinstance(spec, (str, os.PathLike)):
+        spec = BenchmarkSpec.from_file(spec)
+    elif not isinstance(spec, BenchmarkSpec):
         spec = BenchmarkSpec.from_dict(spec)
     _check_backend(backend, n_jobs)
     if spec.record_steps and spec.steps_format == "parquet" and out_dir is not None:
@@ -913,7 +915,7 @@ def _episodes_frame(ordered: Sequence[tuple[EpisodeTask, Mapping[str, Any]]]) ->
     metric_cols = [m for m in METRIC_DTYPES if m in present] + list(extra)
     columns = [*ID_COLUMNS, *metric_cols, "error"]
     data = {c: [row.get(c) for row in rows] for c in columns}
-    dtypes: dict[str, str | None] = {"seed": "int64", "ego": "Int64"}
+    dtypes: dict[str, str | None] = {"seed": "int64", "ego": "Int64", "error": "object"}
     for c in metric_cols:
         dtypes[c] = METRIC_DTYPES[c] if c in METRIC_DTYPES else _infer_dtype(data[c])
     frame = pd.DataFrame({c: pd.Series(v, dtype=object) for c, v in data.items()}, columns=columns)
@@ -1076,7 +1078,9 @@ class BenchmarkResult:
                     cells.append(f"{mean:.{digits}g}")
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
-        lines.append("mean ± 95 % CI (1.96·sd/√n) over episodes; booleans are fractions.")
+        lines.append(
+            "mean ± 95 % CI (1.96·sd/√n) over episode rows (one per ego); booleans are fractions."
+        )
         for m in metrics:
             if m in METRIC_DOCS:
                 lines.append(f"- `{m}`: {METRIC_DOCS[m]}")
