@@ -1,0 +1,164 @@
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from trustcbf_highway.control.barriers import DiscBarrier, EllipseBarrier, HalfPlaneBarrier
+from trustcbf_highway.control.controller import ControllerConfig, Neighbours, TrustCBFController
+from trustcbf_highway.errors import ConfigError
+from trustcbf_highway.vehicles.dynamics import KinematicBicycle, KinematicUnicycle, SingleIntegrator
+
+
+def _nb(pos, vel, radius=0.0, ids=None):
+    pos = np.atleast_2d(np.asarray(pos, float))
+    vel = np.atleast_2d(np.asarray(vel, float))
+    ids = np.arange(len(pos)) if ids is None else np.asarray(ids)
+    return Neighbours(ids=ids, y=pos, y_hat=vel, radius=np.full(len(pos), radius))
+
+
+def test_none_mode_passes_reference_through_clipped():
+    ctrl = TrustCBFController(SingleIntegrator(v_max=2.0), DiscBarrier(1.0), {"mode": "none"})
+    dec = ctrl.decide(np.zeros(2), np.array([5.0, 0.0]), _nb([[1.5, 0]], [[0, 0]]), 0.05)
+    np.testing.assert_allclose(dec.u, [2.0, 0.0])
+    assert dec.status == "none" and np.isnan(dec.rho).all() and dec.h[0] == pytest.approx(1.25)
+
+
+def test_qp_filters_towards_obstacle_by_hand():
+    """SI ego at 0, static neighbour at (2, 0), R = 1: h = 3, row -4 u_x >= -α h."""
+    ctrl = TrustCBFController(SingleIntegrator(), DiscBarrier(1.0), {"mode": "fixed", "alpha": 1.0})
+    dec = ctrl.decide(np.zeros(2), np.array([2.0, 0.0]), _nb([[2.0, 0]], [[0, 0]]), 0.05)
+    # -4 u_x >= -3  ->  u_x <= 0.75
+    np.testing.assert_allclose(dec.u, [0.75, 0.0], atol=1e-6)
+    assert dec.status == "optimal"
+    assert np.isnan(dec.rho).all()
+    np.testing.assert_allclose(dec.alpha, [1.0])
+
+
+def test_lp_of_eq_lp_known_optimum():
+    """Neighbour 0 at (2,0), neighbour 1 at (0,2), both static, α = 1, |u| <= 2.
+
+    Row for 1: -4 u_y >= -3 -> u_y <= 0.75. LP for 0: max -4 u_x s.t. u_y <= 0.75, bounds
+    -> u_x = -2, value 8; b_half_0 = -α h - 8 = -11; ŷ = 0 so d = (A·0 + 11)/‖A‖ = 11/4.
+    """
+    cfg = {"mode": "trust", "alpha": 1.0, "trust": {"rho_d_bar": 0.5, "beta": 1.0}}
+    ctrl = TrustCBFController(SingleIntegrator(v_max=2.0), DiscBarrier(1.0), cfg)
+    dec = ctrl.decide(np.zeros(2), np.zeros(2), _nb([[2.0, 0], [0, 2.0]], [[0, 0], [0, 0]]), 0.05)
+    np.testing.assert_allclose(dec.d, [11 / 4, 11 / 4], atol=1e-6)
+    np.testing.assert_allclose(dec.rho_d, np.tanh(11 / 4), atol=1e-6)
+
+
+def test_trust_raises_alpha_for_a_car_moving_away_and_lowers_it_for_a_chaser():
+    cfg = {
+        "mode": "trust",
+        "alpha": 1.0,
+        "rates": {"k_alpha": 2.0},
+        "trust": {"rho_d_bar": 0.5, "beta": 1.0},
+    }
+    ctrl = TrustCBFController(SingleIntegrator(v_max=2.0), DiscBarrier(1.0), cfg)
+    # neighbour 0 flees, neighbour 1 rushes at the ego
+    nb = Neighbours(
+        ids=np.array([0, 1]),
+        y=np.array([[3.0, 0.0], [-1.6, 0.0]]),
+        y_hat=np.array([[2.0, 0.0], [3.0, 0.0]]),
+        radius=np.array([0.1, 0.1]),
+        n_hat=np.array([[1.0, 0.0], [1.0, 0.0]]),
+    )
+    for _ in range(10):
+        dec = ctrl.decide(np.zeros(2), np.zeros(2), nb, 0.05)
+    assert dec.alpha_next[0] > 1.0 > dec.alpha_next[1]
+    assert dec.rho[0] > 0 > dec.rho[1]
+
+
+def test_fixed_mode_keeps_alpha_and_infeasible_never_raises():
+    ctrl = TrustCBFController(SingleIntegrator(v_max=0.1), DiscBarrier(1.0), {"mode": "fixed"})
+    # boxed in and already violating: infeasible with |u| <= 0.1
+    nb = _nb([[0.5, 0], [-0.5, 0], [0, 0.5], [0, -0.5]], np.zeros((4, 2)))
+    dec = ctrl.decide(np.zeros(2), np.zeros(2), nb, 0.05)
+    assert dec.status in ("relaxed", "fallback")
+    assert np.all(np.isfinite(dec.u)) and np.all(np.abs(dec.u) <= 0.1 + 1e-9)
+
+
+def test_bicycle_infeasible_qp_brakes_as_hard_as_it_can():
+    """Stopped car 12 m ahead, ego at 20 m/s, |a| <= 0.5: h = -4.36 and the best ḣ is 3.32."""
+    dyn = KinematicBicycle(a_min=-0.5, a_max=0.5, omega_max=0.01)
+    ctrl = TrustCBFController(dyn, EllipseBarrier(10, 3), {"mode": "fixed", "alpha": 1.0})
+    nb = Neighbours(
+        ids=np.array([7]),
+        y=np.array([[12.0, 0.0, 0.0, 0.0]]),
+        y_hat=np.zeros((1, 4)),
+        radius=np.array([0.0]),
+        uncertain=np.array([False, False, True, True]),
+    )
+    dec = ctrl.decide(np.array([0.0, 0.0, 0.0, 20.0]), np.array([0.5, 0.0]), nb, 1 / 15)
+    assert dec.h[0] == pytest.approx(0.44 - 4.8)
+    assert dec.status in ("relaxed", "fallback")
+    assert dec.u[0] == pytest.approx(-0.5, abs=1e-6)
+
+
+def test_unicycle_static_barrier_and_records():
+    ctrl = TrustCBFController(KinematicUnicycle(), DiscBarrier(0.5), {"mode": "trust"})
+    st_ = HalfPlaneBarrier((0.0, 1.0), -0.5).evaluate(
+        ctrl.dynamics, np.array([0.0, 0.0, -np.pi / 2])
+    )
+    dec = ctrl.decide(
+        np.array([0.0, 0.0, -np.pi / 2]),
+        np.array([2.0, 0.0]),
+        _nb([[3.0, 3.0]], [[0.0, 0.0]]),
+        0.05,
+        static=[st_],
+    )
+    # heading straight down at the half-plane y >= -0.5: speed must be limited
+    assert dec.u[0] < 2.0
+    rec = dec.neighbour_records()[0]
+    assert set(rec) >= {"id", "h", "alpha", "rho", "rho_d", "rho_theta", "d"}
+
+
+def test_config_errors():
+    with pytest.raises(
+        ConfigError, match="unknown key 'alpah' in ControllerConfig; did you mean 'alpha'"
+    ):
+        ControllerConfig.from_dict({"alpah": 1})
+    with pytest.raises(ConfigError, match=r"must lie in \[rates.alpha_min, rates.alpha_max\]"):
+        ControllerConfig(alpha=50.0)
+    with pytest.raises(ConfigError, match="input_weight needs 2 entries"):
+        TrustCBFController(SingleIntegrator(), DiscBarrier(1.0), {"input_weight": (1.0,)})
+    with pytest.raises(ConfigError, match="solver must be one of"):
+        ControllerConfig(solver="gurobi")
+
+
+def test_empty_neighbourhood():
+    ctrl = TrustCBFController(KinematicBicycle(), EllipseBarrier(10, 3))
+    dec = ctrl.decide(np.array([0, 0, 0, 10.0]), np.array([1.0, 0.1]), Neighbours.empty(), 1 / 15)
+    np.testing.assert_allclose(dec.u, [1.0, 0.1], atol=1e-6)
+    assert dec.neighbour_records() == []
+
+
+@given(st.integers(0, 10_000), st.integers(1, 6))
+def test_random_states_never_nan(seed, m):
+    rng = np.random.default_rng(seed)
+    dyn = KinematicBicycle()
+    ctrl = TrustCBFController(dyn, EllipseBarrier(10, 3), {"mode": "trust", "alpha": 1.0})
+    x = np.array([*rng.normal(0, 20, 2), rng.uniform(-np.pi, np.pi), rng.uniform(0, 30)])
+    y = np.hstack([rng.normal(0, 20, (m, 2)), rng.normal(0, 10, (m, 2))])
+    yh = np.hstack([y[:, 2:], rng.normal(0, 3, (m, 2))])
+    nb = Neighbours(
+        ids=np.arange(m),
+        y=y,
+        y_hat=yh,
+        radius=rng.uniform(0, 1, m),
+        uncertain=np.array([False, False, True, True]),
+    )
+    for _ in range(2):
+        dec = ctrl.decide(x, rng.normal(0, 1, 2), nb, 1 / 15)
+        for arr in (
+            dec.u,
+            dec.h,
+            dec.alpha,
+            dec.alpha_next,
+            dec.rho,
+            dec.rho_d,
+            dec.rho_theta,
+            dec.d,
+        ):
+            assert np.all(np.isfinite(arr))
+        assert np.all(dec.u >= dyn.u_min - 1e-7) and np.all(dec.u <= dyn.u_max + 1e-7)

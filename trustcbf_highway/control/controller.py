@@ -1,0 +1,404 @@
+"""``TrustCBFController`` — Algorithm 1 of the paper for one ego and any number of neighbours.
+
+Read beside Algorithm 1 ("Trust-based Multi-agent CBF"); one call of :meth:`decide` is one pass of
+its outer loop::
+
+    for j in V \\ i:                                          # vectorised over all m neighbours
+        predict a_j^i                    -> cbf.worst_case_rows      (Eq. (actual_motion))
+        compute ρ_θ, ρ_d                 -> LP (Eq. (LP)) + estimator (Eq. (rho_d), (rho_theta))
+        compute ρ                        -> estimator                 (Eq. (trust))
+    nominal input u_r                    -> given by the caller       (Eq. (CLF) or any nominal)
+    implement u_i from the CBF-QP        -> qp.solve_safe             (Eq. (CBF))
+    update α_ij                          -> rates.update_alpha        (Eq. (alpha_dot), Thm. 2)
+
+Modes
+-----
+``"trust"``  α_ij is a state, adapted with α̇ = f_α(ρ) (rate-tunable CBF, Theorem 1).
+``"fixed"``  α_ij = ``alpha`` for every neighbour (standard CBF); trust is still evaluated for
+             diagnostics when ``diagnose_fixed`` is set, but never changes α.
+``"none"``   the reference input is applied unfiltered (clipped to the input bounds); h is still
+             reported so that metrics compare like with like.
+
+Infeasibility never raises: the QP is solved, then a slack-relaxed QP, then the model's
+documented safe fallback (maximum braking for vehicles); the decision reports which one.
+
+Choices that depart from the paper's reference code (DESIGN §1):
+* the LP of Eq. (LP) maximises ``∂h_ij/∂x_i ẋ_i`` over u_i subject to the other barrier rows
+  (k ≠ j), the static rows and **input bounds** (without bounds it is often unbounded); if those
+  rows are infeasible, the bounds alone are used;
+* every QP/LP row is normalised by its norm (same feasible set, better conditioning).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from trustcbf_highway.config import ConfigBase, param
+from trustcbf_highway.control.barriers import QuadraticBarrier, StaticEval, pairwise_barrier
+from trustcbf_highway.control.cbf import static_rows, worst_case_rows
+from trustcbf_highway.control.estimators import PaperTrust, TrustContext, TrustEstimator
+from trustcbf_highway.control.qp import QPProblem, solve_lp_max, solve_safe
+from trustcbf_highway.control.rates import RateConfig, theorem2_lower_bound, update_alpha
+from trustcbf_highway.control.solvers import get_solver
+from trustcbf_highway.control.trust import TrustConfig
+from trustcbf_highway.errors import ConfigError
+from trustcbf_highway.vehicles.dynamics import Dynamics
+
+__all__ = ["ControllerConfig", "Neighbours", "Decision", "TrustCBFController"]
+
+_TINY = 1e-9
+
+
+@dataclass(frozen=True)
+class ControllerConfig(ConfigBase):
+    """Configuration of :class:`TrustCBFController` (all rates in 1/s)."""
+
+    mode: Literal["trust", "fixed", "none"] = param("trust", doc="trust | fixed | none")
+    alpha: float = param(0.8, gt=0.0, doc="initial (trust) or constant (fixed) α_ij [1/s]")
+    solver: str = param("daqp", choices=("daqp", "cvxpy"), doc="QP/LP backend")
+    kappa: float = param(1.0, gt=0.0, doc="κ of the high-order barrier h = ḣ0 + κ h0 [1/s]")
+    input_weight: tuple[float, ...] = param((), doc="diagonal QP cost weights on u (empty: ones)")
+    slack_weight: float = param(1e4, gt=0.0, doc="cost of the slack of the relaxed QP")
+    static_alpha: float = param(1.0, gt=0.0, doc="α of static barriers (road edges, lane end)")
+    trust_model: Literal["paper", "road"] = param("paper", doc="trust estimator: paper | road")
+    trust: TrustConfig = field(default_factory=TrustConfig)
+    rates: RateConfig = field(default_factory=RateConfig)
+    diagnose_fixed: bool = param(False, doc="evaluate trust (LPs) in fixed mode, for diagnostics")
+    theorem2_constants: tuple[float, float, float] = param(
+        (1.0, 1.0, 1.0), ge=0.0, doc="(L_ḣ, L_F, L_h) of Theorem 2, used if rates.theorem2"
+    )
+
+    def validate(self) -> None:
+        if self.input_weight and any(w <= 0 for w in self.input_weight):
+            raise ConfigError(
+                f"ControllerConfig.input_weight must be positive, got {self.input_weight}"
+            )
+        if self.rates.alpha_min > self.alpha or self.alpha > self.rates.alpha_max:
+            if self.mode == "trust":
+                raise ConfigError(
+                    f"ControllerConfig.alpha = {self.alpha} must lie in [rates.alpha_min, "
+                    f"rates.alpha_max] = [{self.rates.alpha_min}, {self.rates.alpha_max}]"
+                )
+
+
+@dataclass(frozen=True)
+class Neighbours:
+    """What the ego observes about m neighbours at one step (never their labels or controllers).
+
+    Attributes
+    ----------
+    ids : (m,) int ndarray
+        Stable identifiers (α_ij and estimator memory are keyed by them).
+    y : (m, n_j) ndarray
+        States: positions (m, 2) or positions and velocities (m, 4).
+    y_hat : (m, n_j) ndarray
+        Estimate of ẋ_j (velocities, or velocities and accelerations).
+    radius : (m,) ndarray
+        Radius b_j ≥ 0 of the uncertainty ball F̂_j.
+    uncertain : (n_j,) bool ndarray, optional
+        Components of ẋ_j the ball covers (default all).
+    n_hat : (m, n_j) ndarray, optional
+        Nominal motion direction of j (paper's n̂_j), if known.
+    accel : (m, 2) ndarray, optional
+        Measured acceleration of j.
+    accel_nominal : (m, 2) ndarray, optional
+        Indifferent-driver nominal acceleration (road-aware trust).
+    shape : QuadraticBarrier, optional
+        Barrier shape for this step (e.g. an ellipse in the current road frame); defaults to the
+        controller's.
+    extras : dict, optional
+        Passed to the trust estimator.
+    """
+
+    ids: np.ndarray
+    y: np.ndarray
+    y_hat: np.ndarray
+    radius: np.ndarray
+    uncertain: np.ndarray | None = None
+    n_hat: np.ndarray | None = None
+    accel: np.ndarray | None = None
+    accel_nominal: np.ndarray | None = None
+    shape: QuadraticBarrier | None = None
+    extras: dict | None = None
+
+    @classmethod
+    def empty(cls, n_j: int = 4) -> Neighbours:
+        return cls(np.zeros(0, int), np.zeros((0, n_j)), np.zeros((0, n_j)), np.zeros(0))
+
+    def __len__(self) -> int:
+        return len(self.ids)
+
+
+@dataclass(frozen=True)
+class Decision:
+    """Result of one controller step: input, reference and all per-neighbour diagnostics.
+
+    Per-neighbour arrays have shape (m,) and follow ``ids``; trust fields are NaN when not
+    evaluated (modes ``none`` and ``fixed``).
+    """
+
+    u: np.ndarray
+    u_ref: np.ndarray
+    mode: str
+    status: str
+    slack: float
+    solve_time_s: float
+    qp_time_s: float
+    ids: np.ndarray
+    h: np.ndarray
+    h0: np.ndarray
+    alpha: np.ndarray
+    alpha_next: np.ndarray
+    rho: np.ndarray
+    rho_d: np.ndarray
+    rho_theta: np.ndarray
+    d: np.ndarray
+    lp_infeasible: int = 0
+
+    @property
+    def fallback(self) -> bool:
+        return self.status == "fallback"
+
+    def neighbour_records(self) -> list[dict]:
+        """One dict per neighbour with id, h, α, ρ, ρ_d, ρ_θ, d (plain floats)."""
+        return [
+            {
+                "id": int(self.ids[k]),
+                "h": float(self.h[k]),
+                "h0": float(self.h0[k]),
+                "alpha": float(self.alpha[k]),
+                "rho": float(self.rho[k]),
+                "rho_d": float(self.rho_d[k]),
+                "rho_theta": float(self.rho_theta[k]),
+                "d": float(self.d[k]),
+            }
+            for k in range(len(self.ids))
+        ]
+
+
+class TrustCBFController:
+    """Algorithm 1 for one ego (see the module docstring).
+
+    Parameters
+    ----------
+    dynamics : Dynamics
+        The ego's control-affine abstraction (input bounds included).
+    shape : QuadraticBarrier
+        Default pairwise barrier shape (per-step shapes can come with :class:`Neighbours`).
+    config : ControllerConfig or mapping, optional
+    estimator : TrustEstimator, optional
+        Default: :class:`PaperTrust` for ``trust_model="paper"``, the road-aware estimator for
+        ``"road"``.
+    order : int, optional
+        Barrier order (default: the ego's relative degree).
+    """
+
+    def __init__(
+        self,
+        dynamics: Dynamics,
+        shape: QuadraticBarrier,
+        config: ControllerConfig | dict | None = None,
+        estimator: TrustEstimator | None = None,
+        order: int | None = None,
+    ):
+        if config is None:
+            config = ControllerConfig()
+        elif not isinstance(config, ControllerConfig):
+            config = ControllerConfig.from_dict(config)
+        self.config = config
+        self.dynamics = dynamics
+        self.shape = shape
+        self.order = dynamics.relative_degree if order is None else order
+        get_solver(config.solver)  # fail early on a missing backend
+        if estimator is None:
+            estimator = make_estimator(config)
+        self.estimator = estimator
+        k = dynamics.input_dim
+        w = np.asarray(config.input_weight or (1.0,) * k, dtype=float)
+        if w.shape != (k,):
+            raise ConfigError(
+                f"ControllerConfig.input_weight needs {k} entries for {type(dynamics).__name__}, "
+                f"got {len(config.input_weight)}"
+            )
+        self._W = np.diag(w)
+        self._alpha: dict[int, float] = {}
+        self.t = 0.0
+
+    # -- state ------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget all α_ij and estimator memory."""
+        self._alpha.clear()
+        self.estimator.reset()
+        self.t = 0.0
+
+    def alpha_of(self, ids: np.ndarray) -> np.ndarray:
+        """Current α_ij for the given neighbour ids (new neighbours start at ``config.alpha``)."""
+        a0 = self.config.alpha
+        return np.array([self._alpha.get(int(i), a0) for i in ids], dtype=float)
+
+    # -- Algorithm 1 --------------------------------------------------------------------------
+    def decide(
+        self,
+        x: np.ndarray,
+        u_ref: np.ndarray,
+        neighbours: Neighbours,
+        dt: float,
+        static: list[StaticEval] | None = None,
+        lb: np.ndarray | None = None,
+        ub: np.ndarray | None = None,
+    ) -> Decision:
+        """One control step: trust for every neighbour, the CBF-QP, then the α update.
+
+        Parameters
+        ----------
+        x : (n_i,) ndarray
+            Ego state.
+        u_ref : (k,) ndarray
+            Reference input u_r (Eq. (CLF) or any nominal controller).
+        neighbours : Neighbours
+            Observations of the m neighbours.
+        dt : float
+            Control step [s] (integration step of α̇).
+        static : list of StaticEval, optional
+            Static barriers (fixed α = ``static_alpha``, no trust).
+        lb, ub : (k,) ndarray, optional
+            Input bounds for this step (default: the model's), e.g. a ≥ −v/dt (no reversing).
+        """
+        t_start = time.perf_counter()
+        cfg = self.config
+        dyn = self.dynamics
+        x = np.asarray(x, dtype=float)
+        u_ref = np.asarray(u_ref, dtype=float)
+        lb = dyn.u_min if lb is None else np.maximum(np.asarray(lb, float), dyn.u_min)
+        ub = dyn.u_max if ub is None else np.minimum(np.asarray(ub, float), dyn.u_max)
+        ub = np.maximum(ub, lb)
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(u_ref))):
+            raise ConfigError("TrustCBFController.decide: x and u_ref must be finite")
+        m = len(neighbours)
+        ids = np.asarray(neighbours.ids, dtype=int)
+        shape = neighbours.shape or self.shape
+        if m:
+            bar = pairwise_barrier(shape, dyn, x, neighbours.y, order=self.order, kappa=cfg.kappa)
+            h, h0 = bar.h, bar.h0
+        else:
+            bar = None
+            h = h0 = np.zeros(0)
+        nan = np.full(m, np.nan)
+        alpha = self.alpha_of(ids) if cfg.mode == "trust" else np.full(m, cfg.alpha)
+
+        if cfg.mode == "none":
+            u = np.clip(u_ref, lb, ub)
+            self.t += dt
+            return Decision(
+                u=u, u_ref=u_ref, mode="none", status="none", slack=0.0,
+                solve_time_s=time.perf_counter() - t_start, qp_time_s=0.0, ids=ids, h=h, h0=h0,
+                alpha=nan, alpha_next=nan, rho=nan, rho_d=nan, rho_theta=nan, d=nan,
+            )  # fmt: skip
+
+        f_x, g_x = dyn.f(x), dyn.g(x)
+        A_rows = np.zeros((0, dyn.input_dim))
+        b_rows = np.zeros(0)
+        rows = None
+        if m:
+            rows = worst_case_rows(
+                bar, f_x, g_x, neighbours.y_hat, neighbours.radius, alpha, neighbours.uncertain
+            )
+            A_rows, b_rows = rows.A, rows.b
+        A_st = np.zeros((0, dyn.input_dim))
+        b_st = np.zeros(0)
+        if static:
+            parts = [static_rows(s, f_x, g_x, cfg.static_alpha) for s in static]
+            A_st = np.vstack([p[0] for p in parts])
+            b_st = np.concatenate([p[1] for p in parts])
+        A_all, b_all = _normalise_rows(np.vstack([A_rows, A_st]), np.concatenate([b_rows, b_st]))
+
+        H = 2.0 * self._W
+        fq = -2.0 * self._W @ u_ref
+        t_qp = time.perf_counter()
+        sol = solve_safe(
+            QPProblem(H=H, f=fq, A=A_all, b=b_all, lb=lb, ub=ub),
+            solver=cfg.solver,
+            slack_weight=cfg.slack_weight,
+            fallback_u=np.clip(dyn.safe_fallback(x), lb, ub),
+        )
+        qp_time = time.perf_counter() - t_qp
+
+        rho = rho_d = rho_theta = d = nan
+        alpha_next = alpha
+        lp_bad = 0
+        evaluate_trust = m and (cfg.mode == "trust" or cfg.diagnose_fixed)
+        if evaluate_trust:
+            lp_max, lp_bad = self._lp_max(rows, A_all[:m], b_all[:m], A_all[m:], b_all[m:], lb, ub)
+            # allowed half-space A ẋ_j ≥ b (Eq. (allowed_halfspace))
+            b_half = -alpha * h - lp_max
+            ctx = TrustContext(
+                ids=ids, dt=dt, t=self.t, h=h, A=bar.dh_dyj, b_half=b_half, a_j=rows.a_j,
+                y=np.asarray(neighbours.y, float), y_hat=np.asarray(neighbours.y_hat, float),
+                n_hat=neighbours.n_hat, accel=neighbours.accel,
+                accel_nominal=neighbours.accel_nominal, extras=neighbours.extras,
+            )  # fmt: skip
+            out = self.estimator.evaluate(ctx)
+            rho, rho_d, rho_theta, d = out.rho, out.rho_d, out.rho_theta, out.d
+            if cfg.mode == "trust":
+                lower = None
+                if cfg.rates.theorem2:
+                    L_hdot, L_F, L_h = cfg.theorem2_constants
+                    B = np.linalg.norm(neighbours.y_hat, axis=1) + neighbours.radius
+                    margin = rows.worst + alpha * h + lp_max  # d_j = ḣ_j + α_j h_j at best u
+                    lower = theorem2_lower_bound(margin, h, alpha, L_hdot, L_F, B, L_h)
+                alpha_next = np.asarray(
+                    update_alpha(alpha, rho, dt, cfg.rates, lower_bound=lower), dtype=float
+                )
+                for k, i in enumerate(ids):
+                    self._alpha[int(i)] = float(alpha_next[k])
+        self.t += dt
+        return Decision(
+            u=sol.u, u_ref=u_ref, mode=cfg.mode, status=sol.status, slack=float(sol.slack),
+            solve_time_s=time.perf_counter() - t_start, qp_time_s=qp_time, ids=ids, h=h, h0=h0,
+            alpha=alpha, alpha_next=np.asarray(alpha_next, float), rho=np.asarray(rho, float),
+            rho_d=np.asarray(rho_d, float), rho_theta=np.asarray(rho_theta, float),
+            d=np.asarray(d, float), lp_infeasible=lp_bad,
+        )  # fmt: skip
+
+    def _lp_max(self, rows, An, bn, A_st, b_st, lb, ub) -> tuple[np.ndarray, int]:
+        """max_u ∂h_ij/∂x_i ẋ_i s.t. rows k ≠ j, static rows, bounds — Eq. (LP), for every j.
+
+        ``An, bn`` and ``A_st, b_st`` are the normalised neighbour and static rows; the LP
+        objective uses the unnormalised L_g h_ij (``rows.A``) so that its value is in units of ḣ.
+        """
+        m = len(bn)
+        out = np.empty(m)
+        bad = 0
+        keep = np.ones(m, dtype=bool)
+        for j in range(m):
+            keep[j] = False
+            A_o = np.vstack([An[keep], A_st]) if len(A_st) else An[keep]
+            b_o = np.concatenate([bn[keep], b_st]) if len(b_st) else bn[keep]
+            keep[j] = True
+            value, _, status = solve_lp_max(rows.A[j], A_o, b_o, lb, ub, solver=self.config.solver)
+            bad += status != "optimal"
+            out[j] = rows.Lf[j] + value
+        return out, bad
+
+
+def _normalise_rows(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Scale each row of ``A u ≥ b`` to unit norm (same feasible set, better conditioning).
+
+    Rows with A ≈ 0 (the input cannot change ḣ) are left as ``0 ≥ b``: satisfied or not
+    whatever u is, so an honest infeasibility reaches the slack-relaxed QP."""
+    norm = np.linalg.norm(A, axis=1)
+    scale = np.where(norm > _TINY, norm, 1.0)
+    return A / scale[:, None], b / scale
+
+
+def make_estimator(config: ControllerConfig) -> TrustEstimator:
+    """The trust estimator named by ``config.trust_model``."""
+    if config.trust_model == "paper":
+        return PaperTrust(config.trust)
+    from trustcbf_highway.control.road_trust import RoadTrust
+
+    return RoadTrust(config)

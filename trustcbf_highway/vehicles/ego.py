@@ -1,0 +1,476 @@
+"""Controlled ego vehicles for highway-env, driven by :class:`TrustCBFController` (DESIGN §2).
+
+:class:`TrustCBFVehicle` overrides ``act`` so that Algorithm 1 runs at **every simulation step**
+(highway-env calls ``act()`` for every vehicle on every frame, before moving any of them, so all
+vehicles see the same snapshot). Each step it
+
+1. observes the other vehicles within ``sensing_range_m`` — positions and velocities only, never
+   their labels or controllers — and estimates their accelerations by finite differences
+   (:class:`~trustcbf_highway.control.estimation.MotionTracker`, uncertainty ball on the
+   acceleration of radius ``c_rel |â| + c_abs``);
+2. computes a reference input u_ref = (a, ω): IDM longitudinal control with the observed leader
+   (target speed ``target_speed_mps``) and highway-env's lane/route-following steering law
+   converted to ω;
+3. asks the controller for u on the :class:`KinematicBicycle` abstraction with a lane-aware
+   barrier — an ellipse in the road frame (merge: semi-axes 10 m along, 3 m across, so driving
+   side by side in adjacent lanes is safe) or aligned with each other car's heading
+   (intersection) — in high-order form h = ḣ0 + κ h0, plus static barriers (road edge; the end
+   of the merge lane as a stopping-distance barrier);
+4. maps u to highway-env's action: acceleration a and front-wheel angle
+   δ = atan(2 tan β), sin β = ωL/(2v), within highway-env's limits.
+
+At intersections the route follower owns the steering and the QP filters the acceleration only,
+with a ≥ −v/dt (never reversing) — drivers avoid crossing traffic by braking (DESIGN §2).
+
+The action passed to ``env.step`` is ignored by autonomous egos. For RL, set
+:attr:`TrustCBFVehicle.reference_action` (``{"acceleration": a, "steering": δ}``) and the ego uses it
+as u_ref instead of its own reference (the safety filter builds on this).
+
+:class:`IDMEgoVehicle` is highway-env's own IDM/MOBIL driver as an ego (controller ``"idm"``),
+reporting the same barrier diagnostics (h, gap, TTC) so metrics compare like with like.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+from highway_env.vehicle.behavior import IDMVehicle
+from highway_env.vehicle.controller import ControlledVehicle
+
+from trustcbf_highway.config import ConfigBase, check_keys, param
+from trustcbf_highway.control.barriers import (
+    EllipseBarrier,
+    HalfPlaneBarrier,
+    StoppingDistanceBarrier,
+    pairwise_barrier,
+)
+from trustcbf_highway.control.controller import ControllerConfig, Neighbours, TrustCBFController
+from trustcbf_highway.control.estimation import MotionTracker
+from trustcbf_highway.vehicles.dynamics import (
+    KinematicBicycle,
+    omega_from_steering,
+    steering_from_omega,
+)
+
+__all__ = ["EgoConfig", "TrustCBFVehicle", "IDMEgoVehicle", "make_ego_vehicle", "ego_settings"]
+
+Scenario = Literal["merge", "merge-main", "intersection"]
+
+#: Lanes of highway-env's merge road from which the ego still has to reach the main road.
+RAMP_LANES = {("j", "k", 0), ("k", "b", 0), ("b", "c", 2)}
+MERGE_END_X = 310.0  # [m] x of the Obstacle closing the merge lane
+
+
+@dataclass(frozen=True)
+class EgoConfig(ConfigBase):
+    """Settings of an ego vehicle (the ``"ego"`` entry of the env's ``controller_config``).
+
+    ``None`` means the scenario default (merge / intersection in brackets).
+    """
+
+    target_speed_mps: float | None = param(None, gt=0.0, doc="desired speed [m/s] (22 / 9)")
+    sensing_range_m: float = param(80.0, gt=0.0, doc="neighbours within this distance [m]")
+    semi_long_m: float | None = param(None, gt=0.0, doc="barrier ellipse along [m] (10 / 5.5)")
+    semi_lat_m: float | None = param(None, gt=0.0, doc="barrier ellipse across [m] (3 / 3.8)")
+    a_min_mps2: float = param(-6.0, lt=0.0, doc="acceleration lower bound [m/s²]")
+    a_max_mps2: float = param(4.0, gt=0.0, doc="acceleration upper bound [m/s²]")
+    omega_max_radps: float | None = param(None, gt=0.0, doc="turn-rate bound [rad/s] (0.3 / 1.5)")
+    c_rel: float = param(0.1, ge=0.0, doc="uncertainty ball: relative part of |â| [-]")
+    c_abs: float | None = param(
+        None, ge=0.0, doc="uncertainty ball: absolute part [m/s²] (0.2/0.5)"
+    )
+    lane_end_margin_m: float = param(2.0, ge=0.0, doc="stop this far before the merge-lane end [m]")
+    lane_end_brake_mps2: float = param(5.0, gt=0.0, doc="braking assumed by the lane-end barrier")
+    ignore_following: bool = param(True, doc="no barrier rows for cars behind in the same lane")
+
+
+def ego_settings(scenario: str, mapping: dict | None) -> tuple[ControllerConfig, EgoConfig]:
+    """Split an env's ``controller_config`` mapping into controller and ego settings."""
+    mapping = dict(mapping or {})
+    ego_map = mapping.pop("ego", {}) or {}
+    ego = EgoConfig.from_dict(ego_map)
+    defaults: dict[str, Any] = {"input_weight": (1.0, 100.0)}
+    if scenario == "intersection":
+        defaults["input_weight"] = (1.0, 1.0)
+    check_keys(mapping, {f[0] for f in ControllerConfig.describe()} | {"ego"}, "controller_config")
+    ctrl = ControllerConfig.from_dict({**defaults, **mapping})
+    return ctrl, ego
+
+
+def _scenario_default(value, merge, intersection, scenario):
+    if value is not None:
+        return value
+    return intersection if scenario == "intersection" else merge
+
+
+class _EgoMixin:
+    """Observation, barrier geometry and diagnostics shared by the trust and IDM egos."""
+
+    label = "ego"
+    vid: int
+    scenario: str
+    ego_config: EgoConfig
+    sim_dt: float
+
+    def _setup(self, scenario: str, ego_config: EgoConfig, dt: float) -> None:
+        self.scenario = scenario
+        self.ego_config = ego_config
+        self.sim_dt = float(dt)
+        sc = scenario
+        self.semi_long = _scenario_default(ego_config.semi_long_m, 10.0, 5.5, sc)
+        self.semi_lat = _scenario_default(ego_config.semi_lat_m, 3.0, 3.8, sc)
+        self.c_abs = _scenario_default(ego_config.c_abs, 0.2, 0.5, sc)
+        self.tracker = MotionTracker(kind="double", c_rel=ego_config.c_rel, c_abs=self.c_abs)
+        self.last_info: dict[str, Any] = {}
+        self.goal_reached = False
+        self.time = 0.0
+
+    # -- observation ------------------------------------------------------------------------
+    def _observed(self) -> list:
+        rng = self.ego_config.sensing_range_m
+        out = []
+        for v in self.road.vehicles:
+            if v is self:
+                continue
+            if np.linalg.norm(v.position - self.position) <= rng:
+                out.append(v)
+        out.sort(key=lambda v: getattr(v, "vid", id(v)))
+        return out
+
+    def _frame_heading(self) -> float:
+        lane = self.road.network.get_lane(self.lane_index)
+        s, _ = lane.local_coordinates(self.position)
+        return float(lane.heading_at(s))
+
+    def _shape(self, others: list) -> EllipseBarrier:
+        if self.scenario == "intersection":
+            heading = np.array([v.heading for v in others]) if others else 0.0
+        else:
+            heading = self._frame_heading()
+        return EllipseBarrier(self.semi_long, self.semi_lat, heading)
+
+    def _relevant(self, others: list) -> list:
+        """Drop cars directly behind in the same lane/direction (the ego cannot act on them)."""
+        if not self.ego_config.ignore_following:
+            return others
+        keep = []
+        c, s = np.cos(self.heading), np.sin(self.heading)
+        for v in others:
+            r = v.position - self.position
+            along, across = r[0] * c + r[1] * s, -r[0] * s + r[1] * c
+            same_dir = np.cos(v.heading - self.heading) > 0.7
+            if along < 0 and abs(across) < 2.0 and same_dir:
+                continue
+            keep.append(v)
+        return keep
+
+    def state_vector(self) -> np.ndarray:
+        return np.array([self.position[0], self.position[1], self.heading, self.speed], float)
+
+    # -- diagnostics --------------------------------------------------------------------------
+    def _pair_geometry(self, others: list) -> tuple[np.ndarray, np.ndarray]:
+        """gap [m] (rectangle separation in the ego frame) and TTC [s] per neighbour."""
+        if not others:
+            return np.zeros(0), np.zeros(0)
+        P = np.array([v.position for v in others])
+        V = np.array([v.velocity for v in others])
+        r = P - self.position
+        c, s = np.cos(self.heading), np.sin(self.heading)
+        along = np.abs(r[:, 0] * c + r[:, 1] * s)
+        across = np.abs(-r[:, 0] * s + r[:, 1] * c)
+        gap = np.maximum(along - self.LENGTH, across - self.WIDTH)
+        dist = np.maximum(np.linalg.norm(r, axis=1), 1e-9)
+        closing = -np.einsum("mi,mi->m", r, V - self.velocity) / dist
+        with np.errstate(divide="ignore"):
+            ttc = np.where((closing > 1e-6) & (gap > 0), np.maximum(gap, 0.0) / closing, np.inf)
+        ttc = np.where(gap <= 0, 0.0, ttc)
+        return gap, ttc
+
+    def _neighbour_records(self, others, h, extra=None) -> list[dict]:
+        gap, ttc = self._pair_geometry(others)
+        recs = []
+        for k, v in enumerate(others):
+            rec = {
+                "id": int(getattr(v, "vid", -1)),
+                "label": str(getattr(v, "label", "unknown")),
+                "h": float(h[k]) if len(h) else float("nan"),
+                "alpha": float("nan"),
+                "rho": float("nan"),
+                "rho_d": float("nan"),
+                "rho_theta": float("nan"),
+                "d": float("nan"),
+                "gap_m": float(gap[k]),
+                "ttc_s": float(ttc[k]),
+                "acting": bool(getattr(v, "acting", False)),
+            }
+            if extra is not None and k in extra:
+                rec.update(extra[k])
+            recs.append(rec)
+        return recs
+
+    def step_info(self) -> dict:
+        """Per-ego part of ``info["trustcbf"]`` (docs/contracts.md) for the last frame."""
+        return dict(self.last_info)
+
+
+class TrustCBFVehicle(_EgoMixin, ControlledVehicle):
+    """highway-env vehicle driven by the trust-based CBF-QP at every simulation step."""
+
+    def __init__(
+        self,
+        road,
+        position,
+        heading: float = 0.0,
+        speed: float = 0.0,
+        target_lane_index=None,
+        target_speed: float | None = None,
+        route=None,
+        *,
+        scenario: Scenario = "merge",
+        controller_config: ControllerConfig | None = None,
+        ego_config: EgoConfig | None = None,
+        dt: float = 1.0 / 15.0,
+    ):
+        super().__init__(road, position, heading, speed, target_lane_index, target_speed, route)
+        ego_config = ego_config or EgoConfig()
+        self._setup(scenario, ego_config, dt)
+        self.target_speed = _scenario_default(ego_config.target_speed_mps, 22.0, 9.0, scenario)
+        omega_max = _scenario_default(ego_config.omega_max_radps, 0.3, 1.5, scenario)
+        self.dynamics = KinematicBicycle(
+            a_min=ego_config.a_min_mps2, a_max=ego_config.a_max_mps2, omega_max=omega_max,
+            length=self.LENGTH,
+        )  # fmt: skip
+        self.controller = TrustCBFController(
+            self.dynamics, EllipseBarrier(self.semi_long, self.semi_lat), controller_config
+        )
+        self.reference_action: dict | None = None
+        self.last_decision = None
+
+    @property
+    def controller_mode(self) -> str:
+        return self.controller.config.mode
+
+    # -- reference input ----------------------------------------------------------------------
+    def _target_lane(self) -> tuple:
+        if self.scenario == "merge" and self.lane_index in RAMP_LANES:
+            if self.lane_index == ("b", "c", 2):
+                return ("b", "c", 1)
+        return self.target_lane_index
+
+    def reference_input(self) -> np.ndarray:
+        """u_ref = (a, ω): IDM with the observed leader + lane/route-following steering."""
+        if self.reference_action is not None:
+            a = float(self.reference_action.get("acceleration", 0.0))
+            delta = float(self.reference_action.get("steering", 0.0))
+            return np.array([a, float(omega_from_steering(delta, self.speed, self.LENGTH))])
+        self.follow_road()
+        self.target_lane_index = self._target_lane()
+        delta = self.steering_control(self.target_lane_index)
+        front, _ = self.road.neighbour_vehicles(self, self.lane_index)
+        a = IDMVehicle.acceleration(_IDM_REFERENCE, self, front_vehicle=front)
+        if self.lane_index != self.target_lane_index:
+            front_t, _ = self.road.neighbour_vehicles(self, self.target_lane_index)
+            a = min(a, IDMVehicle.acceleration(_IDM_REFERENCE, self, front_vehicle=front_t))
+        a = float(np.clip(a, self.dynamics.a_min, self.dynamics.a_max))
+        return np.array([a, float(omega_from_steering(delta, self.speed, self.LENGTH))])
+
+    def _static_barriers(self, x: np.ndarray) -> list:
+        if self.scenario not in ("merge", "merge-main"):
+            return []
+        kappa = self.controller.config.kappa
+        out = [HalfPlaneBarrier((0.0, 1.0), -1.0, kappa=kappa).evaluate(self.dynamics, x)]
+        if self.lane_index in RAMP_LANES:
+            cfg = self.ego_config
+            end = StoppingDistanceBarrier(
+                (1.0, 0.0), s_end=MERGE_END_X - 5.0, b_max=cfg.lane_end_brake_mps2,
+                margin=cfg.lane_end_margin_m,
+            )  # fmt: skip
+            out.append(end.evaluate(self.dynamics, x))
+        return out
+
+    # -- Algorithm 1 at every simulation step -------------------------------------------------
+    def act(self, action: dict | str | None = None) -> None:
+        if self.crashed:
+            self.action = {"steering": 0.0, "acceleration": 0.0}
+            self.last_info = self._info_dict(None, [], np.zeros(0), {}, 0.0)
+            return
+        t0 = time.perf_counter()
+        u_ref = self.reference_input()
+        others_all = self._observed()
+        dt = self.sim_dt
+        x = self.state_vector()
+        others = self._relevant(others_all)
+        ids = np.array([getattr(v, "vid", k) for k, v in enumerate(others)], dtype=int)
+        if others:
+            P = np.array([v.position for v in others])
+            V = np.array([v.velocity for v in others])
+        else:
+            P = np.zeros((0, 2))
+            V = np.zeros((0, 2))
+        est = self.tracker.update(ids, P, V, dt)
+        nb = Neighbours(
+            ids=ids, y=est.y, y_hat=est.y_hat, radius=est.radius, uncertain=est.uncertain,
+            accel=est.accel, shape=self._shape(others),
+        )  # fmt: skip
+        lb = self.dynamics.u_min.copy()
+        ub = self.dynamics.u_max.copy()
+        lb[0] = max(lb[0], -self.speed / dt)  # never command reversing
+        if self.scenario == "intersection":
+            lb[1] = ub[1] = float(np.clip(u_ref[1], lb[1], ub[1]))  # route follower steers
+        dec = self.controller.decide(
+            x, u_ref, nb, dt, static=self._static_barriers(x), lb=lb, ub=ub
+        )
+        self.last_decision = dec
+        a, omega = float(dec.u[0]), float(dec.u[1])
+        delta = float(steering_from_omega(omega, self.speed, self.LENGTH))
+        delta = float(np.clip(delta, -self.MAX_STEERING_ANGLE, self.MAX_STEERING_ANGLE))
+        self.action = {"steering": delta, "acceleration": a}
+        extra = {k: r for k, r in enumerate(dec.neighbour_records())}
+        # diagnostics for all observed cars (the ignored followers get h from the same barrier)
+        rel_ids = {int(i): k for k, i in enumerate(ids)}
+        h_all, merged = self._diagnostic_h(others_all), {}
+        for k, v in enumerate(others_all):
+            j = rel_ids.get(int(getattr(v, "vid", -1)))
+            if j is not None:
+                rec = dict(extra[j])
+                rec.pop("id", None)
+                rec.pop("h0", None)
+                merged[k] = rec
+        self.last_info = self._info_dict(dec, others_all, h_all, merged, time.perf_counter() - t0)
+        self.time += dt
+
+    def _diagnostic_h(self, others: list) -> np.ndarray:
+        if not others:
+            return np.zeros(0)
+        y = np.array([[*v.position, *v.velocity] for v in others])
+        bar = pairwise_barrier(self._shape(others), self.dynamics, self.state_vector(), y,
+                               kappa=self.controller.config.kappa)  # fmt: skip
+        return bar.h
+
+    def _info_dict(self, dec, others, h, extra, elapsed) -> dict:
+        return {
+            "u": [float(self.action["acceleration"]),
+                  float(omega_from_steering(self.action["steering"], self.speed, self.LENGTH))],
+            "u_ref": [float(v) for v in dec.u_ref] if dec is not None else [0.0, 0.0],
+            "qp_status": dec.status if dec is not None else "none",
+            "solve_time_us": float(elapsed * 1e6),
+            "fallback": bool(dec.fallback) if dec is not None else False,
+            "slack": float(dec.slack) if dec is not None else 0.0,
+            "neighbours": self._neighbour_records(others, h, extra),
+        }  # fmt: skip
+
+    def predict_trajectory_constant_speed(self, times):  # keeps RegulatedRoad cheap (DESIGN §6)
+        return ControlledVehicle.predict_trajectory_constant_speed(self, times)
+
+
+class _IDMReference:
+    """IDM parameters used for the ego's reference (highway-env's defaults, fixed δ = 4)."""
+
+    COMFORT_ACC_MAX = IDMVehicle.COMFORT_ACC_MAX
+    COMFORT_ACC_MIN = IDMVehicle.COMFORT_ACC_MIN
+    DISTANCE_WANTED = IDMVehicle.DISTANCE_WANTED
+    TIME_WANTED = IDMVehicle.TIME_WANTED
+    DELTA = IDMVehicle.DELTA
+    desired_gap = IDMVehicle.desired_gap
+
+
+_IDM_REFERENCE = _IDMReference()
+
+
+class IDMEgoVehicle(_EgoMixin, IDMVehicle):
+    """highway-env's IDM/MOBIL driver as an ego (controller ``"idm"``), with the same diagnostics."""
+
+    def __init__(self, road, position, heading=0.0, speed=0.0, target_lane_index=None,
+                 target_speed=None, route=None, *, scenario: Scenario = "merge",
+                 ego_config: EgoConfig | None = None, dt: float = 1.0 / 15.0):  # fmt: skip
+        super().__init__(road, position, heading, speed, target_lane_index, target_speed, route)
+        ego_config = ego_config or EgoConfig()
+        self._setup(scenario, ego_config, dt)
+        self.target_speed = _scenario_default(ego_config.target_speed_mps, 22.0, 9.0, scenario)
+        self.DELTA = 4.0
+        self.dynamics = KinematicBicycle(length=self.LENGTH)
+        self.controller_mode = "idm"
+
+    def randomize_behavior(self):  # deterministic ego
+        pass
+
+    def act(self, action: dict | str | None = None) -> None:
+        t0 = time.perf_counter()
+        if self.scenario == "merge" and self.lane_index == ("b", "c", 2):
+            self.target_lane_index = ("b", "c", 1)
+        IDMVehicle.act(self)
+        others = self._observed()
+        h = np.zeros(0)
+        if others:
+            y = np.array([[*v.position, *v.velocity] for v in others])
+            h = pairwise_barrier(self._shape(others), self.dynamics, self.state_vector(), y).h
+        a = float(self.action.get("acceleration", 0.0))
+        omega = float(
+            omega_from_steering(self.action.get("steering", 0.0), self.speed, self.LENGTH)
+        )
+        self.last_info = {
+            "u": [a, omega], "u_ref": [a, omega], "qp_status": "none",
+            "solve_time_us": float((time.perf_counter() - t0) * 1e6), "fallback": False,
+            "slack": 0.0, "neighbours": self._neighbour_records(others, h),
+        }  # fmt: skip
+        self.time += self.sim_dt
+
+
+def make_ego_vehicle(
+    road,
+    lane_index,
+    longitudinal: float,
+    speed: float,
+    *,
+    route=None,
+    scenario: Scenario,
+    config,
+    rng=None,
+    dt: float | None = None,
+):
+    """Create the ego for an env: :class:`IDMEgoVehicle` for controller ``"idm"``, else a
+    :class:`TrustCBFVehicle` in mode ``config.controller``.
+
+    Parameters
+    ----------
+    road : highway_env Road
+    lane_index : tuple
+        Start lane.
+    longitudinal : float
+        Start position along that lane [m].
+    speed : float
+        Initial speed [m/s].
+    route : list of lane indices, optional
+    scenario : {"merge", "merge-main", "intersection"}
+    config : ScenarioConfig
+        Reads ``controller``, ``alpha``, ``solver``, ``trust_model``, ``controller_config`` and,
+        if present, ``simulation_frequency``.
+    rng : numpy Generator, optional
+        Unused by the ego (deterministic), accepted for symmetry with traffic factories.
+    dt : float, optional
+        Simulation step [s] (default 1/15 s, highway-env's 15 Hz).
+    """
+    del rng
+    if dt is None:
+        freq = getattr(config, "simulation_frequency", None) or 15
+        dt = 1.0 / float(freq)
+    lane = road.network.get_lane(lane_index)
+    position = lane.position(longitudinal, 0.0)
+    heading = lane.heading_at(longitudinal)
+    ctrl_map = dict(getattr(config, "controller_config", None) or {})
+    ctrl, ego_cfg = ego_settings(scenario, ctrl_map)
+    controller = getattr(config, "controller", "trust")
+    if controller == "idm":
+        return IDMEgoVehicle(road, position, heading, speed, lane_index, None, route,
+                             scenario=scenario, ego_config=ego_cfg, dt=dt)  # fmt: skip
+    ctrl = ctrl.replace(
+        mode=controller,
+        alpha=float(getattr(config, "alpha", ctrl.alpha)),
+        solver=getattr(config, "solver", ctrl.solver),
+        trust_model=getattr(config, "trust_model", ctrl.trust_model),
+    )
+    return TrustCBFVehicle(road, position, heading, speed, lane_index, None, route,
+                           scenario=scenario, controller_config=ctrl, ego_config=ego_cfg, dt=dt)  # fmt: skip
