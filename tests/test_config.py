@@ -124,3 +124,15 @@ def test_version():
     import trustcbf_highway
 
     assert trustcbf_highway.__version__.count(".") >= 2
+
+
+def test_fixed_length_tuple_fields():
+    @dataclass(frozen=True)
+    class T(ConfigBase):
+        pair: tuple[float, int] = (1.0, 2)
+
+    assert T(pair=[3, 4]).pair == (3.0, 4)
+    with pytest.raises(ConfigError, match=r"T.pair must have 2 elements, got 3"):
+        T(pair=(1, 2, 3))
+    with pytest.raises(ConfigError, match=r"T.pair\[1\] must be an integer"):
+        T(pair=(1.0, "x"))
