@@ -1,0 +1,535 @@
+"""Quadratic and linear programs of the CBF controller.
+
+Every program here uses the CBF convention of one-sided rows ``A u >= b`` plus simple bounds
+``lb <= u <= ub`` on the input ``u`` (e.g. ``u = (acceleration [m/s^2], steering [rad])``).
+
+* :func:`solve_qp` solves a :class:`QPProblem` once and reports infeasibility in the status.
+* :func:`solve_safe` is the controller's entry point: QP, then a slack-relaxed QP, then a
+  fallback input; it never raises for numerical trouble.
+* :func:`solve_lp_max` maximises ``c . u`` over the same kind of polytope (the LP of the paper
+  that bounds what a neighbour can achieve); it is called once per neighbour per control step and
+  is tuned for speed.
+
+Backends are looked up by name in :mod:`trustcbf_highway.control.solvers` (``"daqp"`` by default,
+``"cvxpy"`` as a slow reference).
+
+Example
+-------
+>>> import numpy as np
+>>> p = QPProblem(H=np.eye(2), f=np.zeros(2), A=np.array([[1.0, 1.0]]), b=np.array([1.0]),
+...               lb=-np.ones(2), ub=np.ones(2))
+>>> sol = solve_safe(p)
+>>> sol.status, np.round(sol.u, 6).tolist()
+('optimal', [0.5, 0.5])
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from trustcbf_highway.control.solvers import get_solver
+from trustcbf_highway.errors import SolverError
+
+__all__ = [
+    "ProblemError",
+    "QPProblem",
+    "QPSolution",
+    "STATUSES",
+    "solve_qp",
+    "solve_safe",
+    "solve_lp_max",
+]
+
+#: Possible values of :attr:`QPSolution.status`.
+STATUSES = ("optimal", "relaxed", "infeasible", "unbounded", "error", "fallback")
+
+_NAN = math.nan
+_INF = math.inf
+_perf_counter = time.perf_counter
+# Relative tolerance on |H - H^T| (scaled by the diagonal) before H counts as asymmetric.
+_SYM_RTOL = 1e-9
+
+
+class ProblemError(SolverError, ValueError):
+    """A QP/LP is malformed (shape, dtype, asymmetric H, bad option); the message names it."""
+
+
+# -- array validation ---------------------------------------------------------------------------
+def _vector(x: Any, name: str, n: int | None = None, *, scalar_ok: bool = False) -> np.ndarray:
+    """``x`` as a C-contiguous float64 vector of length ``n`` (scalars broadcast if allowed)."""
+    try:
+        arr = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ProblemError(f"{name} must be an array of numbers, got {x!r}") from exc
+    if not arr.flags.c_contiguous:
+        arr = np.ascontiguousarray(arr)
+    if arr.ndim != 1:
+        if arr.ndim == 0 and scalar_ok and n is not None:
+            return np.full(n, float(arr))
+        want = f"shape ({n},)" if n is not None else "a 1-D array"
+        raise ProblemError(f"{name} must have {want}, got shape {arr.shape}")
+    if n is not None and arr.shape[0] != n:
+        raise ProblemError(f"{name} must have shape ({n},), got shape {arr.shape}")
+    return arr
+
+
+def _matrix(x: Any, name: str, rows: int | None, cols: int) -> np.ndarray:
+    """``x`` as a C-contiguous float64 matrix of shape ``(rows, cols)`` (rows free if None)."""
+    try:
+        arr = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ProblemError(f"{name} must be an array of numbers, got {x!r}") from exc
+    if not arr.flags.c_contiguous:
+        arr = np.ascontiguousarray(arr)
+    want = f"({'m' if rows is None else rows}, {cols})"
+    if arr.ndim != 2 or arr.shape[1] != cols or (rows is not None and arr.shape[0] != rows):
+        raise ProblemError(f"{name} must have shape {want}, got shape {arr.shape}")
+    return arr
+
+
+def _is_symmetric(H: np.ndarray) -> bool:
+    """True if ``|H_ij - H_ji| <= rtol (1 + |H_ii| + |H_jj|)`` for all i, j (NaN passes)."""
+    n = H.shape[0]
+    if n <= 4:  # a Python loop beats numpy for the controller's 2x2 and 3x3 matrices
+        for i in range(n):
+            for j in range(i + 1, n):
+                hij, hji = H.item(i, j), H.item(j, i)
+                if hij == hji:
+                    continue
+                gap = abs(hij - hji)
+                if gap > _SYM_RTOL * (1.0 + abs(H.item(i, i)) + abs(H.item(j, j))):
+                    return False
+        return True
+    d = np.abs(np.diag(H))
+    return not bool((np.abs(H - H.T) > _SYM_RTOL * (1.0 + d[:, None] + d[None, :])).any())
+
+
+# -- problem and solution -----------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class QPProblem:
+    """``min_u 0.5 u'Hu + f'u  s.t.  A u >= b,  lb <= u <= ub`` (validated on construction).
+
+    Parameters
+    ----------
+    H : array_like, shape (n, n)
+        Symmetric positive (semi-)definite cost matrix.
+    f : array_like, shape (n,)
+        Linear cost.
+    A : array_like, shape (m, n), optional
+        Constraint rows, one CBF condition per row; default: no rows (m = 0).
+    b : array_like, shape (m,), optional
+        Row lower bounds, ``A u >= b``; ``-inf`` disables a row. Required iff ``A`` has rows.
+    lb, ub : array_like, shape (n,) or float, optional
+        Simple input bounds (a scalar applies to every input); default ``-inf`` / ``+inf``.
+
+    Notes
+    -----
+    Arrays are converted to C-contiguous float64 (no copy when they already are). They are not
+    copied otherwise, so do not modify them after construction. NaN and inf values are accepted
+    here (a QP built from a broken state must still reach :func:`solve_safe`, which falls back);
+    only shapes, dtypes and the symmetry of ``H`` are checked. ``lb > ub`` is allowed and makes
+    the problem infeasible.
+
+    Raises
+    ------
+    ProblemError
+        If a shape does not match, a value is not numeric or ``H`` is not symmetric.
+    """
+
+    H: np.ndarray
+    f: np.ndarray
+    A: np.ndarray | None = None
+    b: np.ndarray | None = None
+    lb: np.ndarray | float | None = None
+    ub: np.ndarray | float | None = None
+
+    def __post_init__(self) -> None:
+        f = _vector(self.f, "f")
+        n = f.shape[0]
+        if n == 0:
+            raise ProblemError("f must have at least one element, got shape (0,)")
+        H = _matrix(self.H, "H", n, n)
+        if not _is_symmetric(H):
+            gap = float(np.nanmax(np.abs(H - H.T)))
+            raise ProblemError(
+                f"H must be symmetric, got max |H - H^T| = {gap:.3g} "
+                f"(allowed: {_SYM_RTOL:g} relative to the diagonal)"
+            )
+        if self.A is None:
+            if self.b is not None and np.size(self.b) != 0:
+                raise ProblemError(f"b must be empty when A is None, got {self.b!r}")
+            A = np.zeros((0, n))
+            b = np.zeros(0)
+        else:
+            A = _matrix(self.A, "A", None, n)
+            if self.b is None:
+                raise ProblemError(f"b is required when A is given (A has shape {A.shape})")
+            b = _vector(self.b, "b", A.shape[0])
+        lb = _vector(-_INF if self.lb is None else self.lb, "lb", n, scalar_ok=True)
+        ub = _vector(_INF if self.ub is None else self.ub, "ub", n, scalar_ok=True)
+        setattr_ = object.__setattr__
+        setattr_(self, "H", H)
+        setattr_(self, "f", f)
+        setattr_(self, "A", A)
+        setattr_(self, "b", b)
+        setattr_(self, "lb", lb)
+        setattr_(self, "ub", ub)
+
+    @property
+    def n(self) -> int:
+        """Number of inputs."""
+        return self.f.shape[0]
+
+    @property
+    def m(self) -> int:
+        """Number of rows of ``A``."""
+        return self.b.shape[0]
+
+    def objective(self, u: Any) -> float:
+        """``0.5 u'Hu + f'u`` at ``u`` (array_like, shape (n,))."""
+        u = np.asarray(u, dtype=np.float64)
+        return float(0.5 * u.dot(self.H.dot(u)) + self.f.dot(u))
+
+    def constraint_violation(self, u: Any) -> float:
+        """Largest violation of ``A u >= b`` and ``lb <= u <= ub`` at ``u`` (0 if feasible).
+
+        Parameters
+        ----------
+        u : array_like, shape (n,)
+
+        Returns
+        -------
+        float
+            ``max(0, max(b - A u), max(lb - u), max(u - ub))``; NaN if ``u`` or the data
+            contain NaN (so a NaN never counts as feasible).
+        """
+        u = np.asarray(u, dtype=np.float64)
+        with np.errstate(invalid="ignore"):
+            gaps = np.concatenate((self.lb - u, u - self.ub, self.b - self.A.dot(u)))
+        worst = float(np.max(gaps))  # np.max propagates NaN
+        return worst if math.isnan(worst) else max(worst, 0.0)
+
+    def is_finite(self) -> bool:
+        """True if ``H``, ``f``, ``A`` are finite and ``b``, ``lb``, ``ub`` are usable.
+
+        Usable means no NaN and no impossible infinity: ``b`` and ``lb`` may be ``-inf`` (no
+        constraint) but not ``+inf``, ``ub`` may be ``+inf`` but not ``-inf``.
+        """
+        return bool(
+            np.isfinite(self.H).all()
+            and np.isfinite(self.f).all()
+            and np.isfinite(self.A).all()
+            and (self.b < _INF).all()
+            and (self.lb < _INF).all()
+            and (self.ub > -_INF).all()
+        )
+
+
+@dataclass(eq=False, slots=True)
+class QPSolution:
+    """Result of :func:`solve_qp` / :func:`solve_safe`.
+
+    Attributes
+    ----------
+    u : ndarray, shape (n,)
+        Input to apply; NaN for ``"infeasible"``, ``"unbounded"`` and ``"error"``.
+    status : str
+        ``"optimal"`` (the QP was solved), ``"relaxed"`` (solved with a slack on the rows,
+        ``slack > 0``), ``"infeasible"``, ``"unbounded"``, ``"error"`` (numerical trouble or
+        non-finite data; see ``message``) or ``"fallback"`` (``u`` is the caller's fallback input
+        clipped to the bounds).
+    slack : float
+        Slack added to every row in the relaxed QP (``A u + slack >= b``), 0 if none.
+    iterations : int
+        Solver iterations, summed over all attempts.
+    solve_time_s : float
+        Wall time of the backend calls [s] (``time.perf_counter``), summed over all attempts.
+    solver : str
+        Backend name.
+    objective : float
+        ``0.5 u'Hu + f'u`` of the original problem at ``u`` (excludes the slack penalty).
+    message : str
+        Empty, or what went wrong in the last failed attempt.
+    """
+
+    u: np.ndarray
+    status: str
+    slack: float = 0.0
+    iterations: int = 0
+    solve_time_s: float = 0.0
+    solver: str = ""
+    objective: float = _NAN
+    message: str = ""
+
+    def is_optimal(self) -> bool:
+        """True if the QP itself (no slack, no fallback) was solved to optimality."""
+        return self.status == "optimal"
+
+    def primal_residual(self, problem: QPProblem) -> float:
+        """Largest constraint violation of :attr:`u` in ``problem`` (NaN if ``u`` has NaN)."""
+        return problem.constraint_violation(self.u)
+
+    def is_feasible(self, problem: QPProblem, eps: float = 1e-6) -> bool:
+        """True if :attr:`u` satisfies every row and bound of ``problem`` up to ``eps``."""
+        return self.primal_residual(problem) <= eps
+
+
+# -- solving ------------------------------------------------------------------------------------
+def _call(fn: Any, H: Any, f: Any, A: Any, b: Any, lb: Any, ub: Any) -> tuple[Any, ...]:
+    """Run a backend, turning exceptions into status ``"error"``; append the wall time [s]."""
+    t0 = _perf_counter()
+    try:
+        u, status, iterations, objective, message = fn(H, f, A, b, lb, ub)
+    except Exception as exc:  # a backend must not take the controller down
+        u, status, iterations, objective = None, "error", 0, _NAN
+        message = f"{type(exc).__name__}: {exc}"
+    dt = _perf_counter() - t0
+    if status == "optimal" and not math.isfinite(objective):
+        status, message = "error", "solver returned a non-finite solution"
+    return u, status, iterations, objective, message, dt
+
+
+def _check_problem(problem: Any) -> None:
+    if not isinstance(problem, QPProblem):
+        raise ProblemError(f"problem must be a QPProblem, got {type(problem).__name__}")
+
+
+def solve_qp(problem: QPProblem, solver: str = "daqp") -> QPSolution:
+    """Solve ``problem`` once, without slack.
+
+    Parameters
+    ----------
+    problem : QPProblem
+    solver : str, optional
+        Backend name (see :func:`~trustcbf_highway.control.solvers.available_solvers`).
+
+    Returns
+    -------
+    QPSolution
+        Status ``"optimal"``, ``"infeasible"``, ``"unbounded"`` or ``"error"`` (including
+        non-finite data); never raises for these.
+
+    Raises
+    ------
+    SolverNotFoundError
+        If ``solver`` is unknown or not installed.
+    ProblemError
+        If ``problem`` is not a :class:`QPProblem`.
+    """
+    fn = get_solver(solver)
+    _check_problem(problem)
+    p = problem
+    u, status, iterations, objective, message, dt = _call(fn, p.H, p.f, p.A, p.b, p.lb, p.ub)
+    if status != "optimal":
+        u, objective = np.full(p.f.shape[0], _NAN), _NAN
+    name = solver.strip().lower()
+    return QPSolution(u, status, 0.0, iterations, dt, name, objective, message)
+
+
+def _relaxed(problem: QPProblem, slack_weight: float) -> tuple[np.ndarray, ...]:
+    """Data of ``min 0.5 u'Hu + f'u + w s^2  s.t.  A u + s >= b, lb <= u <= ub, s >= 0``."""
+    p = problem
+    n, m = p.n, p.m
+    H = np.zeros((n + 1, n + 1))
+    H[:n, :n] = p.H
+    H[n, n] = 2.0 * slack_weight
+    f = np.zeros(n + 1)
+    f[:n] = p.f
+    A = np.ones((m, n + 1))
+    A[:, :n] = p.A
+    lb = np.zeros(n + 1)
+    lb[:n] = p.lb
+    ub = np.full(n + 1, _INF)
+    ub[:n] = p.ub
+    return H, f, A, p.b, lb, ub
+
+
+def _project_to_box(u: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.ndarray:
+    """Clip ``u`` to ``[lb, ub]``, ignoring NaN bounds and replacing NaN inputs by 0.
+
+    With ``lb > ub`` the upper bound wins (as :func:`numpy.clip`).
+    """
+    u = np.where(np.isnan(u), 0.0, u)
+    u = np.maximum(u, np.where(np.isnan(lb), -_INF, lb))
+    return np.minimum(u, np.where(np.isnan(ub), _INF, ub))
+
+
+def solve_safe(
+    problem: QPProblem,
+    solver: str = "daqp",
+    slack_weight: float = 1e4,
+    fallback_u: Any = None,
+) -> QPSolution:
+    """Solve the controller's QP with graceful degradation; never raises for numerical trouble.
+
+    1. The plain QP (status ``"optimal"``).
+    2. If that fails (infeasible, or any other failure) and there are rows: the relaxed QP
+       ``min 0.5 u'Hu + f'u + slack_weight * s^2  s.t.  A u + s >= b, s >= 0,
+       lb <= u <= ub`` with one slack ``s`` shared by all rows; the input bounds stay hard
+       (status ``"relaxed"``, :attr:`QPSolution.slack` = ``s``).
+    3. If that fails too (e.g. ``lb > ub``), or the data are not finite (NaN/inf in ``H``, ``f``,
+       ``A``, NaN or an impossible infinity in ``b``, ``lb``, ``ub``; see
+       :meth:`QPProblem.is_finite`): ``fallback_u`` clipped to ``[lb, ub]`` (status
+       ``"fallback"``). Without ``fallback_u`` the zero input clipped to the bounds is returned
+       with status ``"error"``. NaN entries of ``fallback_u`` become 0 before clipping.
+
+    Parameters
+    ----------
+    problem : QPProblem
+    solver : str, optional
+        Backend name (default ``"daqp"``).
+    slack_weight : float, optional
+        Weight ``w > 0`` of ``w s^2`` in the relaxed QP [cost units per (row unit)^2].
+    fallback_u : array_like, shape (n,), optional
+        Input to use when no QP can be solved (e.g. full braking).
+
+    Returns
+    -------
+    QPSolution
+        ``iterations`` and ``solve_time_s`` are summed over the attempts.
+
+    Raises
+    ------
+    SolverNotFoundError
+        If ``solver`` is unknown or not installed.
+    ProblemError
+        If ``problem`` is not a :class:`QPProblem`, ``slack_weight`` is not a positive finite
+        number or ``fallback_u`` does not have shape ``(n,)``.
+    """
+    fn = get_solver(solver)
+    _check_problem(problem)
+    p = problem
+    try:
+        weight = float(slack_weight)
+    except (TypeError, ValueError):
+        weight = _NAN
+    if isinstance(slack_weight, bool) or not 0.0 < weight < _INF:
+        raise ProblemError(f"slack_weight must be a positive finite number, got {slack_weight!r}")
+    if fallback_u is not None:
+        fallback_u = _vector(fallback_u, "fallback_u", p.f.shape[0])
+
+    name = solver.strip().lower()
+    u, status, iterations, objective, message, dt = _call(fn, p.H, p.f, p.A, p.b, p.lb, p.ub)
+    if status == "optimal":
+        return QPSolution(u, status, 0.0, iterations, dt, name, objective, message)
+    total_it, total_t = iterations, dt
+    finite = p.is_finite()  # only checked on this slow path
+    if not finite:
+        message = "non-finite problem data (see QPProblem.is_finite)"
+
+    if finite and p.b.shape[0]:
+        n = p.f.shape[0]
+        x, status, iterations, _, relax_message, dt = _call(fn, *_relaxed(p, weight))
+        total_it += iterations
+        total_t += dt
+        if status == "optimal":
+            u = x[:n].copy()
+            slack = max(float(x[n]), 0.0)
+            return QPSolution(
+                u, "relaxed", slack, total_it, total_t, name, p.objective(u), relax_message
+            )
+        message = f"{message}; relaxed QP: {relax_message or status}"
+
+    if fallback_u is not None:
+        u, status = _project_to_box(fallback_u, p.lb, p.ub), "fallback"
+    else:
+        u, status = _project_to_box(np.zeros(p.f.shape[0]), p.lb, p.ub), "error"
+    with np.errstate(all="ignore"):
+        objective = p.objective(u)
+    return QPSolution(u, status, 0.0, total_it, total_t, name, objective, message)
+
+
+# -- linear program -----------------------------------------------------------------------------
+def _box_max(c: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> tuple[float, np.ndarray, str]:
+    """Closed-form ``max c.u s.t. lb <= u <= ub`` (zero cost entries pick the point nearest 0)."""
+    value = 0.0
+    us = []
+    for ci, lo, hi in zip(c.tolist(), lb.tolist(), ub.tolist()):
+        if lo > hi:
+            raise ProblemError(
+                f"lb must be <= ub elementwise, got lb={lb.tolist()}, ub={ub.tolist()}"
+            )
+        if ci > 0.0:
+            ui = hi
+        elif ci < 0.0:
+            ui = lo
+        else:  # zero (or NaN) cost
+            ui = min(max(0.0, lo), hi)
+        if ci != 0.0:
+            value += ci * ui
+        us.append(ui)
+    u = np.array(us)
+    if math.isnan(value):
+        return value, u, "error"
+    return value, u, ("unbounded" if value == _INF else "optimal")
+
+
+def solve_lp_max(
+    c: Any, A: Any, b: Any, lb: Any, ub: Any, solver: str = "daqp"
+) -> tuple[float, np.ndarray, str]:
+    """Maximise ``c . u`` subject to ``A u >= b`` and ``lb <= u <= ub``.
+
+    Parameters
+    ----------
+    c : array_like, shape (n,)
+        Objective (e.g. the gradient of a neighbour's barrier with respect to its input).
+    A : array_like, shape (m, n)
+        Constraint rows (``m`` may be 0).
+    b : array_like, shape (m,)
+        Row lower bounds.
+    lb, ub : array_like, shape (n,) or float
+        Input bounds; must satisfy ``lb <= ub``.
+    solver : str, optional
+        Backend name (default ``"daqp"``).
+
+    Returns
+    -------
+    value : float
+        Optimal ``c . u``; ``+inf`` if unbounded.
+    u : ndarray, shape (n,)
+        A maximiser.
+    status : str
+        ``"optimal"``, ``"unbounded"``, ``"infeasible"`` or ``"error"``.
+
+    Notes
+    -----
+    With no rows the box solution is computed in closed form (the backend is not called, but
+    its name is still checked). If the rows are infeasible (or the solver fails) the function
+    returns the maximum over the input bounds alone, with status ``"infeasible"`` (or
+    ``"error"``): as for the paper's LP, the achievable rate then falls back to what the input
+    bounds allow, which is an upper bound of the LP value. The DAQP backend solves the LP with a
+    normalised cost; values agree with an interior-point reference to ~1e-12 relative.
+
+    Raises
+    ------
+    ProblemError
+        If a shape does not match or ``lb > ub`` somewhere.
+    SolverNotFoundError
+        If ``solver`` is unknown or not installed.
+    """
+    fn = get_solver(solver)
+    c = _vector(c, "c")
+    n = c.shape[0]
+    A = _matrix(A, "A", None, n)
+    b = _vector(b, "b", A.shape[0])
+    lb = _vector(lb, "lb", n, scalar_ok=True)
+    ub = _vector(ub, "ub", n, scalar_ok=True)
+    if A.shape[0] == 0:
+        return _box_max(c, lb, ub)
+    try:
+        u, status, _, objective, _ = fn(None, -c, A, b, lb, ub)
+    except Exception:  # treated like any other solver failure
+        status = "error"
+    if status == "optimal" and math.isfinite(objective):
+        return -objective, u, status
+    value, u, box_status = _box_max(c, lb, ub)
+    if box_status == "error" or status not in ("infeasible", "unbounded"):
+        return value, u, "error"
+    if status == "unbounded":  # only consistent if the box itself is unbounded
+        return value, u, ("unbounded" if box_status == "unbounded" else "error")
+    return value, u, "infeasible"
