@@ -18,6 +18,9 @@ from trustcbf_highway.errors import (
     SolverNotFoundError,
     TrustCBFError,
 )
+from trustcbf_highway.scenarios.registry import register_envs as _register_envs
+
+_register_envs()  # idempotent: gymnasium IDs trustcbf/merge-v0, merge-main-v0, intersection-v0
 
 try:
     __version__ = version("trustcbf-highway")
