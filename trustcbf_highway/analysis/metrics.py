@@ -30,10 +30,10 @@ Definitions chosen here (where the design left a choice)
   interaction ends (0 if it matches from the first step). Interactions whose final sign is wrong never
   classified and are left out; ``time_to_classify_s`` is the mean over the others (those counted as
   correct by ``trust_accuracy``).
-* **Onset window.** ``correct_within_2s`` (per interaction, :func:`classify_interactions`) uses only
-  the ρ of the steps with ``onset_s ≤ t_s ≤ onset_s + 2 s`` (``onset_s`` = the first step the
-  neighbour's behaviour acted on its intent): their mean, put through the same thresholds, must give
-  the label. It is NA for interactions that never acted, so that scores are taken where the
+* **Onset window.** ``correct_within_2s`` (per interaction, :func:`classify_interactions`) is the
+  estimator's verdict 2 s after the onset: the ρ of the last step with ``onset_s ≤ t_s ≤ onset_s +
+  2 s`` (``onset_s`` = the first step the neighbour's behaviour acted on its intent), put through
+  the same thresholds, must give the label (if the interaction ends earlier, its last step counts). It is NA for interactions that never acted, so that scores are taken where the
   behaviour could be told from an indifferent car at all (DESIGN §9).
 
 Timing metrics (``solve_time_us_*``) are the only ones that are not determined by the episode seed.
@@ -284,7 +284,7 @@ def _interaction_row(
         in_window = (t_s >= onset - _TIME_EPS_S) & (t_s <= onset + ONSET_WINDOW_S + _TIME_EPS_S)
         window = rho[in_window & finite]
         if window.size:
-            rho_window = float(window.mean())
+            rho_window = float(window[-1])
             if label in TRAFFIC_LABELS:
                 correct = _predict(rho_window, coop_threshold, aggr_threshold) == label
     return {
@@ -379,8 +379,8 @@ def classify_interactions(
     DataFrame
         One row per (episode, ego, neighbour): ``label``, ``n_steps``, ``first_t_s``, ``mean_rho``,
         ``predicted``, ``time_to_classify_s``, ``acted`` (any acting step), ``onset_s`` (``t_s`` of
-        the first acting step, NaN if none), ``rho_within_2s`` (mean ρ over ``onset_s ≤ t_s ≤
-        onset_s + 2 s``) and ``correct_within_2s`` (that mean, thresholded, equals the label; NA when
+        the first acting step, NaN if none), ``rho_within_2s`` (ρ at the last step with ``onset_s ≤ t_s ≤
+        onset_s + 2 s``) and ``correct_within_2s`` (that ρ, thresholded, equals the label; NA when
         the car never acted).
     """
     return interaction_table(pair_steps, coop_threshold, aggr_threshold)

@@ -100,7 +100,7 @@ class TrustEstimator(abc.ABC):
     def evaluate(self, ctx: TrustContext) -> TrustOutput:
         """Trust in each of the m neighbours of ``ctx``."""
 
-    def reset(self) -> None:
+    def reset(self) -> None:  # noqa: B027 - optional hook, memoryless by default
         """Forget per-neighbour memory (default: memoryless)."""
 
 

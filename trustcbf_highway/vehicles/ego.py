@@ -87,8 +87,13 @@ class EgoConfig(ConfigBase):
     ignore_following: bool = param(True, doc="no barrier rows for cars behind in the same lane")
 
 
-def ego_settings(scenario: str, mapping: dict | None) -> tuple[ControllerConfig, EgoConfig]:
-    """Split an env's ``controller_config`` mapping into controller and ego settings."""
+def ego_settings(
+    scenario: str, mapping: dict | None, overrides: dict | None = None
+) -> tuple[ControllerConfig, EgoConfig]:
+    """Split an env's ``controller_config`` mapping into controller and ego settings.
+
+    ``overrides`` (the env's top-level ``controller``, ``alpha``, ``solver``, ``trust_model``) win
+    over the same keys in the mapping and are validated together with it."""
     mapping = dict(mapping or {})
     ego_map = mapping.pop("ego", {}) or {}
     ego = EgoConfig.from_dict(ego_map)
@@ -96,7 +101,7 @@ def ego_settings(scenario: str, mapping: dict | None) -> tuple[ControllerConfig,
     if scenario == "intersection":
         defaults["input_weight"] = (1.0, 1.0)
     check_keys(mapping, {f[0] for f in ControllerConfig.describe()} | {"ego"}, "controller_config")
-    ctrl = ControllerConfig.from_dict({**defaults, **mapping})
+    ctrl = ControllerConfig.from_dict({**defaults, **mapping, **(overrides or {})})
     return ctrl, ego
 
 
@@ -127,6 +132,7 @@ class _EgoMixin:
         self.last_info: dict[str, Any] = {}
         self.goal_reached = False
         self.time = 0.0
+        self._desired_speed: dict[int, float] = {}
 
     # -- observation ------------------------------------------------------------------------
     def _observed(self) -> list:
@@ -166,6 +172,50 @@ class _EgoMixin:
                 continue
             keep.append(v)
         return keep
+
+    # -- indifferent-driver nominal of the others (road-aware trust, DESIGN §9) --------------
+    def _must_yield(self, v) -> float | None:
+        """Distance [m] from v to its stop line if the road's priority rule makes it yield to the
+        ego (intersection: v on an approach lane of lower priority while the ego is near the
+        centre and has not crossed), else None."""
+        li = v.lane_index
+        if self.scenario != "intersection" or not (
+            li[0].startswith("o") and li[1].startswith("ir")
+        ):
+            return None
+        my_lane = self.road.network.get_lane(self.lane_index)
+        if self.lane_index[0].startswith("il") or np.linalg.norm(self.position) > 45.0:
+            return None
+        if getattr(v.lane, "priority", 0) >= getattr(my_lane, "priority", 0):
+            return None
+        s, _ = v.lane.local_coordinates(v.position)
+        return float(v.lane.length - s)
+
+    def indifferent_nominal(self, others: list, accel_long: np.ndarray) -> np.ndarray:
+        """IDM acceleration [m/s²] of an indifferent driver in each car's place, along its heading.
+
+        Uses only observations: the car's lane (from its position), its observed leader, its
+        desired speed (first-seen speed, re-estimated whenever it drives freely and steadily) and
+        the priority rule at intersections. highway-env's IDM parameters (a = 3 m/s², b = 5 m/s²,
+        s0 = 10 m centre to centre, T = 1.5 s, δ = 4)."""
+        out = np.zeros(len(others))
+        for k, v in enumerate(others):
+            vid = int(getattr(v, "vid", k))
+            front, _ = self.road.neighbour_vehicles(v, v.lane_index)
+            gap = v.lane_distance_to(front) if front is not None else np.inf
+            v0 = self._desired_speed.get(vid)
+            if v0 is None or (gap > 60.0 and abs(accel_long[k]) < 0.3):
+                v0 = max(float(v.speed), 1.0) if v0 is None else max(float(v.speed), 1.0)
+                self._desired_speed[vid] = v0
+            limit = getattr(v.lane, "speed_limit", None)
+            if limit is not None:
+                v0 = min(v0, float(limit))
+            a = _idm(float(v.speed), v0, gap, float(front.speed) if front is not None else 0.0)
+            stop = self._must_yield(v)
+            if stop is not None:
+                a = min(a, _idm(float(v.speed), v0, max(stop, 0.1) + 5.0, 0.0))
+            out[k] = a
+        return out
 
     def state_vector(self) -> np.ndarray:
         return np.array([self.position[0], self.position[1], self.heading, self.speed], float)
@@ -283,6 +333,13 @@ class TrustCBFVehicle(_EgoMixin, ControlledVehicle):
         kappa = self.controller.config.kappa
         out = [HalfPlaneBarrier((0.0, 1.0), -1.0, kappa=kappa).evaluate(self.dynamics, x)]
         if self.lane_index in RAMP_LANES:
+            # outer edge of the ramp / merge lane: the centre stays within 1 m outside the lane centre
+            lane = self.road.network.get_lane(self.lane_index)
+            s_lane, _ = lane.local_coordinates(self.position)
+            y_edge = float(lane.position(s_lane, 0.0)[1]) + 1.0
+            out.append(
+                HalfPlaneBarrier((0.0, -1.0), -y_edge, kappa=kappa).evaluate(self.dynamics, x)
+            )
             cfg = self.ego_config
             end = StoppingDistanceBarrier(
                 (1.0, 0.0), s_end=MERGE_END_X - 5.0, b_max=cfg.lane_end_brake_mps2,
@@ -311,9 +368,21 @@ class TrustCBFVehicle(_EgoMixin, ControlledVehicle):
             P = np.zeros((0, 2))
             V = np.zeros((0, 2))
         est = self.tracker.update(ids, P, V, dt)
+        shape = self._shape(others)
+        radius, accel, nominal, extras = est.radius, est.accel, None, None
+        estimator = self.controller.estimator
+        if others and getattr(estimator, "name", "") == "road":
+            D = np.array([v.direction for v in others])
+            a_long = np.einsum("mi,mi->m", est.accel, D)
+            accel = a_long[:, None] * D
+            nominal = self.indifferent_nominal(others, a_long)[:, None] * D
+            r = x[None, :2] - P
+            M, c = shape.matrices(len(others))
+            extras = {"h0": np.einsum("mi,mij,mj->m", r, M, r) - c}
+            radius = radius + estimator.extra_radius(ids)
         nb = Neighbours(
-            ids=ids, y=est.y, y_hat=est.y_hat, radius=est.radius, uncertain=est.uncertain,
-            accel=est.accel, shape=self._shape(others),
+            ids=ids, y=est.y, y_hat=est.y_hat, radius=radius, uncertain=est.uncertain,
+            accel=accel, accel_nominal=nominal, shape=shape, extras=extras,
         )  # fmt: skip
         lb = self.dynamics.u_min.copy()
         ub = self.dynamics.u_max.copy()
@@ -364,6 +433,16 @@ class TrustCBFVehicle(_EgoMixin, ControlledVehicle):
 
     def predict_trajectory_constant_speed(self, times):  # keeps RegulatedRoad cheap (DESIGN §6)
         return ControlledVehicle.predict_trajectory_constant_speed(self, times)
+
+
+def _idm(speed: float, v0: float, gap: float, leader_speed: float) -> float:
+    """highway-env's IDM law with its default parameters (gap centre to centre [m])."""
+    a_max, b = 3.0, 5.0
+    acc = a_max * (1.0 - (max(speed, 0.0) / max(v0, 1e-3)) ** 4)
+    if np.isfinite(gap):
+        d_star = 10.0 + speed * 1.5 + speed * (speed - leader_speed) / (2.0 * np.sqrt(a_max * b))
+        acc -= a_max * (d_star / max(gap, 1e-3)) ** 2
+    return float(acc)
 
 
 class _IDMReference:
@@ -461,16 +540,16 @@ def make_ego_vehicle(
     position = lane.position(longitudinal, 0.0)
     heading = lane.heading_at(longitudinal)
     ctrl_map = dict(getattr(config, "controller_config", None) or {})
-    ctrl, ego_cfg = ego_settings(scenario, ctrl_map)
     controller = getattr(config, "controller", "trust")
+    overrides: dict[str, Any] = {}
+    if controller != "idm":
+        overrides["mode"] = controller
+        for key in ("alpha", "solver", "trust_model"):
+            if getattr(config, key, None) is not None:
+                overrides[key] = getattr(config, key)
+    ctrl, ego_cfg = ego_settings(scenario, ctrl_map, overrides)
     if controller == "idm":
         return IDMEgoVehicle(road, position, heading, speed, lane_index, None, route,
                              scenario=scenario, ego_config=ego_cfg, dt=dt)  # fmt: skip
-    ctrl = ctrl.replace(
-        mode=controller,
-        alpha=float(getattr(config, "alpha", ctrl.alpha)),
-        solver=getattr(config, "solver", ctrl.solver),
-        trust_model=getattr(config, "trust_model", ctrl.trust_model),
-    )
     return TrustCBFVehicle(road, position, heading, speed, lane_index, None, route,
                            scenario=scenario, controller_config=ctrl, ego_config=ego_cfg, dt=dt)  # fmt: skip

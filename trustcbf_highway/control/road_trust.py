@@ -1,0 +1,141 @@
+"""Road-aware trust: evidence against an indifferent-driver nominal (DESIGN §9). Departs from the paper.
+
+Why a second estimator
+----------------------
+On the road the paper's trust sign comes from the margin d alone (Eq. (trust)): a car that rushes
+through a conflict *adds* margin and looks cooperative, a cooperative car stopped beside the ego's
+path removes margin and looks hostile, and the angle direction score is ≈ 0.96 for every label
+(DESIGN §2, §7–8). What tells intent is not the margin but *what the car chose compared with what
+a driver who ignores the ego would have done*.
+
+The idea
+--------
+For every neighbour j the ego predicts the acceleration a_j^n of an **indifferent driver** in j's
+place — IDM with j's observed leader and desired speed and, at intersections, the road's priority
+rule (a virtual stop line when j must yield) — computed by the ego from observations only
+(``vehicles/ego.py``). The instantaneous evidence is j's measured deviation from that nominal,
+projected on the direction in which j's velocity raises the barrier (DESIGN §2):
+
+    δ_j = ŝ_a · (a_j − a_j^n),   ŝ_a = (∂h_ij/∂v_j) / ‖∂h_ij/∂v_j‖,
+
+δ_j > 0: j gives up its nominal motion for i's safety (cooperative); δ_j < 0: j departs from its
+nominal *against* i's safety (adversarial); δ_j ≈ 0: j ignores i (indifferent). Evidence is
+accumulated with a leaky integrator, gained slowly and lost fast:
+
+    Ė_j = −E_j/τ + w_j g(δ_j),   g(δ) = k₊ (δ − δ₀)₊ − k₋ (−δ − δ₀)₊,   ρ_j = tanh(E_j/E₀),
+
+with a dead zone δ₀ for IDM-parameter mismatch and a relevance weight w_j = 1/(1 + max(h0_j,0)/h_w)
+that discounts cars far from any conflict. ρ_j feeds the same bounded, Lipschitz α̇ = f_α(ρ) as
+the paper's metric.
+
+Not exploitable by design
+-------------------------
+Trust that *relaxes* constraints invites deception: a fake-yielder earns a high α, the ego commits,
+and a late fall of α cannot undo it (DESIGN §9). :meth:`RoadTrust.extra_radius` therefore lets trust
+also set the **uncertainty radius** b_j: b_j += b_trust·(1 − max(ρ_j, 0)), so a car that has not
+earned trust is guarded against with a larger acceleration ball, and a wrong trust can only shrink
+a ball back to the measured-motion baseline instead of weakening the barrier. The ego applies it
+before building the CBF rows (``RoadTrustConfig.radius_gain_mps2``; 0 disables it).
+
+The paper's components ρ_d, ρ_θ and d are reported as NaN by this estimator, except ρ_θ, which
+is the projection score ½(1 + tanh(k δ)) of DESIGN §2 for comparison.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from trustcbf_highway.config import ConfigBase, param
+from trustcbf_highway.control.estimators import TrustContext, TrustEstimator, TrustOutput
+
+__all__ = ["RoadTrustConfig", "RoadTrust"]
+
+
+@dataclass(frozen=True)
+class RoadTrustConfig(ConfigBase):
+    """Parameters of :class:`RoadTrust` (see the module docstring for the equations)."""
+
+    tau_s: float = param(3.0, gt=0.0, doc="leak time constant τ of the evidence [s]")
+    evidence_scale: float = param(1.5, gt=0.0, doc="E₀ in ρ = tanh(E/E₀) [m/s]")
+    dead_zone_mps2: float = param(0.4, ge=0.0, doc="δ₀: deviations below this are ignored [m/s²]")
+    gain_positive: float = param(1.0, ge=0.0, doc="k₊, weight of cooperative evidence [-]")
+    gain_negative: float = param(2.0, ge=0.0, doc="k₋, weight of adversarial evidence [-]")
+    relevance_h0: float = param(4.0, gt=0.0, doc="h_w of the relevance weight [-]")
+    radius_gain_mps2: float = param(
+        2.0, ge=0.0, doc="b_trust: extra uncertainty radius for untrusted cars [m/s²]"
+    )
+    direction_gain: float = param(1.0, gt=0.0, doc="k of the reported ρ_θ = (1+tanh(kδ))/2")
+
+
+class RoadTrust(TrustEstimator):
+    """Counterfactual, leaky-integrated trust (see module docstring). Memory keyed by neighbour id.
+
+    Parameters
+    ----------
+    config : ControllerConfig or RoadTrustConfig, optional
+        A controller config contributes its ``road`` entry.
+    """
+
+    name = "road"
+
+    def __init__(self, config=None):
+        if config is None:
+            config = RoadTrustConfig()
+        elif not isinstance(config, RoadTrustConfig):
+            config = getattr(config, "road", None) or RoadTrustConfig()
+        self.config = config
+        self._evidence: dict[int, float] = {}
+        self._rho: dict[int, float] = {}
+
+    def reset(self) -> None:
+        self._evidence.clear()
+        self._rho.clear()
+
+    def trust_of(self, ids: np.ndarray) -> np.ndarray:
+        """Last ρ for each id (0 for cars never evaluated)."""
+        return np.array([self._rho.get(int(i), 0.0) for i in ids], dtype=float)
+
+    def extra_radius(self, ids: np.ndarray) -> np.ndarray:
+        """b_trust·(1 − max(ρ, 0)) [m/s²] per id, from the previous step's trust."""
+        gain = self.config.radius_gain_mps2
+        if gain == 0.0:
+            return np.zeros(len(ids))
+        return gain * (1.0 - np.maximum(self.trust_of(ids), 0.0))
+
+    def deviation(self, ctx: TrustContext) -> np.ndarray:
+        """δ_j = ŝ_a · (a_j − a_j^n) [m/s²]; 0 where j's acceleration or nominal is unknown."""
+        m = len(ctx.ids)
+        if ctx.accel is None or ctx.accel_nominal is None or ctx.A.shape[1] < 4:
+            return np.zeros(m)
+        s = ctx.A[:, 2:4]
+        norm = np.linalg.norm(s, axis=1)
+        s_hat = np.where(norm[:, None] > 1e-12, s / np.maximum(norm, 1e-12)[:, None], 0.0)
+        dev = np.asarray(ctx.accel, float) - np.asarray(ctx.accel_nominal, float)
+        delta = np.einsum("mi,mi->m", s_hat, dev)
+        return np.nan_to_num(delta, nan=0.0, posinf=0.0, neginf=0.0)
+
+    def evaluate(self, ctx: TrustContext) -> TrustOutput:
+        cfg = self.config
+        delta = self.deviation(ctx)
+        d0 = cfg.dead_zone_mps2
+        g = cfg.gain_positive * np.maximum(delta - d0, 0.0) - cfg.gain_negative * np.maximum(
+            -delta - d0, 0.0
+        )
+        h0 = ctx.extras.get("h0") if ctx.extras else None
+        if h0 is None:
+            weight = np.ones(len(ctx.ids))
+        else:
+            weight = 1.0 / (1.0 + np.maximum(np.asarray(h0, float), 0.0) / cfg.relevance_h0)
+        decay = np.exp(-ctx.dt / cfg.tau_s)
+        rho = np.empty(len(ctx.ids))
+        for k, i in enumerate(ctx.ids):
+            i = int(i)
+            e = self._evidence.get(i, 0.0) * decay + weight[k] * g[k] * ctx.dt
+            self._evidence[i] = e
+            rho[k] = np.tanh(e / cfg.evidence_scale)
+            self._rho[i] = float(rho[k])
+        rho_theta = 0.5 * (1.0 + np.tanh(cfg.direction_gain * delta))
+        nan = np.full(len(ctx.ids), np.nan)
+        return TrustOutput(rho=rho, rho_d=nan, rho_theta=rho_theta, d=nan)
