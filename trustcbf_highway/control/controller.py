@@ -43,6 +43,7 @@ from trustcbf_highway.control.cbf import static_rows, worst_case_rows
 from trustcbf_highway.control.estimators import PaperTrust, TrustContext, TrustEstimator
 from trustcbf_highway.control.qp import QPProblem, solve_lp_max, solve_safe
 from trustcbf_highway.control.rates import RateConfig, theorem2_lower_bound, update_alpha
+from trustcbf_highway.control.road_trust import RoadTrust, RoadTrustConfig
 from trustcbf_highway.control.solvers import get_solver
 from trustcbf_highway.control.trust import TrustConfig
 from trustcbf_highway.errors import ConfigError
@@ -67,6 +68,7 @@ class ControllerConfig(ConfigBase):
     trust_model: Literal["paper", "road"] = param("paper", doc="trust estimator: paper | road")
     trust: TrustConfig = field(default_factory=TrustConfig)
     rates: RateConfig = field(default_factory=RateConfig)
+    road: RoadTrustConfig = field(default_factory=RoadTrustConfig)
     diagnose_fixed: bool = param(False, doc="evaluate trust (LPs) in fixed mode, for diagnostics")
     theorem2_constants: tuple[float, float, float] = param(
         (1.0, 1.0, 1.0), ge=0.0, doc="(L_ḣ, L_F, L_h) of Theorem 2, used if rates.theorem2"
@@ -399,6 +401,4 @@ def make_estimator(config: ControllerConfig) -> TrustEstimator:
     """The trust estimator named by ``config.trust_model``."""
     if config.trust_model == "paper":
         return PaperTrust(config.trust)
-    from trustcbf_highway.control.road_trust import RoadTrust
-
-    return RoadTrust(config)
+    return RoadTrust(config.road)
