@@ -1,0 +1,128 @@
+"""Named benchmark grids and short scenario names for the CLI.
+
+* :data:`PRESETS` — ``"quick"`` (the README quickstart) and ``"standard"`` (the benchmark of the
+  docs), each a function returning its :class:`~trustcbf_highway.analysis.runner.BenchmarkSpec` as a
+  plain mapping (so that a config file and command-line flags can override single keys);
+  :func:`preset_spec` builds the spec.
+* :data:`SCENARIO_ALIASES` — ``merge``, ``merge-main``, ``intersection`` → gymnasium env IDs;
+  :func:`resolve_scenario` accepts an alias, one of our IDs or any registered gymnasium ID.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from trustcbf_highway.config import did_you_mean
+from trustcbf_highway.errors import ConfigError
+
+__all__ = [
+    "SCENARIO_ALIASES",
+    "PRESETS",
+    "quick",
+    "standard",
+    "preset_dict",
+    "preset_spec",
+    "resolve_scenario",
+]
+
+SCENARIO_ALIASES: dict[str, str] = {
+    "merge": "trustcbf/merge-v0",
+    "merge-main": "trustcbf/merge-main-v0",
+    "intersection": "trustcbf/intersection-v0",
+}
+
+
+def quick() -> dict[str, Any]:
+    """The README quickstart: a first look in about a minute on 2 cores.
+
+    ``trustcbf/merge-v0`` × {trust, fixed:5, idm} × {mixed} × seeds 0–2 = 9 episodes of 20 s
+    with 8 traffic vehicles, per-step records kept (for the trust plots).
+
+    Measured (2 cores, ``--jobs 2``, loky): see ``benchmarks/sweep.py``; the figures are in the
+    package README/CLI docs and the final line of this docstring.
+
+    Wall time: QUICK_WALL_TIME.
+    """
+    return {
+        "scenarios": ["trustcbf/merge-v0"],
+        "controllers": ["trust", "fixed:5", "idm"],
+        "mixes": ["mixed"],
+        "episodes": 3,
+        "duration_s": 20.0,
+        "vehicles_count": 8,
+        "record_steps": True,
+    }
+
+
+def standard() -> dict[str, Any]:
+    """The standard benchmark: every scenario, controller family and mix, 10 seeds.
+
+    {merge-v0, merge-main-v0, intersection-v0} × {trust, fixed:0.5, fixed:5, none, idm} ×
+    {mostly_cooperative, mixed, mostly_aggressive} × seeds 0–9 = 450 episodes.
+
+    Wall time: STANDARD_WALL_TIME.
+    """
+    return {
+        "scenarios": list(SCENARIO_ALIASES.values()),
+        "controllers": ["trust", "fixed:0.5", "fixed:5", "none", "idm"],
+        "mixes": ["mostly_cooperative", "mixed", "mostly_aggressive"],
+        "episodes": 10,
+        "duration_s": 20.0,
+        "vehicles_count": 8,
+        "record_steps": True,
+    }
+
+
+#: name -> function returning the preset's BenchmarkSpec mapping.
+PRESETS: dict[str, Callable[[], dict[str, Any]]] = {"quick": quick, "standard": standard}
+
+
+def preset_dict(name: str) -> dict[str, Any]:
+    """The BenchmarkSpec mapping of preset ``name``; :class:`ConfigError` for an unknown name."""
+    if name not in PRESETS:
+        raise ConfigError(f"unknown preset {name!r}{did_you_mean(name, PRESETS)}")
+    return PRESETS[name]()
+
+
+def preset_spec(name: str) -> Any:
+    """The :class:`~trustcbf_highway.analysis.runner.BenchmarkSpec` of preset ``name``."""
+    from trustcbf_highway.analysis.runner import BenchmarkSpec
+
+    return BenchmarkSpec.from_dict(preset_dict(name))
+
+
+def _registered(env_id: str) -> bool:
+    import gymnasium as gym
+
+    return env_id in gym.registry
+
+
+def resolve_scenario(name: str) -> str:
+    """The gymnasium env ID for ``name``: a short name (:data:`SCENARIO_ALIASES`), one of our IDs,
+    or any ID registered with gymnasium (``"module:id"`` is passed through for gymnasium to import).
+
+    Raises :class:`ConfigError` naming the closest short name or ID.
+    """
+    name = name.strip()
+    if name in SCENARIO_ALIASES:
+        return SCENARIO_ALIASES[name]
+    if name in SCENARIO_ALIASES.values() or ":" in name:
+        return name
+    _register()
+    if _registered(name):
+        return name
+    valid = [*SCENARIO_ALIASES, *SCENARIO_ALIASES.values()]
+    hint = did_you_mean(name, valid)
+    if "did you mean" not in hint:
+        hint = f"; valid scenarios are: {', '.join(valid)}"
+    raise ConfigError(f"unknown scenario {name!r}{hint}")
+
+
+def _register() -> None:
+    """Register our env IDs (idempotent; the package import normally does it)."""
+    try:
+        from trustcbf_highway.scenarios.registry import register_envs
+    except ImportError:  # pragma: no cover - registry not available
+        return
+    register_envs()

@@ -1,0 +1,521 @@
+"""Benchmark reports: tables, a markdown report and its figures, written into one folder.
+
+:func:`write_report` turns a :class:`~trustcbf_highway.analysis.runner.BenchmarkResult` into::
+
+    episodes.csv          one row per (episode, ego): ids, metrics, error
+    episodes.parquet      the same, typed (only when pyarrow imports)
+    summary.csv           BenchmarkResult.summary() by scenario, controller, mix (+ at_fault_collision)
+    report.md             the report (sections below)
+    plots/*.png           the figures of analysis.plots (skipped figures are named in the report)
+
+``report.md`` sections: run (grid and counts); results per scenario (success, collision and
+ego-at-fault collision rates, time to goal, min h, min TTC, intervention, decision time p50/p99,
+as ``mean ± 95 % CI``); trust classification per scenario (3×3 confusion matrix of
+:func:`~trustcbf_highway.analysis.metrics.classify_interactions` and the accuracy, false-alarm and
+time-to-classify figures, for controllers whose ρ is finite); figures; failed episodes; metric
+definitions (:data:`~trustcbf_highway.analysis.metrics.METRIC_DOCS`).
+
+Every file is written atomically (a temporary file in the same folder, then :func:`os.replace`), so
+a report being rebuilt is never seen half-written. :func:`load_and_report` rebuilds the report of a
+run folder (the CLI's ``report`` command).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from trustcbf_highway.analysis.metrics import (
+    DEFAULT_AGGR_THRESHOLD,
+    DEFAULT_COOP_THRESHOLD,
+    METRIC_DOCS,
+    TRAFFIC_LABELS,
+    classify_interactions,
+    confusion_matrix,
+)
+from trustcbf_highway.analysis.plots import PlotFile, save_plots
+from trustcbf_highway.analysis.runner import BenchmarkResult
+from trustcbf_highway.errors import BenchmarkError
+
+__all__ = [
+    "REPORT_METRICS",
+    "DERIVED_METRIC_DOCS",
+    "write_report",
+    "load_and_report",
+    "with_derived_metrics",
+    "trust_classification",
+    "format_mean_ci",
+]
+
+DEFAULT_TITLE = "trustcbf-highway benchmark"
+#: Derived per-episode columns the report adds (name -> definition with unit).
+DERIVED_METRIC_DOCS: dict[str, str] = {
+    "at_fault_collision": "the ego crashed and was at fault in its first crash (bool)",
+}
+#: Columns of the per-scenario results tables: metric -> header.
+REPORT_METRICS: dict[str, str] = {
+    "success": "success",
+    "collided": "collision",
+    "at_fault_collision": "ego-at-fault collision",
+    "time_to_goal_s": "time to goal [s]",
+    "min_h": "min h",
+    "min_ttc_s": "min TTC [s]",
+    "intervention_mean": "intervention",
+    "solve_time_us_p50": "decision p50 [µs]",
+    "solve_time_us_p99": "decision p99 [µs]",
+}
+MAX_LISTED_ERRORS = 20  # distinct error messages listed; more are counted
+_TARGET_SIGN = {"cooperative": 1.0, "aggressive": -1.0}
+
+
+# -- files ---------------------------------------------------------------------------------------
+def _atomic(path: Path, write: Callable[[Path], None]) -> Path:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
+
+
+def _write_text(path: Path, text: str) -> Path:
+    return _atomic(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+
+
+# -- numbers -------------------------------------------------------------------------------------
+def _mean_ci(values: Iterable[Any]) -> tuple[float, float, int]:
+    """Mean, 95 % CI half-width (1.96·sd/√n, ddof = 1; NaN for n < 2) and n of the finite values."""
+    arr = np.asarray(pd.Series(list(values), dtype=object).astype(float), dtype=float)
+    arr = arr[np.isfinite(arr)]
+    n = int(arr.size)
+    if not n:
+        return math.nan, math.nan, 0
+    if n < 2:
+        return float(arr.mean()), math.nan, n
+    return float(arr.mean()), float(1.96 * arr.std(ddof=1) / math.sqrt(n)), n
+
+
+def _num(x: float, digits: int) -> str:
+    if x == 0:
+        return "0"
+    text = f"{x:.{digits}g}"
+    return text.replace("e+0", "e").replace("e-0", "e-")
+
+
+def format_mean_ci(mean: float, ci: float, digits: int = 3) -> str:
+    """``"mean ± ci"`` with ``digits`` significant digits; ``"mean"`` alone without a CI and
+    ``"–"`` without a mean."""
+    if mean is None or not np.isfinite(mean):
+        return "–"
+    if ci is None or not np.isfinite(ci):
+        return _num(mean, digits)
+    return f"{_num(mean, digits)} ± {_num(ci, 2)}"
+
+
+def _md_table(header: Sequence[str], rows: Iterable[Sequence[Any]]) -> list[str]:
+    def cell(x: Any) -> str:
+        return str(x).replace("|", "\\|").replace("\n", " ")
+
+    lines = ["| " + " | ".join(cell(h) for h in header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(cell(c) for c in row) + " |" for row in rows]
+    return lines
+
+
+def with_derived_metrics(episodes: pd.DataFrame) -> pd.DataFrame:
+    """``episodes`` plus the columns of :data:`DERIVED_METRIC_DOCS` (when their inputs exist)."""
+    out = episodes.copy()
+    if {"collided", "ego_at_fault"} <= set(out.columns):
+        collided = out["collided"].astype("boolean")
+        at_fault = out["ego_at_fault"].astype("boolean").fillna(False)
+        derived = (collided & at_fault).astype("boolean")
+        if "error" in out.columns:
+            derived[out["error"].notna().to_numpy()] = pd.NA
+        out["at_fault_collision"] = derived
+    return out
+
+
+def _derived_result(result: BenchmarkResult) -> BenchmarkResult:
+    return BenchmarkResult(spec=result.spec, episodes=with_derived_metrics(result.episodes))
+
+
+# -- trust ---------------------------------------------------------------------------------------
+def _controller_kind(name: Any) -> str:
+    return str(name).partition(":")[0]
+
+
+def trust_classification(result: BenchmarkResult) -> pd.DataFrame | None:
+    """:func:`classify_interactions` of ``result.pairs`` joined with the episode ids
+    (``scenario``, ``controller``, ``mix``, ``seed``); only interactions with a prediction
+    (finite ρ). ``None`` without per-step records."""
+    pairs = result.pairs
+    if pairs is None:
+        return None
+    classified = classify_interactions(pairs)
+    ids = result.episodes[["episode", "scenario", "controller", "mix", "seed"]].drop_duplicates(
+        "episode"
+    )
+    classified = classified.merge(ids, on="episode", how="inner")
+    return classified[classified["predicted"].notna()].reset_index(drop=True)
+
+
+def _proportion(flags: pd.Series) -> str:
+    mean, ci, n = _mean_ci(flags.astype(float))
+    return f"{format_mean_ci(mean, ci)} (n={n})" if n else "– (n=0)"
+
+
+def _sign_correct(inter: pd.DataFrame) -> pd.Series:
+    target = inter["label"].map(_TARGET_SIGN).astype(float)
+    return pd.Series(np.sign(inter["mean_rho"].astype(float)) == target, index=inter.index)
+
+
+def _trust_measures(inter: pd.DataFrame) -> list[str]:
+    """Cells of one controller's row of the trust summary table."""
+    ca = inter[inter["label"].isin(tuple(_TARGET_SIGN)) & np.isfinite(inter["mean_rho"])]
+    acted = ca[ca["acted"].astype(bool)]
+    indiff = inter[(inter["label"] == "indifferent") & np.isfinite(inter["mean_rho"])]
+    ttc_mean, ttc_ci, ttc_n = _mean_ci(ca["time_to_classify_s"])
+    window = inter["correct_within_2s"].dropna()
+    return [
+        str(len(inter)),
+        _proportion(_sign_correct(acted)),
+        _proportion(_sign_correct(ca)),
+        _proportion(indiff["mean_rho"].astype(float) < 0),
+        f"{format_mean_ci(ttc_mean, ttc_ci)} (n={ttc_n})",
+        _proportion(window.astype(bool)),
+    ]
+
+
+_TRUST_HEADER = [
+    "controller",
+    "interactions",
+    "coop-vs-aggr accuracy (acted)",
+    "coop-vs-aggr accuracy (all)",
+    "indifferent false-alarm rate",
+    "time to classify [s]",
+    "3-class correct within 2 s of onset",
+]
+_TRUST_EPISODE_METRICS = (
+    "trust_accuracy_acted",
+    "trust_accuracy",
+    "trust_false_alarm_indifferent",
+    "time_to_classify_s",
+)
+
+
+def _confusion_lines(inter: pd.DataFrame) -> list[str]:
+    counts = confusion_matrix(inter)
+    rows = []
+    for label in TRAFFIC_LABELS:
+        total = int(counts.loc[label].sum())
+        cells = [
+            f"{int(counts.loc[label, p])}"
+            + (f" ({counts.loc[label, p] / total:.0%})" if total else "")
+            for p in TRAFFIC_LABELS
+        ]
+        rows.append([f"**{label}**", *cells, str(total)])
+    return _md_table(["true \\ predicted", *TRAFFIC_LABELS, "total"], rows)
+
+
+def _trust_section(
+    result: BenchmarkResult, scenario: str, classified: pd.DataFrame | None
+) -> list[str]:
+    lines = [f"### Trust classification — {scenario}", ""]
+    episodes = result.episodes[
+        (result.episodes["scenario"] == scenario) & result.episodes["error"].isna()
+    ]
+    if classified is None:
+        # Without per-step records only the per-episode trust metrics exist.
+        present = [m for m in _TRUST_EPISODE_METRICS if m in episodes.columns]
+        finite = [
+            c
+            for c in dict.fromkeys(episodes["controller"])
+            if present
+            and np.isfinite(
+                episodes.loc[episodes["controller"] == c, present].to_numpy(
+                    dtype=float, na_value=np.nan
+                )
+            ).any()
+        ]
+        if not finite:
+            return lines + ["No controller with finite trust ρ in this scenario.", ""]
+        rows = []
+        for c in finite:
+            sub = episodes[episodes["controller"] == c]
+            rows.append([c, *(format_mean_ci(*_mean_ci(sub[m])[:2]) for m in present)])
+        lines += _md_table(["controller", *present], rows)
+        lines += [
+            "",
+            "Per-episode means ± 95 % CI. The confusion matrix needs the per-step records "
+            "(`record_steps=True`).",
+            "",
+        ]
+        return lines
+    sub = classified[classified["scenario"] == scenario]
+    controllers = list(
+        dict.fromkeys(c for c in episodes["controller"] if c in set(sub["controller"]))
+    )
+    if not controllers:
+        return lines + ["No controller with finite trust ρ in this scenario.", ""]
+    lines += _md_table(
+        _TRUST_HEADER, ([c, *_trust_measures(sub[sub["controller"] == c])] for c in controllers)
+    )
+    lines += [
+        "",
+        "Pooled over mixes, seeds and egos; one interaction = one (episode, ego, neighbour). "
+        "Accuracy: sign of the interaction's mean ρ matches the label (cooperative > 0, "
+        "aggressive < 0), over cooperative/aggressive interactions — *acted* = those whose "
+        "behaviour acted on its intent. False alarm: indifferent interactions with mean ρ < 0. "
+        "Time to classify: until the running mean of ρ has the label's sign for good (correct "
+        "interactions only). Proportions ± 95 % CI (1.96·sd/√n).",
+        "",
+    ]
+    for c in controllers:
+        inter = sub[sub["controller"] == c]
+        lines += [
+            f"**{c}** — confusion matrix (mean ρ > {DEFAULT_COOP_THRESHOLD:g} → cooperative, "
+            f"< {DEFAULT_AGGR_THRESHOLD:g} → aggressive, else indifferent):",
+            "",
+            *_confusion_lines(inter),
+            "",
+        ]
+    return lines
+
+
+# -- sections ------------------------------------------------------------------------------------
+def _run_section(result: BenchmarkResult, wall: Mapping[str, float]) -> list[str]:
+    ep = result.episodes
+    n_episodes = ep["episode"].nunique()
+    n_failed = result.errors["episode"].nunique()
+    lines = ["## Run", ""]
+    spec = result.spec
+    if spec is not None:
+        mixes = spec.mixes if isinstance(spec.mixes, Mapping) else {}
+        mix_text = "; ".join(
+            f"{name} ({', '.join(f'{k} {v:.2g}' for k, v in fractions.items())})"
+            for name, fractions in mixes.items()
+        )
+        seeds = list(spec.seeds)
+        seed_text = (
+            f"{seeds[0]}–{seeds[-1]}"
+            if len(seeds) > 2 and seeds == list(range(seeds[0], seeds[-1] + 1))
+            else ", ".join(map(str, seeds))
+        )
+        lines += [
+            f"- scenarios: {', '.join(f'`{s}`' for s in spec.scenarios)}",
+            f"- controllers: {', '.join(f'`{c}`' for c in spec.controllers)}",
+            f"- traffic mixes: {mix_text}",
+            f"- seeds: {seed_text} ({len(seeds)})",
+            f"- episode length: {'env default' if spec.duration_s is None else f'{spec.duration_s:g} s'}"
+            f"; traffic vehicles: {'env default' if spec.vehicles_count is None else spec.vehicles_count}",
+        ]
+        if spec.env_config:
+            lines.append(f"- env config: `{json.dumps(dict(spec.env_config))}`")
+        total = len(spec)
+        lines.append(
+            f"- episodes: {n_episodes} of {total} done, {n_failed} failed"
+            + (f", {len(result.missing)} not run yet" if result.missing else "")
+        )
+    else:
+        lines.append(f"- episodes: {n_episodes}, {n_failed} failed")
+    if wall:
+        times = np.array(list(wall.values()), dtype=float)
+        times = times[np.isfinite(times)]
+        if times.size:
+            lines.append(
+                f"- episode wall time: {times.sum():.1f} s in total, "
+                f"{times.mean():.2f} s per episode (median {np.median(times):.2f} s)"
+            )
+    return lines + [""]
+
+
+def _results_section(derived: BenchmarkResult, scenario: str) -> list[str]:
+    metrics = [m for m in REPORT_METRICS if m in derived.episodes.columns]
+    table = derived.summary(("scenario", "controller", "mix"), metrics)
+    table = table[table["scenario"] == scenario]
+    header = ["controller", "mix", "n", "failed", *(REPORT_METRICS[m] for m in metrics)]
+    rows = []
+    for _, row in table.iterrows():
+        cells = [row["controller"], row["mix"], int(row["n"]), int(row["n_errors"])]
+        cells += [format_mean_ci(row[f"{m}_mean"], row[f"{m}_ci95"]) for m in metrics]
+        rows.append(cells)
+    return [f"### Results — {scenario}", "", *_md_table(header, rows), ""]
+
+
+def _plots_section(plots: Sequence[PlotFile], out: Path) -> list[str]:
+    lines = ["## Figures", ""]
+    for p in plots:
+        if p.path is not None:
+            rel = p.path.relative_to(out).as_posix() if p.path.is_relative_to(out) else str(p.path)
+            lines += [f"### {p.title}", "", f"![{p.title}]({rel})", ""]
+        else:
+            lines += [f"### {p.title}", "", f"Not drawn: {p.reason}.", ""]
+    return lines
+
+
+def _errors_section(result: BenchmarkResult) -> list[str]:
+    lines = ["## Failed episodes", ""]
+    failed = result.errors.drop_duplicates("episode")
+    if not len(failed) and not result.missing:
+        return lines + ["None: every episode ran.", ""]
+    if len(failed):
+        lines += [f"{len(failed)} episode(s) failed, grouped by error message:", ""]
+        groups: dict[str, list[tuple[str, str]]] = {}
+        for key, error in zip(failed["episode"], failed["error"]):
+            text = str(error).strip()
+            groups.setdefault(text.partition("\n")[0], []).append((str(key), text))
+        for n_group, (message, members) in enumerate(groups.items()):
+            if n_group == MAX_LISTED_ERRORS:
+                lines.append(f"- … {len(groups) - n_group} more messages (see episodes.csv)")
+                break
+            keys = ", ".join(f"`{k}`" for k, _ in members[:5])
+            more = f" and {len(members) - 5} more" if len(members) > 5 else ""
+            lines.append(f"- **{message}** — {len(members)} episode(s): {keys}{more}")
+            trace = members[0][1].partition("\n")[2]
+            if trace.strip():
+                lines += ["", "  ```", *(f"  {line}" for line in trace.splitlines()), "  ```"]
+        lines.append("")
+    if result.missing:
+        shown = ", ".join(f"`{k}`" for k in result.missing[:10])
+        more = f" and {len(result.missing) - 10} more" if len(result.missing) > 10 else ""
+        lines += [
+            f"{len(result.missing)} task(s) have no result yet (interrupted run; rerun to resume): "
+            f"{shown}{more}.",
+            "",
+        ]
+    return lines
+
+
+def _definitions_section(columns: Iterable[str]) -> list[str]:
+    docs = {**METRIC_DOCS, **DERIVED_METRIC_DOCS}
+    present = [c for c in docs if c in set(columns)]
+    rows = [[f"`{m}`", docs[m]] for m in present]
+    return [
+        "## Metric definitions",
+        "",
+        "Tables show `mean ± 95 % CI` over episode rows (one per ego; CI = 1.96·sd/√n with "
+        "ddof = 1, left out for n < 2; NaN and ±inf values — e.g. `min_ttc_s = inf` when a pair "
+        "never closed — are not counted). Booleans are fractions of episodes.",
+        "",
+        *_md_table(["metric", "definition [unit]"], rows),
+        "",
+    ]
+
+
+def _episode_wall_times(result: BenchmarkResult) -> dict[str, float]:
+    """``wall_time_s`` of each stored episode file (empty for in-memory results)."""
+    if result.out_dir is None or not (result.out_dir / "episodes").is_dir():
+        return {}
+    out = {}
+    keys = set(result.episodes["episode"])
+    for path in (result.out_dir / "episodes").glob("*.json"):
+        if path.stem not in keys:
+            continue
+        try:
+            value = json.loads(path.read_text(encoding="utf-8")).get("wall_time_s")
+        except (OSError, ValueError):
+            continue
+        if isinstance(value, (int, float)):
+            out[path.stem] = float(value)
+    return out
+
+
+# -- public --------------------------------------------------------------------------------------
+def write_report(
+    result: BenchmarkResult,
+    out_dir: str | os.PathLike[str],
+    *,
+    title: str = DEFAULT_TITLE,
+    plots: bool = True,
+) -> Path:
+    """Write the tables, figures and ``report.md`` of ``result`` into ``out_dir``.
+
+    Parameters
+    ----------
+    result
+        A finished (or partly finished, :meth:`BenchmarkResult.load`) benchmark.
+    out_dir
+        Folder to write into (created if needed); may be the run's own ``out_dir``.
+    title
+        First heading of the report.
+    plots
+        Draw the figures (``plots/*.png``).
+
+    Returns
+    -------
+    Path
+        The path of ``report.md``. File layout and sections: module docstring.
+    """
+    if not isinstance(result, BenchmarkResult):
+        raise BenchmarkError(f"write_report needs a BenchmarkResult, got {type(result).__name__}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    derived = _derived_result(result)
+    notes: list[str] = []
+
+    _atomic(out / "episodes.csv", lambda tmp: result.episodes.to_csv(tmp, index=False))
+    try:
+        import pyarrow  # noqa: F401
+    except ImportError:
+        notes.append("episodes.parquet not written: pyarrow is not installed.")
+    else:
+        try:
+            _atomic(
+                out / "episodes.parquet", lambda tmp: result.episodes.to_parquet(tmp, index=False)
+            )
+        except Exception as exc:  # e.g. an extra metric column of mixed types
+            notes.append(f"episodes.parquet not written: {type(exc).__name__}: {exc}")
+    summary = derived.summary()
+    _atomic(out / "summary.csv", lambda tmp: summary.to_csv(tmp, index=False))
+
+    plot_files = save_plots(result, out / "plots") if plots else []
+    try:
+        classified = trust_classification(result)
+    except Exception as exc:  # unreadable step files: fall back to the per-episode metrics
+        notes.append(f"per-step records unreadable ({type(exc).__name__}: {exc}).")
+        classified = None
+
+    scenarios = list(dict.fromkeys(result.episodes["scenario"]))
+    lines = [f"# {title}", ""]
+    files = "`episodes.csv`" + (
+        ", `episodes.parquet`" if (out / "episodes.parquet").exists() else ""
+    )
+    lines += [f"Tables: {files}, `summary.csv` (next to this file).", ""]
+    lines += _run_section(result, _episode_wall_times(result))
+    lines += ["## Results", ""]
+    if not len(summary):
+        lines += ["No episodes.", ""]
+    for scenario in scenarios:
+        lines += _results_section(derived, scenario)
+    lines += ["## Trust classification", ""]
+    for scenario in scenarios:
+        lines += _trust_section(result, scenario, classified)
+    if plots:
+        lines += _plots_section(plot_files, out)
+    lines += _errors_section(result)
+    lines += _definitions_section(derived.episodes.columns)
+    if notes:
+        lines += ["## Notes", "", *(f"- {n}" for n in notes), ""]
+    return _write_text(out / "report.md", "\n".join(lines).rstrip() + "\n")
+
+
+def load_and_report(
+    out_dir: str | os.PathLike[str], *, title: str | None = None, plots: bool = True
+) -> Path:
+    """Rebuild the report of the run stored in ``out_dir`` (see :func:`write_report`).
+
+    Raises :class:`BenchmarkError` when ``out_dir`` is missing or holds no benchmark run.
+    """
+    out = Path(out_dir)
+    if not out.is_dir():
+        raise BenchmarkError(f"no such directory: {str(out)!r}")
+    result = BenchmarkResult.load(out)
+    return write_report(result, out, title=title or f"{DEFAULT_TITLE}: {out.name}", plots=plots)
