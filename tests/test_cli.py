@@ -1,0 +1,235 @@
+"""Command line, in process through ``main(argv)``: every command end to end on tiny grids."""
+
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+import yaml
+
+from trustcbf_highway.analysis.runner import BenchmarkSpec, run_benchmark
+from trustcbf_highway.cli import build_parser, main
+
+COMMANDS = ("envs", "bench", "report", "paper")
+
+
+def _registry_ids():
+    try:
+        from trustcbf_highway.scenarios.registry import ENV_IDS
+    except ImportError:
+        return ()
+    return ENV_IDS
+
+
+def toy_rows(task):
+    return [{"ego": 0, "success": task.seed % 2 == 0, "collided": False, "min_h": 0.5 + task.seed}]
+
+
+def one_error_line(err):
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("trustcbf-highway: error: ")
+    assert "Traceback" not in err
+    return lines[0]
+
+
+# -- help ----------------------------------------------------------------------------------------
+def test_help(capsys):
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage: trustcbf-highway")
+    for command in COMMANDS:
+        assert command in out
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_help_of_each_command(command, capsys):
+    assert main([command, "--help"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"usage: trustcbf-highway {command}")
+
+
+def test_bench_help_names_the_presets(capsys):
+    main(["bench", "--help"])
+    out = capsys.readouterr().out
+    assert "quick:" in out and "standard:" in out and "--seed-list" in out
+
+
+def test_python_dash_m():
+    proc = subprocess.run(
+        [sys.executable, "-m", "trustcbf_highway", "--help"], capture_output=True, text=True
+    )
+    assert proc.returncode == 0 and "usage: trustcbf-highway" in proc.stdout
+
+
+# -- bad input: exit 2, one line -----------------------------------------------------------------
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["bench", "--scenarios", "merge", "--controllers", "trsut"], "unknown controller 'trsut'; did you mean 'trust'?"),
+        (["bench", "--scenarios", "merge", "--controllers", "fixed:-1"], "must be a positive number"),
+        (["bench", "--scenarios", "mrge"], "unknown scenario 'mrge'; did you mean 'merge'?"),
+        (["bench", "--scenarios", "merge", "--mixes", "mxed"], "unknown traffic mix 'mxed'; did you mean 'mixed'?"),
+        (["bench", "--preset", "quik"], "invalid choice: 'quik'"),
+        (["bench", "--scenarios", "merge", "--seeds", "0"], "expected a positive integer"),
+        (["bench", "--scenarios", "merge", "--seed-list", "1,x"], "seeds must be integers"),
+        (["bench", "--scenarios", "merge", "--backend", "spark"], "invalid choice: 'spark'"),
+        (["bench", "--config", "missing.yaml"], "config file 'missing.yaml' does not exist"),
+        (["bench"], "no scenarios: give --scenarios, --preset or a --config file"),
+        (["report", "no/such/dir"], "no such directory"),
+        (["report"], "the following arguments are required: DIR"),
+        (["frobnicate"], "invalid choice: 'frobnicate'"),
+        ([], "the following arguments are required: COMMAND"),
+    ],
+)  # fmt: skip
+def test_bad_input_exits_2_with_one_line(argv, match, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    assert match in one_error_line(captured.err)
+    assert not list(tmp_path.iterdir())  # nothing was written
+
+
+def test_report_of_a_folder_without_run(tmp_path, capsys):
+    assert main(["report", str(tmp_path)]) == 2
+    assert "no spec.yaml" in one_error_line(capsys.readouterr().err)
+
+
+def test_different_spec_in_out_dir_names_the_flag(tmp_path, capsys):
+    run_benchmark(
+        BenchmarkSpec(scenarios=("trustcbf/merge-v0",), controllers=("idm",), episodes=1),
+        out_dir=tmp_path, episode_fn=toy_rows, backend="sequential", progress=False,
+    )  # fmt: skip
+    argv = ["bench", "--scenarios", "merge", "--controllers", "trust", "--out", str(tmp_path)]
+    assert main([*argv, "--no-progress"]) == 2
+    assert "--overwrite" in one_error_line(capsys.readouterr().err)
+
+
+# -- spec building -------------------------------------------------------------------------------
+def spec_of(argv):
+    from trustcbf_highway.cli import bench_spec
+
+    return bench_spec(build_parser().parse_args(["bench", *argv]))
+
+
+def test_quick_preset_spec():
+    spec = spec_of(["--preset", "quick"])
+    assert spec.scenarios == ("trustcbf/merge-v0",)
+    assert spec.controllers == ("trust", "fixed:5", "idm")
+    assert list(spec.mixes) == ["mixed"]
+    assert spec.seeds == (0, 1, 2)
+    assert spec.record_steps
+
+
+def test_standard_preset_spec():
+    spec = spec_of(["--preset", "standard"])
+    assert len(spec) == 3 * 5 * 3 * 10
+    assert set(spec.scenarios) == {
+        "trustcbf/merge-v0",
+        "trustcbf/merge-main-v0",
+        "trustcbf/intersection-v0",
+    }
+
+
+def test_flags_override_config_which_overrides_preset(tmp_path):
+    config = tmp_path / "grid.yaml"
+    config.write_text(
+        yaml.safe_dump(
+            {
+                "scenarios": ["intersection"],
+                "controllers": ["none"],
+                "seeds": [4, 5],
+                "duration_s": 7,
+            }
+        )
+    )
+    spec = spec_of(["--preset", "quick", "--config", str(config), "--controllers", "trust,idm"])
+    assert spec.scenarios == ("trustcbf/intersection-v0",)  # short names work in files too
+    assert spec.controllers == ("trust", "idm")  # flag over file
+    assert spec.seeds == (4, 5)  # file over preset's episodes
+    assert spec.duration_s == 7.0
+    assert spec.vehicles_count == 8  # preset kept
+    spec = spec_of(
+        ["--config", str(config), "--seeds", "2", "--vehicles", "3", "--env", "solver=cvxpy",
+         "--no-steps"]
+    )  # fmt: skip
+    assert spec.seeds == (0, 1) and spec.vehicles_count == 3
+    assert dict(spec.env_config) == {"solver": "cvxpy"}
+    assert not spec.record_steps
+
+
+def test_scenario_names():
+    spec = spec_of(["--scenarios", "merge,merge-main,trustcbf/intersection-v0", "--seed-list", "3"])
+    assert spec.scenarios == (
+        "trustcbf/merge-v0",
+        "trustcbf/merge-main-v0",
+        "trustcbf/intersection-v0",
+    )
+    assert spec.seeds == (3,)
+
+
+# -- commands end to end -------------------------------------------------------------------------
+def test_envs_lists_the_ids(capsys):
+    ids = _registry_ids()
+    if not ids:
+        pytest.skip("trustcbf_highway.scenarios.registry not available yet")
+    assert main(["envs"]) == 0
+    out = capsys.readouterr().out
+    for env_id in ids:
+        assert f"\n{env_id} " in f"\n{out}"
+    assert "controller" in out and "vehicles_count" in out and "policy_frequency" in out
+    assert main(["envs", "--ids"]) == 0
+    assert capsys.readouterr().out.split() == list(ids)
+    assert main(["envs", "merge"]) == 0
+    assert capsys.readouterr().out.startswith("trustcbf/merge-v0 (short name: merge)")
+
+
+def test_report_command(tmp_path, capsys):
+    run_benchmark(
+        BenchmarkSpec(scenarios=("toy/a-v0",), controllers=("trust", "idm"), episodes=3),
+        out_dir=tmp_path, episode_fn=toy_rows, backend="sequential", progress=False,
+    )  # fmt: skip
+    assert main(["report", str(tmp_path), "--title", "Mine"]) == 0
+    out = capsys.readouterr().out
+    assert out.strip() == f"report: {tmp_path / 'report.md'}"
+    text = (tmp_path / "report.md").read_text(encoding="utf-8")
+    assert text.startswith("# Mine\n")
+    assert (tmp_path / "summary.csv").exists() and (tmp_path / "plots" / "min_h.png").exists()
+
+
+def test_paper_command(tmp_path, capsys):
+    assert main(["paper", "--out", str(tmp_path), "--duration", "1"]) == 0
+    out = capsys.readouterr().out
+    assert f"report: {tmp_path / 'paper.md'}" in out
+    table = pd.read_csv(tmp_path / "paper.csv")
+    assert len(table) == 6
+    assert set(table["controller"]) == {"trust", "fixed:0.8", "fixed:5"}
+    assert set(table["layout"]) == {"head_on", "behind"}
+    assert {"goals_reached", "min_h", "final_error_m_robot1"} <= set(table.columns)
+    for name in table["figure"]:
+        assert (tmp_path / name).stat().st_size > 1000
+    text = (tmp_path / "paper.md").read_text(encoding="utf-8")
+    assert "| controller | layout | goals reached |" in text
+    assert "](paper_trust_0.8_head_on.png)" in text
+
+
+def test_bench_real_env(tmp_path, capsys):
+    if "trustcbf/merge-v0" not in _registry_ids():
+        pytest.skip("trustcbf/merge-v0 not registered yet")
+    out = tmp_path / "run"
+    argv = [
+        "bench", "--scenarios", "merge", "--controllers", "trust,idm", "--seeds", "1",
+        "--duration", "3", "--vehicles", "3", "--backend", "sequential", "--no-progress",
+        "--out", str(out),
+    ]  # fmt: skip
+    assert main(argv) == 0
+    captured = capsys.readouterr()
+    assert f"report: {out / 'report.md'}" in captured.out
+    assert "scenario" in captured.out and "merge-v0" in captured.out
+    episodes = pd.read_csv(out / "episodes.csv")
+    assert len(episodes) == 2 and episodes["error"].isna().all(), episodes["error"].tolist()
+    text = (out / "report.md").read_text(encoding="utf-8")
+    assert "### Results — trustcbf/merge-v0" in text
+    # again: everything is on disk, so the run resumes and only the report is rebuilt
+    assert main(argv) == 0
+    assert "2 episodes in" in capsys.readouterr().out

@@ -1,0 +1,573 @@
+"""Command line: ``trustcbf-highway`` (or ``python -m trustcbf_highway``).
+
+Commands
+--------
+``envs``
+    List our gymnasium env IDs with their config keys, defaults and docs.
+``bench``
+    Run a benchmark grid (scenarios × controllers × traffic mixes × seeds), write its report and
+    print a headline table. Grids come from ``--preset``, a ``--config`` file (a BenchmarkSpec)
+    and flags, each overriding the one before. Re-running the same command resumes.
+``report DIR``
+    Rebuild the report of a run folder.
+``paper``
+    Reproduce the paper's simulation (trust, fixed α = 0.8, fixed α = 5; both layouts).
+
+Errors in what the user typed (unknown controller, scenario, mix or preset, a missing folder, a
+bad config file) end the program with exit code 2 and one line on stderr,
+``trustcbf-highway: error: ...``; there is no traceback for them.
+
+Examples
+--------
+::
+
+    trustcbf-highway envs
+    trustcbf-highway bench --preset quick
+    trustcbf-highway bench --scenarios merge,intersection --controllers trust,fixed:0.5,idm \\
+        --mixes mixed,mostly_aggressive --seeds 5 --duration 15 --jobs 2 --out runs/mine
+    trustcbf-highway report runs/mine
+    trustcbf-highway paper --out runs/paper
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+from trustcbf_highway.errors import BenchmarkError, ConfigError, TrustCBFError
+
+__all__ = ["main", "build_parser", "bench_spec"]
+
+PROG = "trustcbf-highway"
+EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+PAPER_RUNS = (("trust", 0.8), ("fixed", 0.8), ("fixed", 5.0))
+PAPER_LAYOUTS = ("head_on", "behind")
+DEFAULT_SEEDS = 3  # when neither a preset, a config file nor a flag gives seeds
+_HEADLINE = (
+    ("success", "success"),
+    ("collided", "collision"),
+    ("min_h", "min h"),
+    ("time_to_goal_s", "goal [s]"),
+)
+
+
+class _UsageError(Exception):
+    """Raised instead of argparse's print-usage-and-exit, so that errors stay on one line."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        raise _UsageError(f"{message} (see '{self.prog} --help')")
+
+
+# -- parsing -------------------------------------------------------------------------------------
+def _csv(text: str) -> list[str]:
+    return [part.strip() for part in text.split(",") if part.strip()]
+
+
+def _seed_list(text: str) -> list[int]:
+    seeds = []
+    for part in _csv(text):
+        try:
+            seed = int(part)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"seeds must be integers >= 0, got {part!r}") from None
+        if seed < 0:
+            raise argparse.ArgumentTypeError(f"seeds must be integers >= 0, got {part!r}")
+        seeds.append(seed)
+    if not seeds:
+        raise argparse.ArgumentTypeError("give at least one seed, e.g. --seed-list 0,1,2")
+    return seeds
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def _nonzero_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value == 0:
+        raise argparse.ArgumentTypeError("--jobs must not be 0 (-1 = all cores)")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
+    return value
+
+
+def _key_value(text: str) -> tuple[str, Any]:
+    key, sep, raw = text.partition("=")
+    if not sep or not key.strip():
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    import yaml
+
+    try:
+        value = yaml.safe_load(raw)
+    except yaml.YAMLError:
+        value = raw
+    return key.strip(), value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``trustcbf-highway`` command."""
+    from trustcbf_highway.analysis.presets import PRESETS
+    from trustcbf_highway.analysis.runner import BACKENDS, MIX_PRESETS
+
+    parser = _Parser(
+        prog=PROG,
+        description="Trust-based rate-tunable CBFs (Parwana et al., CDC 2022) on highway-env: "
+        "list environments, run benchmarks, build reports, reproduce the paper.",
+        epilog="Run 'trustcbf-highway COMMAND --help' for the options of a command.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    envs = sub.add_parser(
+        "envs",
+        help="list env IDs and their config keys",
+        description="List our gymnasium env IDs and, for each, its config keys with default "
+        "and meaning (ours first, then highway-env's).",
+    )
+    envs.add_argument(
+        "env_ids", nargs="*", metavar="ENV", help="env IDs or short names (default: all)"
+    )
+    envs.add_argument("--ids", action="store_true", help="print the IDs only")
+    envs.set_defaults(func=_cmd_envs)
+
+    bench = sub.add_parser(
+        "bench",
+        help="run a benchmark grid and write its report",
+        description="Run scenarios × controllers × traffic mixes × seeds, write tables, figures "
+        "and report.md into --out, and print a headline table. Settings come from --preset, then "
+        "--config, then the flags (each overrides the one before). Running the same command "
+        "again resumes an interrupted run.",
+    )
+    grid = bench.add_argument_group("grid")
+    grid.add_argument("--preset", choices=sorted(PRESETS), help="a named grid (see below)")
+    grid.add_argument("--config", type=Path, metavar="FILE", help="a BenchmarkSpec YAML/JSON file")
+    grid.add_argument(
+        "--scenarios",
+        type=_csv,
+        metavar="LIST",
+        help="comma list of env IDs or short names: merge, merge-main, intersection",
+    )
+    grid.add_argument(
+        "--controllers",
+        type=_csv,
+        metavar="LIST",
+        help="comma list of trust, fixed:<alpha [1/s]>, none, idm (e.g. trust,fixed:0.5,idm)",
+    )
+    grid.add_argument(
+        "--mixes",
+        type=_csv,
+        metavar="LIST",
+        help=f"comma list of traffic mixes: {', '.join(MIX_PRESETS)}",
+    )
+    seeds = grid.add_mutually_exclusive_group()
+    seeds.add_argument("--seeds", type=_positive_int, metavar="N", help="seeds 0..N-1")
+    seeds.add_argument("--seed-list", type=_seed_list, metavar="LIST", help="e.g. 0,1,2")
+    grid.add_argument("--duration", type=_positive_float, metavar="S", help="episode length [s]")
+    grid.add_argument("--vehicles", type=_positive_int, metavar="N", help="traffic vehicles")
+    grid.add_argument(
+        "--env",
+        type=_key_value,
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="extra env config key (VALUE parsed as YAML); repeatable",
+    )
+    steps = grid.add_mutually_exclusive_group()
+    steps.add_argument(
+        "--steps",
+        dest="record_steps",
+        action="store_true",
+        default=None,
+        help="keep per-step records (default; needed for the trust plots and confusion matrix)",
+    )
+    steps.add_argument(
+        "--no-steps", dest="record_steps", action="store_false", help="keep episode metrics only"
+    )
+    run = bench.add_argument_group("execution")
+    run.add_argument(
+        "--jobs", type=_nonzero_int, default=-1, metavar="N", help="workers (-1 = all cores)"
+    )
+    run.add_argument("--backend", choices=BACKENDS, default="loky", help="default: loky")
+    run.add_argument(
+        "--scheduler", metavar="ADDRESS", help="dask scheduler address (with --backend dask)"
+    )
+    run.add_argument(
+        "--out", type=Path, metavar="DIR", help="output folder (default: runs/<preset or bench>)"
+    )
+    run.add_argument("--overwrite", action="store_true", help="discard results already in --out")
+    run.add_argument(
+        "--retry-errors", action="store_true", help="on resume, rerun the failed episodes"
+    )
+    run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    run.add_argument("--no-plots", action="store_true", help="write tables and report only")
+    bench.epilog = "presets: " + "; ".join(
+        f"{name}: {_preset_line(name)}" for name in sorted(PRESETS)
+    )
+    bench.set_defaults(func=_cmd_bench)
+
+    report = sub.add_parser(
+        "report",
+        help="rebuild the report of a run folder",
+        description="Rebuild episodes.csv, summary.csv, report.md and plots/ of a benchmark "
+        "run folder (also of an interrupted run).",
+    )
+    report.add_argument("dir", type=Path, metavar="DIR", help="the --out folder of a bench run")
+    report.add_argument("--title", help="first heading of the report")
+    report.add_argument("--no-plots", action="store_true", help="tables and report only")
+    report.set_defaults(func=_cmd_report)
+
+    paper = sub.add_parser(
+        "paper",
+        help="reproduce the paper's simulation",
+        description="Run the paper's scenario (3 robots, 1 adversary, 2 uncooperative agents) "
+        "with trust-tuned α (α0 = 0.8), fixed α = 0.8 and fixed α = 5, in both layouts; write a "
+        "figure per run and paper.md / paper.csv (goals reached, min h, final errors).",
+    )
+    paper.add_argument(
+        "--out", type=Path, default=Path("runs/paper"), metavar="DIR", help="default: runs/paper"
+    )
+    paper.add_argument(
+        "--duration", type=_positive_float, metavar="S", help="simulated time [s] (default 15)"
+    )
+    paper.set_defaults(func=_cmd_paper)
+    return parser
+
+
+def _preset_line(name: str) -> str:
+    from trustcbf_highway.analysis.presets import preset_dict
+
+    d = preset_dict(name)
+    scenarios = ",".join(s.split("/")[-1] for s in d["scenarios"])
+    return (
+        f"{scenarios} x {','.join(d['controllers'])} x {','.join(d['mixes'])} x "
+        f"{d['episodes']} seeds, {d['duration_s']:g} s, {d['vehicles_count']} vehicles"
+    )
+
+
+# -- bench ---------------------------------------------------------------------------------------
+def bench_spec(args: argparse.Namespace) -> Any:
+    """The BenchmarkSpec of a parsed ``bench`` command line: preset, then config file, then flags.
+
+    Raises :class:`ConfigError` for unknown scenarios, controllers or mixes (with the closest name).
+    """
+    from trustcbf_highway.analysis.presets import preset_dict, resolve_scenario
+    from trustcbf_highway.analysis.runner import BenchmarkSpec, parse_controller, resolve_mix
+    from trustcbf_highway.config import load_mapping
+
+    data: dict[str, Any] = preset_dict(args.preset) if args.preset else {}
+    data.setdefault("record_steps", True)
+    if args.config is not None:
+        loaded = load_mapping(args.config)
+        if "seeds" in loaded or "episodes" in loaded:
+            data.pop("seeds", None)
+            data.pop("episodes", None)
+        data.update(loaded)
+    if args.scenarios is not None:
+        data["scenarios"] = args.scenarios
+    if args.controllers is not None:
+        for name in args.controllers:
+            parse_controller(name)
+        data["controllers"] = args.controllers
+    if args.mixes is not None:
+        for name in args.mixes:
+            resolve_mix(name)
+        data["mixes"] = args.mixes
+    if args.seeds is not None:
+        data.pop("seeds", None)
+        data["episodes"] = args.seeds
+    if args.seed_list is not None:
+        data.pop("episodes", None)
+        data["seeds"] = args.seed_list
+    if args.duration is not None:
+        data["duration_s"] = args.duration
+    if args.vehicles is not None:
+        data["vehicles_count"] = args.vehicles
+    if args.record_steps is not None:
+        data["record_steps"] = args.record_steps
+    if args.env:
+        env_config = dict(data.get("env_config") or {})
+        env_config.update(dict(args.env))
+        data["env_config"] = env_config
+    if not data.get("scenarios"):
+        raise ConfigError("no scenarios: give --scenarios, --preset or a --config file")
+    scenarios = data["scenarios"]
+    if isinstance(scenarios, str):
+        scenarios = [scenarios]
+    if not isinstance(scenarios, (list, tuple)):
+        raise ConfigError("scenarios must be a list of env IDs or short names")
+    data["scenarios"] = [resolve_scenario(str(s)) for s in scenarios]
+    if "seeds" not in data and "episodes" not in data:
+        data["episodes"] = DEFAULT_SEEDS
+    return BenchmarkSpec.from_dict(data)
+
+
+def _headline(result: Any) -> str:
+    from trustcbf_highway.analysis.reports import format_mean_ci
+
+    metrics = [m for m, _ in _HEADLINE if m in result.episodes.columns]
+    table = result.summary(("scenario", "controller"), metrics)
+    header = ["scenario", "controller", "n", *(dict(_HEADLINE)[m] for m in metrics)]
+    rows = [
+        [str(r["scenario"]).split("/")[-1], str(r["controller"]), str(r["n"])]
+        + [format_mean_ci(r[f"{m}_mean"], r[f"{m}_ci95"], 2) for m in metrics]
+        for _, r in table.iterrows()
+    ]
+    widths = [max(len(h), *(len(row[i]) for row in rows)) for i, h in enumerate(header)]
+    lines = ["  ".join(h.ljust(w) for h, w in zip(header, widths))]
+    lines += ["  ".join(c.ljust(w) for c, w in zip(row, widths)) for row in rows]
+    return "\n".join(lines)
+
+
+def _dask_client(args: argparse.Namespace) -> Any:
+    if args.scheduler is None:
+        return None
+    if args.backend != "dask":
+        raise ConfigError("--scheduler needs --backend dask")
+    try:
+        from distributed import Client
+    except ImportError:
+        raise BenchmarkError(
+            "--scheduler needs dask.distributed: pip install 'dask[distributed]'"
+        ) from None
+    return Client(args.scheduler)
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from trustcbf_highway.analysis.reports import write_report
+    from trustcbf_highway.analysis.runner import run_benchmark
+
+    spec = bench_spec(args)
+    out = args.out if args.out is not None else Path("runs") / (args.preset or "bench")
+    client = _dask_client(args)
+    n_tasks = len(spec)
+    sizes = (
+        (len(spec.scenarios), "scenario"),
+        (len(spec.controllers), "controller"),
+        (len(spec.mixes), "mix"),
+        (len(spec.seeds), "seed"),
+    )
+    grid = " x ".join(
+        f"{n} {word}{'' if n == 1 else ('es' if word == 'mix' else 's')}" for n, word in sizes
+    )
+    print(f"{n_tasks} episodes ({grid}) -> {out}", flush=True)
+    start = time.perf_counter()
+    try:
+        result = run_benchmark(
+            spec,
+            out_dir=out,
+            n_jobs=args.jobs,
+            backend=args.backend,
+            progress=not args.no_progress,
+            dask_client=client,
+            overwrite=args.overwrite,
+            retry_errors=args.retry_errors,
+        )
+    except BenchmarkError as exc:
+        raise BenchmarkError(str(exc).replace("overwrite=True", "--overwrite")) from exc
+    finally:
+        if client is not None:
+            client.close()
+    wall = time.perf_counter() - start
+    title = f"{PROG} benchmark: {args.preset or out.name}"
+    report = write_report(result, out, title=title, plots=not args.no_plots)
+    n_failed = result.errors["episode"].nunique()
+    print(_headline(result))
+    print(f"\n{n_tasks} episodes in {wall:.1f} s ({n_failed} failed); mean ± 95 % CI")
+    print(f"report: {report}")
+    return 0
+
+
+# -- other commands ------------------------------------------------------------------------------
+def _short_default(value: Any, width: int = 36) -> str:
+    text = repr(value)
+    return text if len(text) <= width else text[: width - 1] + "…"
+
+
+def _cmd_envs(args: argparse.Namespace) -> int:
+    from trustcbf_highway.analysis.presets import SCENARIO_ALIASES, resolve_scenario
+    from trustcbf_highway.scenarios.registry import ENV_IDS, describe_env
+
+    ids = [resolve_scenario(e) for e in args.env_ids] or list(ENV_IDS)
+    alias = {v: k for k, v in SCENARIO_ALIASES.items()}
+    if args.ids:
+        for env_id in ids:
+            print(env_id)
+        return 0
+    from trustcbf_highway.scenarios.config import SCENARIO_KEYS
+
+    for n, env_id in enumerate(ids):
+        rows = describe_env(env_id)
+        if n:
+            print()
+        short = f" (short name: {alias[env_id]})" if env_id in alias else ""
+        print(f"{env_id}{short}")
+        for title, ours in (("trustcbf keys", True), ("highway-env keys", False)):
+            group = [r for r in rows if (r[0] in SCENARIO_KEYS) == ours]
+            if not group:
+                continue
+            print(f"  {title}:")
+            width = max(len(k) for k, _, _ in group)
+            for key, default, doc in group:
+                print(f"    {key.ljust(width)}  {_short_default(default).ljust(36)}  {doc}")
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from trustcbf_highway.analysis.reports import load_and_report
+
+    if not args.dir.is_dir():
+        raise BenchmarkError(f"no such directory: {str(args.dir)!r}")
+    path = load_and_report(args.dir, title=args.title, plots=not args.no_plots)
+    print(f"report: {path}")
+    return 0
+
+
+def _cmd_paper(args: argparse.Namespace) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import pandas as pd
+
+    from trustcbf_highway.analysis.plots import save_figure
+    from trustcbf_highway.analysis.reports import _md_table, _write_text
+    from trustcbf_highway.scenarios.paper import run_paper_scenario
+
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    figures = []
+    for mode, alpha in PAPER_RUNS:
+        for layout in PAPER_LAYOUTS:
+            overrides: dict[str, Any] = {"mode": mode, "alpha": alpha, "layout": layout}
+            if args.duration is not None:
+                overrides["duration"] = args.duration
+            start = time.perf_counter()
+            res = run_paper_scenario(**overrides)
+            wall = time.perf_counter() - start
+            name = f"paper_{mode}_{alpha:g}_{layout}.png"
+            fig = res.plot()
+            save_figure(fig, out / name)
+            plt.close(fig)
+            s = res.summary()
+            errors = [float(e) for e in res.final_error]
+            rows.append(
+                {
+                    "controller": "trust" if mode == "trust" else f"fixed:{alpha:g}",
+                    "alpha0_per_s": alpha,
+                    "layout": layout,
+                    "goals_reached": s["goals_reached"],
+                    "robots": len(errors),
+                    "min_h": s["min_h"],
+                    **{f"final_error_m_robot{i + 1}": e for i, e in enumerate(errors)},
+                    "max_alpha_per_s": s["max_alpha"],
+                    "wall_time_s": wall,
+                    "figure": name,
+                }
+            )
+            figures.append((f"{rows[-1]['controller']}, {layout}", name))
+    table = pd.DataFrame(rows)
+    table.to_csv(out / ".paper.csv.tmp", index=False)
+    os.replace(out / ".paper.csv.tmp", out / "paper.csv")
+    err_cols = [c for c in table.columns if c.startswith("final_error_m_robot")]
+    md_rows = [
+        [
+            r["controller"],
+            r["layout"],
+            f"{r['goals_reached']}/{r['robots']}",
+            f"{r['min_h']:.3g}",
+            ", ".join(f"{r[c]:.2f}" for c in err_cols),
+            f"{r['max_alpha_per_s']:.3g}",
+        ]
+        for _, r in table.iterrows()
+    ]
+    header = [
+        "controller",
+        "layout",
+        "goals reached",
+        "min h [m²]",
+        "final errors [m]",
+        "max α [1/s]",
+    ]
+    lines = [
+        "# Paper reproduction (Parwana, Mustafa, Panagou, CDC 2022)",
+        "",
+        "Three unicycle robots drive to their targets among an adversary chasing robot 1 and two "
+        "uncooperative agents (`trustcbf_highway.scenarios.paper`). min h < 0 = a barrier was "
+        "violated; final errors = distance of each robot to its target at the end.",
+        "",
+        *_md_table(header, md_rows),
+        "",
+        "## Figures",
+        "",
+    ]
+    for caption, name in figures:
+        lines += [f"### {caption}", "", f"![{caption}]({name})", ""]
+    path = _write_text(out / "paper.md", "\n".join(lines))
+    widths = [max(len(h), *(len(r[i]) for r in md_rows)) for i, h in enumerate(header)]
+    print("  ".join(h.ljust(w) for h, w in zip(header, widths)))
+    for r in md_rows:
+        print("  ".join(c.ljust(w) for c, w in zip(r, widths)))
+    print(f"report: {path}")
+    return 0
+
+
+# -- entry point ---------------------------------------------------------------------------------
+def _fail(message: str) -> None:
+    text = " ".join(str(message).split())  # one line, whatever the message holds
+    print(f"{PROG}: error: {text}", file=sys.stderr)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line ``argv`` (default ``sys.argv[1:]``); returns the exit code.
+
+    0 on success, 2 for bad input (one line on stderr), 130 when interrupted.
+    """
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except _UsageError as exc:
+        _fail(str(exc))
+        return EXIT_USAGE
+    except SystemExit as exc:  # --help
+        return int(exc.code or 0) if not isinstance(exc.code, str) else EXIT_USAGE
+    try:
+        return int(args.func(args))
+    except TrustCBFError as exc:
+        _fail(str(exc))
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        _fail("interrupted; run the same command again to resume")
+        return EXIT_INTERRUPTED
+    except OSError as exc:
+        _fail(f"{exc.strerror or exc}: {exc.filename}" if exc.filename else str(exc))
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
