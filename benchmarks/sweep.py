@@ -1,0 +1,123 @@
+"""Benchmark throughput: episodes per second with 1 and 2 workers, and the standard preset's wall time.
+
+Usage::
+
+    python benchmarks/sweep.py                      # small grid, 1 vs 2 workers
+    python benchmarks/sweep.py --seeds 4 --duration 10
+    python benchmarks/sweep.py --standard           # + wall time of the 'standard' preset (2 workers)
+
+The small grid (default: merge-v0 × {trust, fixed:5, idm} × mixed × 8 seeds, 15 s, 8 vehicles) runs
+twice in one process: ``n_jobs=1`` (joblib runs it in this process) and ``n_jobs=2`` (loky, worker
+start-up included). One warm-up episode runs first so that imports are not charged to the first
+configuration. Both runs must give the same metrics (timing columns aside): the script checks it.
+The load average is printed because other processes on the machine skew the numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+import warnings
+
+import pandas as pd
+
+from trustcbf_highway.analysis.presets import preset_spec, resolve_scenario
+from trustcbf_highway.analysis.runner import BenchmarkSpec, run_benchmark, run_episode
+
+TIMING_COLUMNS = ("solve_time_us_p50", "solve_time_us_p99")
+
+
+def _load() -> str:
+    try:
+        return " / ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:  # pragma: no cover - not on every platform
+        return "n/a"
+
+
+def _comparable(frame: pd.DataFrame) -> pd.DataFrame:
+    return frame.drop(columns=[c for c in TIMING_COLUMNS if c in frame.columns])
+
+
+def sweep(args: argparse.Namespace) -> None:
+    spec = BenchmarkSpec(
+        scenarios=tuple(resolve_scenario(s) for s in args.scenarios.split(",")),
+        controllers=tuple(args.controllers.split(",")),
+        mixes=("mixed",),
+        episodes=args.seeds,
+        duration_s=args.duration,
+        vehicles_count=args.vehicles,
+    )
+    print(
+        f"grid: {', '.join(spec.scenarios)} x {', '.join(spec.controllers)} x mixed x "
+        f"{args.seeds} seeds = {len(spec)} episodes, {args.duration:g} s, {args.vehicles} vehicles"
+    )
+    print(f"cpus: {os.cpu_count()}, load average before: {_load()}")
+    warm = run_episode(spec.tasks()[0])
+    if warm.error:
+        sys.exit(f"warm-up episode failed:\n{warm.error}")
+    rates, frames = {}, {}
+    for jobs in (1, 2):
+        start = time.perf_counter()
+        result = run_benchmark(spec, n_jobs=jobs, backend="loky", progress=False)
+        wall = time.perf_counter() - start
+        failed = result.errors["episode"].nunique()
+        rates[jobs] = len(spec) / wall
+        frames[jobs] = result.episodes
+        print(
+            f"{jobs} worker{'s' if jobs > 1 else ' '}: {len(spec)} episodes in {wall:6.1f} s = "
+            f"{rates[jobs]:.2f} episodes/s ({failed} failed)"
+        )
+    print(f"speed-up 2 vs 1 workers: {rates[2] / rates[1]:.2f}x (ideal 2.00x)")
+    same = _comparable(frames[1]).equals(_comparable(frames[2]))
+    print(f"same metrics with 1 and 2 workers (timing columns aside): {same}")
+    print(f"load average after: {_load()}")
+
+
+def standard(jobs: int) -> None:
+    spec = preset_spec("standard")
+    print(
+        f"\nstandard preset: {len(spec)} episodes, {spec.duration_s:g} s, "
+        f"{spec.vehicles_count} vehicles, record_steps={spec.record_steps}, {jobs} workers"
+    )
+    print(f"load average before: {_load()}")
+    from trustcbf_highway.analysis.reports import write_report
+
+    with tempfile.TemporaryDirectory(prefix="trustcbf-standard-") as out:
+        start = time.perf_counter()
+        result = run_benchmark(spec, out_dir=out, n_jobs=jobs, backend="loky", progress=True)
+        wall = time.perf_counter() - start
+        t_report = time.perf_counter()
+        write_report(result, out)
+        report_s = time.perf_counter() - t_report
+        failed = result.errors["episode"].nunique()
+        print(
+            f"standard preset: {wall:.0f} s ({wall / 60:.1f} min) for {len(spec)} episodes = "
+            f"{len(spec) / wall:.2f} episodes/s, {failed} failed; report {report_s:.1f} s"
+        )
+        if failed:
+            print(result.errors["error"].str.partition("\n")[0].value_counts().to_string())
+        print(result.to_markdown(by=("scenario", "controller")))
+    print(f"load average after: {_load()}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--scenarios", default="merge", help="comma list (default: merge)")
+    parser.add_argument("--controllers", default="trust,fixed:5,idm")
+    parser.add_argument("--seeds", type=int, default=8)
+    parser.add_argument("--duration", type=float, default=15.0, help="episode length [s]")
+    parser.add_argument("--vehicles", type=int, default=8)
+    parser.add_argument("--standard", action="store_true", help="also time the standard preset")
+    parser.add_argument("--jobs", type=int, default=2, help="workers for --standard")
+    args = parser.parse_args()
+    warnings.filterwarnings("ignore", module="gymnasium")
+    sweep(args)
+    if args.standard:
+        standard(args.jobs)
+
+
+if __name__ == "__main__":
+    main()
