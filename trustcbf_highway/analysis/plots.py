@@ -441,8 +441,9 @@ def _draw_example_trajectory(
     if max(span_x, span_y) < 5 * max(min(span_x, span_y), 1e-9):
         ax.set_aspect("equal", adjustable="datalim")
     ax.margins(0.05, 0.15)
+    ax.invert_yaxis()  # highway-env's y axis points down the screen; draw it the same way
     ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
+    ax.set_ylabel("y [m] (pointing down, as highway-env draws it)")
     ax.set_title(f"Example trajectory: {episode}, ego {ego}{note}", fontsize=9)
     ax.legend(fontsize=7, loc="best")
     return fig
