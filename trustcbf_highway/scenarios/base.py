@@ -34,6 +34,9 @@ Collisions
     ``collision_with`` (other's vid; ``-1`` for static obstacles), ``collision_label`` (other's
     label, ``"obstacle"`` for static objects) and ``ego_at_fault`` (:func:`ego_at_fault`).
     ``info["trustcbf"]["collisions"]`` lists the contacts of the step (``b = -1`` for obstacles).
+Timing
+    ``solve_time_us`` is a :class:`WallTime`: a float that compares equal to any other timing, so
+    that info dicts of identical runs compare equal (everything else in them is deterministic).
 Termination
     ``terminated`` once every ego has crashed or reached its goal (the others keep driving; a
     crashed ego brakes to a stop, highway-env's crash handling); ``truncated`` once the simulated
@@ -63,6 +66,7 @@ __all__ = [
     "ContactRecordingRoad",
     "ContactRecordingRegulatedRoad",
     "ego_at_fault",
+    "WallTime",
     "HIGHWAY_KEY_DOCS",
 ]
 
@@ -97,6 +101,32 @@ HIGHWAY_KEY_DOCS: Mapping[str, str] = {
     "normalize_reward": "map the reward to [0, 1]",
     "offroad_terminal": "terminate when the first ego leaves the road",
 }
+
+
+class WallTime(float):
+    """A wall-clock duration (``solve_time_us``): a plain float that compares equal to any other.
+
+    Timings are measurements of the machine, not part of the simulated state: two runs with the
+    same seed and config give *equal* info dicts (gymnasium's ``check_env`` determinism check,
+    equality-based tests) although their timings differ. Arithmetic, JSON and pandas see the
+    float value.
+    """
+
+    __slots__ = ()
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, WallTime):
+            return True
+        return float(self) == other
+
+    def __ne__(self, other: object) -> bool:
+        return not self.__eq__(other)
+
+    def __hash__(self) -> int:
+        return hash(WallTime)
+
+    def __repr__(self) -> str:
+        return float.__repr__(self)
 
 
 def _vid(obj: Any) -> int:
@@ -491,6 +521,18 @@ class TrustCBFEnv:
     def _is_truncated(self) -> bool:
         return bool(self.time_s >= float(self.config["duration"]) - 1e-9)
 
+    # -- rendering --------------------------------------------------------------------------------
+    def render(self) -> np.ndarray | None:
+        """highway-env's render; ``rgb_array`` also draws under ``SDL_VIDEODRIVER=dummy``."""
+        if self.render_mode == "rgb_array" and self.viewer is None:  # type: ignore[attr-defined]
+            from highway_env.envs.common.graphics import EnvViewer
+
+            self.viewer = EnvViewer(self)
+            # highway-env 1.12 disables all drawing when SDL_VIDEODRIVER=dummy (black frames),
+            # but offscreen pygame surfaces draw fine without a display
+            self.viewer.enabled = True
+        return super().render()  # type: ignore[misc, no-any-return]
+
     # -- info -------------------------------------------------------------------------------------
     def _info(self, obs: Any, action: Any = None) -> dict[str, Any]:
         info: dict[str, Any] = super()._info(obs, action)  # type: ignore[misc]
@@ -530,7 +572,7 @@ class TrustCBFEnv:
             "u": [float(x) for x in step.get("u", (nan, nan))],
             "u_ref": [float(x) for x in step.get("u_ref", (nan, nan))],
             "qp_status": str(step.get("qp_status", "none")),
-            "solve_time_us": float(step.get("solve_time_us", nan)),
+            "solve_time_us": WallTime(step.get("solve_time_us", nan)),
             "fallback": bool(step.get("fallback", False)),
             "slack": float(step.get("slack", 0.0)),
             "goal_reached": bool(self._goal[ego.vid]),
