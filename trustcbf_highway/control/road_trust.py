@@ -24,7 +24,8 @@ accumulated with a leaky integrator, gained slowly and lost fast:
 
     Ė_j = −E_j/τ + w_j g(δ_j),   g(δ) = k₊ (δ − δ₀)₊ − k₋ (−δ − δ₀)₊,   ρ_j = tanh(E_j/E₀),
 
-with a dead zone δ₀ for IDM-parameter mismatch and a relevance weight w_j = 1/(1 + max(h0_j,0)/h_w)
+where δ_j also carries the (negative) lane-change evidence of ``vehicles/nominal.py`` — braking
+beyond MOBIL's safety limit that j's cut-in imposes on i — with a dead zone δ₀ for model mismatch and a relevance weight w_j = 1/(1 + max(h0_j,0)/h_w)
 that discounts cars far from any conflict. ρ_j feeds the same bounded, Lipschitz α̇ = f_α(ρ) as
 the paper's metric.
 
@@ -58,8 +59,8 @@ class RoadTrustConfig(ConfigBase):
     """Parameters of :class:`RoadTrust` (see the module docstring for the equations)."""
 
     tau_s: float = param(3.0, gt=0.0, doc="leak time constant τ of the evidence [s]")
-    evidence_scale: float = param(1.5, gt=0.0, doc="E₀ in ρ = tanh(E/E₀) [m/s]")
-    dead_zone_mps2: float = param(0.4, ge=0.0, doc="δ₀: deviations below this are ignored [m/s²]")
+    evidence_scale: float = param(0.5, gt=0.0, doc="E₀ in ρ = tanh(E/E₀) [m/s]")
+    dead_zone_mps2: float = param(0.2, ge=0.0, doc="δ₀: deviations below this are ignored [m/s²]")
     gain_positive: float = param(1.0, ge=0.0, doc="k₊, weight of cooperative evidence [-]")
     gain_negative: float = param(2.0, ge=0.0, doc="k₋, weight of adversarial evidence [-]")
     relevance_h0: float = param(4.0, gt=0.0, doc="h_w of the relevance weight [-]")
@@ -105,11 +106,18 @@ class RoadTrust(TrustEstimator):
         return gain * (1.0 - np.maximum(self.trust_of(ids), 0.0))
 
     def deviation(self, ctx: TrustContext) -> np.ndarray:
-        """δ_j = ŝ_a · (a_j − a_j^n) [m/s²]; 0 where j's acceleration or nominal is unknown."""
+        """δ_j = ŝ_a · (a_j − a_j^n) [m/s²]; 0 where j's acceleration or nominal is unknown.
+
+        ŝ_a is ∂h/∂v_j unless ``ctx.extras["direction"]`` (m, 2) gives the direction explicitly —
+        on multi-lane roads the ego passes the along-lane direction away from itself (a car ahead
+        that speeds up or a car behind that brakes opens the gap), because for a car in the next
+        lane the ellipse's gradient is dominated by the lateral offset the ego intends to close."""
         m = len(ctx.ids)
         if ctx.accel is None or ctx.accel_nominal is None or ctx.A.shape[1] < 4:
             return np.zeros(m)
         s = ctx.A[:, 2:4]
+        if ctx.extras and ctx.extras.get("direction") is not None:
+            s = np.asarray(ctx.extras["direction"], dtype=float)
         norm = np.linalg.norm(s, axis=1)
         s_hat = np.where(norm[:, None] > 1e-12, s / np.maximum(norm, 1e-12)[:, None], 0.0)
         dev = np.asarray(ctx.accel, float) - np.asarray(ctx.accel_nominal, float)
@@ -119,6 +127,8 @@ class RoadTrust(TrustEstimator):
     def evaluate(self, ctx: TrustContext) -> TrustOutput:
         cfg = self.config
         delta = self.deviation(ctx)
+        if ctx.extras and "lateral_mps2" in ctx.extras:
+            delta = delta + np.asarray(ctx.extras["lateral_mps2"], dtype=float)
         d0 = cfg.dead_zone_mps2
         g = cfg.gain_positive * np.maximum(delta - d0, 0.0) - cfg.gain_negative * np.maximum(
             -delta - d0, 0.0

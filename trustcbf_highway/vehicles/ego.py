@@ -54,6 +54,11 @@ from trustcbf_highway.vehicles.dynamics import (
     omega_from_steering,
     steering_from_omega,
 )
+from trustcbf_highway.vehicles.nominal import (
+    HIGHWAY_IDM,
+    INTERSECTION_IDM,
+    IndifferentDriverModel,
+)
 
 __all__ = ["EgoConfig", "TrustCBFVehicle", "IDMEgoVehicle", "make_ego_vehicle", "ego_settings"]
 
@@ -132,7 +137,11 @@ class _EgoMixin:
         self.last_info: dict[str, Any] = {}
         self.goal_reached = False
         self.time = 0.0
-        self._desired_speed: dict[int, float] = {}
+        self.nominal_model = IndifferentDriverModel(
+            dt=self.sim_dt,
+            idm=INTERSECTION_IDM if scenario == "intersection" else HIGHWAY_IDM,
+            lane_changes=scenario != "intersection",
+        )
 
     # -- observation ------------------------------------------------------------------------
     def _observed(self) -> list:
@@ -172,50 +181,6 @@ class _EgoMixin:
                 continue
             keep.append(v)
         return keep
-
-    # -- indifferent-driver nominal of the others (road-aware trust, DESIGN §9) --------------
-    def _must_yield(self, v) -> float | None:
-        """Distance [m] from v to its stop line if the road's priority rule makes it yield to the
-        ego (intersection: v on an approach lane of lower priority while the ego is near the
-        centre and has not crossed), else None."""
-        li = v.lane_index
-        if self.scenario != "intersection" or not (
-            li[0].startswith("o") and li[1].startswith("ir")
-        ):
-            return None
-        my_lane = self.road.network.get_lane(self.lane_index)
-        if self.lane_index[0].startswith("il") or np.linalg.norm(self.position) > 45.0:
-            return None
-        if getattr(v.lane, "priority", 0) >= getattr(my_lane, "priority", 0):
-            return None
-        s, _ = v.lane.local_coordinates(v.position)
-        return float(v.lane.length - s)
-
-    def indifferent_nominal(self, others: list, accel_long: np.ndarray) -> np.ndarray:
-        """IDM acceleration [m/s²] of an indifferent driver in each car's place, along its heading.
-
-        Uses only observations: the car's lane (from its position), its observed leader, its
-        desired speed (first-seen speed, re-estimated whenever it drives freely and steadily) and
-        the priority rule at intersections. highway-env's IDM parameters (a = 3 m/s², b = 5 m/s²,
-        s0 = 10 m centre to centre, T = 1.5 s, δ = 4)."""
-        out = np.zeros(len(others))
-        for k, v in enumerate(others):
-            vid = int(getattr(v, "vid", k))
-            front, _ = self.road.neighbour_vehicles(v, v.lane_index)
-            gap = v.lane_distance_to(front) if front is not None else np.inf
-            v0 = self._desired_speed.get(vid)
-            if v0 is None or (gap > 60.0 and abs(accel_long[k]) < 0.3):
-                v0 = max(float(v.speed), 1.0) if v0 is None else max(float(v.speed), 1.0)
-                self._desired_speed[vid] = v0
-            limit = getattr(v.lane, "speed_limit", None)
-            if limit is not None:
-                v0 = min(v0, float(limit))
-            a = _idm(float(v.speed), v0, gap, float(front.speed) if front is not None else 0.0)
-            stop = self._must_yield(v)
-            if stop is not None:
-                a = min(a, _idm(float(v.speed), v0, max(stop, 0.1) + 5.0, 0.0))
-            out[k] = a
-        return out
 
     def state_vector(self) -> np.ndarray:
         return np.array([self.position[0], self.position[1], self.heading, self.speed], float)
@@ -371,15 +336,27 @@ class TrustCBFVehicle(_EgoMixin, ControlledVehicle):
         shape = self._shape(others)
         radius, accel, nominal, extras = est.radius, est.accel, None, None
         estimator = self.controller.estimator
-        if others and getattr(estimator, "name", "") == "road":
-            D = np.array([v.direction for v in others])
-            a_long = np.einsum("mi,mi->m", est.accel, D)
-            accel = a_long[:, None] * D
-            nominal = self.indifferent_nominal(others, a_long)[:, None] * D
-            r = x[None, :2] - P
-            M, c = shape.matrices(len(others))
-            extras = {"h0": np.einsum("mi,mij,mj->m", r, M, r) - c}
-            radius = radius + estimator.extra_radius(ids)
+        if getattr(estimator, "name", "") == "road":
+            # all observed cars: the road's priority rule involves cars the ego ignores too
+            nom = self.nominal_model.update(self, others_all)
+            keep = [k for k, v in enumerate(others_all) if any(v is o for o in others)]
+            if others:
+                D = np.array([v.direction for v in others])
+                accel = nom.accel[keep, None] * D
+                nominal = nom.nominal[keep, None] * D
+                r = x[None, :2] - P
+                M, c = shape.matrices(len(others))
+                extras = {
+                    "h0": np.einsum("mi,mij,mj->m", r, M, r) - c,
+                    "lateral_mps2": nom.lateral[keep],
+                }
+                if self.scenario != "intersection":
+                    phi = self._frame_heading()
+                    e = np.array([np.cos(phi), np.sin(phi)])
+                    ahead = np.sign(-r @ e)  # +1 for cars ahead of the ego along the road
+                    ahead[ahead == 0] = 1.0
+                    extras["direction"] = ahead[:, None] * e[None, :]
+                radius = radius + estimator.extra_radius(ids)
         nb = Neighbours(
             ids=ids, y=est.y, y_hat=est.y_hat, radius=radius, uncertain=est.uncertain,
             accel=accel, accel_nominal=nominal, shape=shape, extras=extras,
@@ -433,16 +410,6 @@ class TrustCBFVehicle(_EgoMixin, ControlledVehicle):
 
     def predict_trajectory_constant_speed(self, times):  # keeps RegulatedRoad cheap (DESIGN §6)
         return ControlledVehicle.predict_trajectory_constant_speed(self, times)
-
-
-def _idm(speed: float, v0: float, gap: float, leader_speed: float) -> float:
-    """highway-env's IDM law with its default parameters (gap centre to centre [m])."""
-    a_max, b = 3.0, 5.0
-    acc = a_max * (1.0 - (max(speed, 0.0) / max(v0, 1e-3)) ** 4)
-    if np.isfinite(gap):
-        d_star = 10.0 + speed * 1.5 + speed * (speed - leader_speed) / (2.0 * np.sqrt(a_max * b))
-        acc -= a_max * (d_star / max(gap, 1e-3)) ** 2
-    return float(acc)
 
 
 class _IDMReference:

@@ -1,0 +1,253 @@
+"""What an indifferent driver would do: the counterfactual nominal of road-aware trust (DESIGN §9).
+
+:class:`IndifferentDriverModel` predicts, for every car the ego observes, the longitudinal
+acceleration an *indifferent* driver would command in its place — one that ignores the ego but
+obeys the road — and compares it with the acceleration the car actually commanded. It uses only
+what a sensor or the road map gives: positions, speeds, headings, lanes, the observed leader, the
+road's priority rule and the car's planned route at intersections (its turn signal). Never labels,
+behaviours or internal controller state.
+
+* **Car following**: IDM with the road's norms (:class:`IDMParams`: highway-env's constants on the
+  merge road, intersection-v0's at the intersection; δ = 4) and the car's observed leader
+  (highway-env's own lane logic).
+* **Desired speed** v0: prior = the lane's speed limit; refined over the first second the car is
+  in view by inverting IDM on informative samples (:func:`idm_desired_speed`), then frozen; a car
+  gives no evidence during that second;
+  always clipped to the speed limit (IDM does the same). A car the priority rule releases from
+  yielding gets the speed limit as its desired speed (what ``RegulatedRoad`` does).
+* **Priority rule** (intersections): highway-env's ``RegulatedRoad`` rule replicated on observed
+  states at its own cadence — a car that must yield to any other car (the ego included) brakes to a
+  stop (IDM with v0 = 0, i.e. −6 m/s²).
+* **Timing**: a car's measured acceleration over the last frame is what it commanded one frame
+  ago, so it is compared with the nominal predicted one frame ago (same information).
+* **Wrecks**: a crashed car gives no evidence.
+* **Lane changes** (merges): a car that moves laterally into the ego's lane ahead of it while the
+  ego would have to brake harder than MOBIL's safety limit (2 m/s²) behind it breaks the rule an
+  indifferent MOBIL driver follows; that excess braking is reported as (negative) lateral evidence.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from highway_env.road.lane import StraightLane
+from highway_env.road.regulation import RegulatedRoad
+
+__all__ = [
+    "IDMParams",
+    "HIGHWAY_IDM",
+    "INTERSECTION_IDM",
+    "idm_acceleration",
+    "idm_desired_speed",
+    "IndifferentDriverModel",
+    "NominalEstimate",
+]
+
+ACC_MAX = 6.0  # [m/s²] highway-env's acceleration clip
+MOBIL_SAFE_BRAKING = 2.0  # [m/s²] LANE_CHANGE_MAX_BRAKING_IMPOSED
+DESIRED_SPEED_WINDOW_S = 1.0  # [s]
+
+
+@dataclass(frozen=True)
+class IDMParams:
+    """The road's driving norms: IDM constants of its traffic population (not of any one car).
+
+    Defaults: highway-env's IDMVehicle. :data:`INTERSECTION_IDM` are those highway-env's
+    intersection-v0 uses for its traffic (a = 6 m/s², b = 3 m/s², s0 = 7 m)."""
+
+    a: float = 3.0  # [m/s²] comfortable acceleration (COMFORT_ACC_MAX)
+    b: float = 5.0  # [m/s²] comfortable deceleration (-COMFORT_ACC_MIN)
+    s0: float = 10.0  # [m] jam distance, centre to centre (DISTANCE_WANTED)
+    T: float = 1.5  # [s] time gap (TIME_WANTED)
+
+    def desired_gap(self, speed: float, closing_speed: float) -> float:
+        """IDM s* [m]; ``closing_speed`` = (v − v_leader)·direction [m/s] (highway-env's form)."""
+        return self.s0 + speed * self.T + speed * closing_speed / (2.0 * np.sqrt(self.a * self.b))
+
+
+HIGHWAY_IDM = IDMParams()
+INTERSECTION_IDM = IDMParams(a=6.0, b=3.0, s0=7.0, T=1.5)
+
+
+def idm_acceleration(
+    speed: float, v0: float, gap: float, closing_speed: float, p: IDMParams = HIGHWAY_IDM
+) -> float:
+    """IDM acceleration [m/s²] (``gap`` centre to centre [m], inf: free road; ``closing_speed`` =
+    (v − v_leader)·direction [m/s]), clipped to ±6."""
+    acc = p.a * (1.0 - (max(speed, 0.0) / max(v0, 1e-2)) ** 4)
+    if np.isfinite(gap):
+        acc -= p.a * (p.desired_gap(speed, closing_speed) / max(gap, 1e-3)) ** 2
+    return float(np.clip(acc, -ACC_MAX, ACC_MAX))
+
+
+def idm_desired_speed(
+    speed: float, accel: float, gap: float, closing_speed: float, p: IDMParams = HIGHWAY_IDM
+) -> float | None:
+    """Desired speed v0 [m/s] that makes IDM produce ``accel``, or None if not identifiable.
+
+    a = A (1 − (v/v0)⁴ − (s*/s)²) ⇒ v0 = v / (1 − a/A − (s*/s)²)^¼. The sample is informative only
+    when the car moves and the bracket is clearly inside (0, 1): near 0 the car accelerates at
+    full IDM rate (v0 ≫ v, any large value fits), below 0 it brakes for its leader."""
+    rest = 1.0 - accel / p.a
+    if np.isfinite(gap):
+        rest -= (p.desired_gap(speed, closing_speed) / max(gap, 1e-3)) ** 2
+    if speed < 1.0 or not 0.1 < rest < 1.5:
+        return None
+    return float(speed / rest**0.25)
+
+
+@dataclass(frozen=True)
+class NominalEstimate:
+    """Per observed car (arrays of shape (m,)): measured and nominal longitudinal acceleration
+    [m/s²] for the last frame and the lateral (lane-change rule) evidence [m/s², ≤ 0]."""
+
+    accel: np.ndarray
+    nominal: np.ndarray
+    lateral: np.ndarray
+
+
+@dataclass
+class IndifferentDriverModel:
+    """Counterfactual nominal of every observed car (see module docstring); one per ego."""
+
+    dt: float
+    idm: IDMParams = HIGHWAY_IDM
+    lane_changes: bool = True  # score cut-ins by MOBIL's safety rule (multi-lane roads)
+    _speed: dict[int, float] = field(default_factory=dict, repr=False)
+    _nominal: dict[int, float] = field(default_factory=dict, repr=False)
+    _v0: dict[int, tuple[float, float]] = field(default_factory=dict, repr=False)
+    _yielders: set[int] = field(default_factory=set, repr=False)
+    time: float = 0.0
+
+    def reset(self) -> None:
+        self._speed.clear()
+        self._nominal.clear()
+        self._v0.clear()
+        self._yielders.clear()
+        self.time = 0.0
+
+    def _update_yielders(self, ego, cars: list) -> None:
+        """RegulatedRoad.enforce_road_rules on observed states: who must yield to whom."""
+        vehicles = [ego, *cars]
+        yielders: set[int] = set()
+        for a in range(len(vehicles)):
+            for b in range(a + 1, len(vehicles)):
+                va, vb = vehicles[a], vehicles[b]
+                if RegulatedRoad.is_conflict_possible(va, vb):
+                    y = RegulatedRoad.respect_priorities(va, vb)
+                    if y is not ego and y is not None:
+                        yielders.add(int(getattr(y, "vid", -1)))
+        # the rule releases a yielder with its desired speed set to the speed limit
+        for vid in self._yielders - yielders:
+            first, _ = self._v0.get(vid, (self.time, None))
+            self._v0[vid] = (first - 2 * DESIRED_SPEED_WINDOW_S, np.inf)
+        self._yielders = yielders
+
+    def _regulation_due(self, road) -> bool:
+        if not isinstance(road, RegulatedRoad):
+            return False
+        period = int(1 / self.dt / RegulatedRoad.REGULATION_FREQUENCY)
+        return (road.steps + 1) % period == 0
+
+    def update(self, ego, cars: list) -> NominalEstimate:
+        """Observe ``cars`` at this frame; return their last-frame evidence inputs."""
+        m = len(cars)
+        accel = np.zeros(m)
+        nominal = np.zeros(m)
+        lateral = np.zeros(m)
+        road = ego.road
+        for k, v in enumerate(cars):
+            vid = int(getattr(v, "vid", k))
+            speed = float(v.speed)
+            prev = self._speed.get(vid)
+            a_meas = (speed - prev) / self.dt if prev is not None else 0.0
+            accel[k] = a_meas
+            nominal[k] = self._nominal.get(vid, a_meas)  # first frame: no evidence
+            front, _ = road.neighbour_vehicles(v, v.lane_index)
+            gap = v.lane_distance_to(front) if front is not None else np.inf
+            v_lead = _closing(v, front)
+            limit = getattr(v.lane, "speed_limit", None)
+            first, v0 = self._v0.get(vid, (self.time, None))
+            learning = self.time - first <= DESIRED_SPEED_WINDOW_S
+            if learning:
+                nominal[k] = a_meas  # no evidence while the car's norms are being learnt
+            if prev is not None and learning:
+                est = idm_desired_speed(speed, a_meas, gap, v_lead, self.idm)
+                if est is not None:
+                    v0 = est if v0 is None else 0.7 * v0 + 0.3 * est
+            self._v0[vid] = (first, v0)
+            if v0 is None:  # prior: the road's speed limit, else the speed at first sight
+                v0 = float(limit) if limit is not None else max(speed, 1.0)
+            if limit is not None:
+                v0 = min(v0, float(limit))
+            if vid in self._yielders:
+                v0 = 0.0
+            a_nom = idm_acceleration(speed, v0, gap, v_lead, self.idm)
+            target = _heading_to(v)  # the lane its route turns into next (turn signal)
+            if target is not None and target != v.lane_index:
+                front_t, _ = road.neighbour_vehicles(v, target)
+                if front_t is not None:
+                    gap_t = v.lane_distance_to(front_t)
+                    a_t = idm_acceleration(speed, v0, gap_t, _closing(v, front_t), self.idm)
+                    a_nom = min(a_nom, a_t)
+            if v.crashed:  # a wreck's motion says nothing about intent
+                a_nom = a_meas
+                nominal[k] = a_meas
+            self._nominal[vid] = a_nom
+            self._speed[vid] = speed
+            if self.lane_changes and not learning:
+                lateral[k] = self._lane_change_evidence(ego, v)
+        if self._regulation_due(road):
+            self._update_yielders(ego, cars)
+        self.time += self.dt
+        return NominalEstimate(accel=accel, nominal=nominal, lateral=lateral)
+
+    @staticmethod
+    def _lane_change_evidence(ego, v) -> float:
+        """Braking beyond MOBIL's safety limit that v's lane change into the ego's lane imposes on
+        the ego (≤ 0 m/s²; 0 when v is not cutting in ahead of it)."""
+        network = ego.road.network
+        lane = network.get_lane(getattr(ego, "target_lane_index", None) or ego.lane_index)
+        if not isinstance(lane, StraightLane) or v.lane is lane:
+            return 0.0
+        s_e, _ = lane.local_coordinates(ego.position)
+        s_v, offset = lane.local_coordinates(v.position)  # offset from the lane the ego aims for
+        ahead = s_v - s_e
+        if ahead <= 0.0 or abs(offset) < 0.5 or abs(offset) > 5.0:
+            return 0.0
+        s_own, _ = v.lane.local_coordinates(v.position)
+        lat_speed = v.speed * np.sin(v.heading - v.lane.heading_at(s_own))  # w.r.t. its own lane
+        if lat_speed * offset >= -0.3:  # not moving towards the ego's lane
+            return 0.0
+        imposed = idm_acceleration(
+            float(ego.speed), max(float(ego.speed), 1.0), ahead, _closing(ego, v)
+        )
+        return float(min(imposed + MOBIL_SAFE_BRAKING, 0.0))
+
+
+def _closing(v, front) -> float:
+    """(v − v_front)·direction of v [m/s] (0 without a leader)."""
+    if front is None:
+        return 0.0
+    return float(np.dot(v.velocity - front.velocity, v.direction))
+
+
+def _heading_to(v):
+    """The lane v will follow next, as highway-env's ``follow_road`` decides at this frame: its
+    target lane, or — once past that lane's end — the next lane of its planned route."""
+    target = getattr(v, "target_lane_index", None)
+    if target is None:
+        return None
+    network = v.road.network
+    if not network.get_lane(target).after_end(v.position):
+        return target
+    for step in getattr(v, "route", None) or ():
+        if step[0] == target[1]:
+            nxt = (step[0], step[1], step[2] if step[2] is not None else target[2])
+            try:
+                network.get_lane(nxt)
+            except (KeyError, IndexError):
+                return target
+            return nxt
+    return target
