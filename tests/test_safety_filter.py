@@ -1,0 +1,307 @@
+"""TrustCBFSafetyFilter: random policies with/without the filter, action validation, info, IDs."""
+
+from __future__ import annotations
+
+import types
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+import trustcbf_highway
+from trustcbf_highway.errors import ConfigError, TrustCBFError
+from trustcbf_highway.safety_filter import (
+    RL_ENV_IDS,
+    ActionError,
+    TrustCBFSafetyFilter,
+    register_rl_envs,
+)
+
+register_rl_envs()  # until trustcbf_highway/__init__.py calls it
+
+COOP_INDIFF = {"cooperative": 0.5, "indifferent": 0.5, "aggressive": 0.0}
+SEEDS = range(20)
+SHORT = {"traffic_mix": COOP_INDIFF, "duration": 15.0, "vehicles_count": 6}
+
+
+def _episode(env: gym.Env, seed: int) -> tuple[dict, list[dict]]:
+    """One episode of a uniformly random policy (seeded action space); last ego info + filter infos."""
+    env.action_space.seed(seed)
+    env.reset(seed=seed)
+    done, infos = False, []
+    while not done:
+        _, _, terminated, truncated, info = env.step(env.action_space.sample())
+        done = terminated or truncated
+        infos.append(info["safety_filter"])
+    return info["trustcbf"]["egos"][0], infos
+
+
+def _crash_report(env: gym.Env, seed: int, ego: dict, infos: list[dict]) -> str:
+    last = infos[-1]["frames"][-3:]
+    return (
+        f"seed {seed}: hit {ego['collision_label']} (vid {ego['collision_with']}), "
+        f"ego at fault {ego['ego_at_fault']}, at x={ego['x_m']:.1f} y={ego['y_m']:.1f} "
+        f"v={ego['speed_mps']:.1f}; last frames {last}"
+    )
+
+
+@pytest.mark.parametrize("filtered", [True, False], ids=["filter", "no-filter"])
+def test_random_policy_merge(filtered: bool) -> None:
+    """20 seeds, cooperative + indifferent traffic: no collision with the filter, some without."""
+    if filtered:
+        env = gym.make("trustcbf/merge-rl-v0", config=SHORT)
+    else:
+        env = TrustCBFSafetyFilter(gym.make("trustcbf/merge-v0", config=SHORT), filter=False)
+    crashes = []
+    for seed in SEEDS:
+        ego, infos = _episode(env, seed)
+        assert infos[-1]["controller"] == ("trust" if filtered else "none")
+        if ego["crashed"]:
+            crashes.append(_crash_report(env, seed, ego, infos))
+            if not filtered:
+                break  # one collision is all the unfiltered run must show
+    env.close()
+    if filtered:
+        assert not crashes, "filtered runs collided:\n" + "\n".join(crashes)
+    else:
+        assert crashes, "the random policy never collided without the filter: the test is vacuous"
+
+
+@pytest.fixture(scope="module")
+def rl_env():
+    env = gym.make("trustcbf/merge-rl-v0", config={"duration": 2.0, "vehicles_count": 6})
+    yield env
+    env.close()
+
+
+@settings(max_examples=8, deadline=None)
+@given(
+    seed=st.integers(0, 2**16),
+    actions=st.lists(
+        arrays(np.float32, (2,), elements=st.floats(-1.0, 1.0, width=32)), min_size=1, max_size=6
+    ),
+)
+def test_filter_never_raises_in_action_space(rl_env, seed: int, actions: list) -> None:
+    rl_env.reset(seed=seed)
+    for action in actions:
+        assert rl_env.action_space.contains(action)
+        _, _, terminated, truncated, info = rl_env.step(action)
+        sf = info["safety_filter"]
+        assert np.all(np.isfinite(sf["filtered_action"]))
+        assert sf["intervention_max"] >= sf["intervention_mean"] >= 0.0
+        if terminated or truncated:
+            break
+
+
+def test_extreme_finite_actions_accepted(rl_env) -> None:
+    rl_env.reset(seed=3)
+    for action in ([1.0, 1.0], [-1.0, -1.0], [1e30, -1e30], np.array([-7.0, 3.0], np.float64)):
+        _, _, _, _, info = rl_env.step(action)
+        assert np.all(np.abs(info["safety_filter"]["reference"]) <= 1.0)
+
+
+@pytest.mark.parametrize(
+    "action, match",
+    [
+        ([np.nan, 0.0], r"acceleration\[0\]=nan"),
+        ([0.0, np.inf], r"steering\[1\]=inf"),
+        (np.array([-np.inf, np.nan], np.float32), r"acceleration\[0\]=-inf.*steering\[1\]=nan"),
+        ([0.1, 0.2, 0.3], r"shape \(3,\)"),
+        (["a", "b"], "not numeric"),
+    ],
+)
+def test_bad_actions_rejected(rl_env, action, match: str) -> None:
+    rl_env.reset(seed=0)
+    with pytest.raises(ActionError, match=match) as err:
+        rl_env.step(action)
+    assert isinstance(err.value, TrustCBFError) and isinstance(err.value, ValueError)
+
+
+def test_nan_meta_action_rejected() -> None:
+    env = TrustCBFSafetyFilter(
+        gym.make("trustcbf/merge-v0", config={"action": {"type": "DiscreteMetaAction"}})
+    )
+    env.reset(seed=0)
+    with pytest.raises(ActionError, match="nan"):
+        env.step(float("nan"))
+    with pytest.raises(ActionError, match="out of range"):
+        env.step(7)
+
+
+def _keys(info: dict) -> tuple:
+    sf = info["safety_filter"]
+    return (
+        sorted(sf),
+        sorted(sf["frames"][0]),
+        sorted(sf["neighbours"][0]) if sf["neighbours"] else None,
+    )
+
+
+def test_filter_false_reports_same_fields() -> None:
+    config = {"traffic_mix": COOP_INDIFF, "duration": 5.0}
+    on = TrustCBFSafetyFilter(gym.make("trustcbf/merge-v0", config=config))
+    off = TrustCBFSafetyFilter(gym.make("trustcbf/merge-v0", config=config), filter=False)
+    action = np.array([0.5, 0.3], np.float32)
+    infos = []
+    for env in (on, off):
+        env.reset(seed=4)
+        for _ in range(3):
+            info = env.step(action.copy())[4]
+        infos.append(info)
+    i_on, i_off = infos
+    assert _keys(i_on) == _keys(i_off)
+    assert i_on["safety_filter"]["neighbours"], "no neighbours observed: the comparison is vacuous"
+    off_sf = i_off["safety_filter"]
+    assert off_sf["filter"] is False and off_sf["controller"] == "none"
+    assert i_off["trustcbf"]["egos"][0]["controller"] == "none"
+    assert off_sf["cbf_intervention_max"] == 0.0
+    assert all(np.isnan(n["alpha"]) and np.isnan(n["trust"]) for n in off_sf["neighbours"])
+    assert np.isfinite([n["alpha"] for n in i_on["safety_filter"]["neighbours"]]).all()
+    # the policy's action is the reference of both, and only the actuator box changes it off
+    np.testing.assert_allclose(off_sf["reference"], action, atol=1e-6)
+    np.testing.assert_allclose(i_on["safety_filter"]["reference"], action, atol=1e-6)
+    a_off = off_sf["filtered_action"][0]
+    assert a_off == pytest.approx(0.5, abs=1e-6)  # 2.5 m/s² lies inside the box [-6, 4]
+    # filtered action round trip: the physical u of the last frame, normalised
+    frame = off_sf["frames"][-1]
+    assert frame["u"][0] == pytest.approx(2.5, abs=1e-5)
+
+
+def test_filter_sets_controller_and_alpha() -> None:
+    env = TrustCBFSafetyFilter(gym.make("trustcbf/merge-v0"), controller="fixed", alpha=2.5)
+    env.reset(seed=1)
+    ego = env.unwrapped.vehicle
+    assert ego.controller.config.mode == "fixed" and ego.controller.config.alpha == 2.5
+    assert env.unwrapped.config["action_mode"] == "reference"
+    info = env.step(np.zeros(2, np.float32))[4]
+    assert {n["alpha"] for n in info["safety_filter"]["neighbours"]} <= {2.5}
+    # a reset with a new config keeps the filter's keys
+    env.reset(seed=1, options={"config": {"controller": "none", "vehicles_count": 3}})
+    assert env.unwrapped.vehicle.controller.config.mode == "fixed"
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"controller": "none"}, "filter=False"),
+        ({"controller": "trsut"}, "did you mean 'trust'"),
+        ({"alpha": float("nan")}, "alpha"),
+        ({"alpha": -1.0}, "alpha"),
+        ({"meta_acceleration_mps2": 0.0}, "meta_acceleration_mps2"),
+    ],
+)
+def test_bad_wrapper_settings(kwargs: dict, match: str) -> None:
+    with pytest.raises(ConfigError, match=match):
+        TrustCBFSafetyFilter(gym.make("trustcbf/merge-v0"), **kwargs)
+
+
+def test_meta_actions_map_to_reference() -> None:
+    env = TrustCBFSafetyFilter(
+        gym.make(
+            "trustcbf/merge-main-v0",
+            config={"action": {"type": "DiscreteMetaAction"}, "vehicles_count": 0},
+        ),
+        meta_acceleration_mps2=2.0,
+    )
+    env.reset(seed=0)
+    names = {v: k for k, v in env.unwrapped.action_type.actions.items()}
+    ego = env.unwrapped.vehicle
+    assert ego.lane_index == ("a", "b", 1)
+    sf = env.step(names["FASTER"])[4]["safety_filter"]
+    assert sf["reference"][0] == pytest.approx(2.0 / 5.0)  # +2 m/s² on the ±5 m/s² scale
+    sf = env.step(names["SLOWER"])[4]["safety_filter"]
+    assert sf["reference"][0] == pytest.approx(-2.0 / 5.0)
+    sf = env.step(names["IDLE"])[4]["safety_filter"]
+    assert sf["reference"][0] == 0.0
+    env.step(names["LANE_LEFT"])
+    assert ego.target_lane_index == ("a", "b", 0)
+    for _ in range(15):
+        sf = env.step(names["IDLE"])[4]["safety_filter"]
+    assert ego.lane_index == ("a", "b", 0)  # the lane change completed on an empty road
+    assert len(sf["frames"]) == 3 and sf["reference"].shape == (2,)
+
+
+def test_rl_ids_registered_idempotently() -> None:
+    from gymnasium.envs.registration import registry
+
+    before = {i: registry[i] for i in RL_ENV_IDS}
+    register_rl_envs()
+    assert all(registry[i] is before[i] for i in RL_ENV_IDS)
+    env = gym.make("trustcbf/intersection-rl-v0")
+    assert isinstance(env, TrustCBFSafetyFilter)
+    assert env.unwrapped.config["action_mode"] == "reference"
+    again = gym.make(env.spec)  # the spec rebuilds the same stack (wrapper once)
+    assert isinstance(again, TrustCBFSafetyFilter)
+    assert not isinstance(again.env, TrustCBFSafetyFilter)
+
+
+NAN_INFO = pytest.mark.xfail(
+    strict=True,
+    reason="scenario env: info['trustcbf'] neighbour trust fields are NaN for ignored followers and "
+    "NaN != NaN in gymnasium's data_equivalence (step determinism check); not the filter",
+)
+
+
+@pytest.mark.parametrize(
+    "env_id",
+    [
+        "trustcbf/merge-rl-v0",
+        pytest.param("trustcbf/merge-main-rl-v0", marks=NAN_INFO),
+        "trustcbf/intersection-rl-v0",
+    ],
+)
+@pytest.mark.parametrize("layer", ["unwrapped", "wrapped"])
+def test_check_env_rl_ids(env_id: str, layer: str) -> None:
+    env = gym.make(env_id)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # ±inf observation bounds, "wrapped env" note
+        check_env(env.unwrapped if layer == "unwrapped" else env)
+    env.close()
+
+
+def test_highway_env_with_swapped_ego() -> None:
+    """The class docstring's recipe for highway-env's own envs."""
+    from trustcbf_highway.vehicles.ego import make_ego_vehicle
+
+    class SwapEgo(gym.Wrapper):
+        def reset(self, **kwargs):
+            obs, info = self.env.reset(**kwargs)
+            u = self.env.unwrapped
+            old = u.vehicle
+            ego = make_ego_vehicle(
+                u.road, old.lane_index, old.lane.local_coordinates(old.position)[0],
+                old.speed, route=None, scenario="merge-main",
+                config=types.SimpleNamespace(controller="trust", alpha=1.0,
+                                             simulation_frequency=u.config["simulation_frequency"]),
+            )  # fmt: skip
+            u.road.vehicles[u.road.vehicles.index(old)] = ego
+            u.controlled_vehicles[0] = ego
+            for vid, v in enumerate(u.road.vehicles):
+                v.vid = vid
+            return u.observation_type.observe(), info
+
+    env = gym.make("highway-v0", config={"action": {"type": "ContinuousAction"}, "duration": 2})
+    env = TrustCBFSafetyFilter(SwapEgo(env), controller="fixed", alpha=1.5)
+    env.reset(seed=0)
+    ego = env.unwrapped.vehicle
+    assert ego.controller.config.mode == "fixed" and ego.controller.config.alpha == 1.5
+    info = env.step(np.array([1.0, 0.0], np.float32))[4]
+    sf = info["safety_filter"]
+    assert (
+        len(sf["frames"])
+        == env.unwrapped.config["simulation_frequency"] // env.unwrapped.config["policy_frequency"]
+    )
+    assert sf["neighbours"] and all(n["alpha"] == 1.5 for n in sf["neighbours"])
+    assert ego.time == pytest.approx(len(sf["frames"]) * ego.sim_dt)  # ego.act once per frame
+    env.close()
+
+
+def test_package_export() -> None:
+    if not hasattr(trustcbf_highway, "TrustCBFSafetyFilter"):
+        pytest.skip("trustcbf_highway/__init__.py does not export TrustCBFSafetyFilter yet")
+    assert trustcbf_highway.TrustCBFSafetyFilter is TrustCBFSafetyFilter
