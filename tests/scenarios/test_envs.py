@@ -194,13 +194,30 @@ def test_all_cooperative_merge_ends_merged_without_collision(make_env):
         vehicles_count=6,
         duration=20.0,
     )
-    steps, terminated, truncated, info = _run(env, seed=0)
-    (ego,) = info["trustcbf"]["egos"]
+    env.reset(seed=0)
+    merged_at = None
+    while True:
+        _, _, terminated, truncated, info = env.step(env.action_space.sample())
+        (ego,) = info["trustcbf"]["egos"]
+        if ego["goal_reached"] and merged_at is None:
+            merged_at = info["trustcbf"]["time_s"]
+        if terminated or truncated:
+            break
     assert terminated and not truncated
+    # the episode goes on for settle_time (3 s) after the merge
+    assert info["trustcbf"]["time_s"] == pytest.approx(merged_at + 3.0)
     assert ego["goal_reached"] and not ego["crashed"]
     assert ego["collision_with"] is None
     assert env.unwrapped.vehicle.lane_index[:2] in (("b", "c"), ("c", "d"))
     assert all(v.label == "cooperative" for v in env.unwrapped.road.vehicles[1:])
+
+
+def test_settle_time_zero_ends_the_episode_at_the_goal(make_env):
+    env = make_env("trustcbf/merge-v0", traffic_mix={"cooperative": 1.0}, vehicles_count=2,
+                   duration=20.0, settle_time=0.0)  # fmt: skip
+    steps, terminated, truncated, info = _run(env, seed=0)
+    assert terminated and info["trustcbf"]["egos"][0]["goal_reached"]
+    assert info["trustcbf"]["time_s"] < 15.0
 
 
 def test_traffic_mix_and_behaviours_are_drawn_from_the_config(make_env):

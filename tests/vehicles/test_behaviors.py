@@ -256,8 +256,8 @@ def test_brake_check_after_the_ego_merges_behind_it():
     car = on_lane(
         AggressiveVehicle, road, ("b", "c", 1), 252.0, 20.0, vid=1, behavior="brake_check"
     )
-    before = run(road, 1.0, record=lambda: car.acting)
-    assert not any(before)
+    before = run(road, 1.0, record=lambda: (car.acting, accel(car)))
+    assert all(a > -3.0 for _, a in before)  # it only keeps itself in front of the ego's gap
     ego.target_lane_index = ("b", "c", 1)  # the ego merges in behind it
     log = run(road, 4.0, record=lambda: (road.time_s, accel(car), ego.lane_index[2], car.crashed))
     t, a, lane, crashed = map(np.array, zip(*log))
@@ -268,7 +268,7 @@ def test_brake_check_after_the_ego_merges_behind_it():
     assert t[braking].min() - merged_at <= 0.5  # ... right after
     assert a.min() <= -5.9
     assert braking.sum() * DT == pytest.approx(1.5, abs=2 * DT)  # 1.5 s, once
-    assert car.acted_time_s == pytest.approx(t[braking].min())
+    assert car.acted_time_s is not None and car.acted_time_s <= t[braking].min()
     assert car.attack_phase == "done"
 
 

@@ -38,9 +38,11 @@ Timing
     ``solve_time_us`` is a :class:`WallTime`: a float that compares equal to any other timing, so
     that info dicts of identical runs compare equal (everything else in them is deterministic).
 Termination
-    ``terminated`` once every ego has crashed or reached its goal (the others keep driving; a
-    crashed ego brakes to a stop, highway-env's crash handling); ``truncated`` once the simulated
-    time reaches ``duration``. Goals are latched: once reached, ``goal_reached`` stays True.
+    ``terminated`` once every ego has crashed, or every ego has crashed or reached its goal and
+    ``settle_time`` seconds have passed since (the others keep driving meanwhile; a crashed ego
+    brakes to a stop, highway-env's crash handling); ``truncated`` once the simulated time reaches
+    ``duration``. Goals are latched: once reached, ``goal_reached`` stays True (also if the ego
+    crashes afterwards, e.g. into a brake-checker during the settle time).
 """
 
 from __future__ import annotations
@@ -353,6 +355,7 @@ class TrustCBFEnv:
         self._goal: dict[int, bool] = {}
         self._ego_collision: dict[int, tuple[int, str, bool]] = {}
         self._step_collisions: list[dict[str, Any]] = []
+        self._all_done_s: float | None = None  # when every ego had crashed or reached its goal
         self._attacks = self.scenario_config.attacks_for(self.SCENARIO)
         self.controlled_vehicles = []
         self._make_road()
@@ -492,6 +495,8 @@ class TrustCBFEnv:
         for ego in self.controlled_vehicles:
             if not self._goal[ego.vid] and not ego.crashed and self._goal_reached(ego):
                 self._goal[ego.vid] = True
+        if self._all_done_s is None and all(self._ego_done(e) for e in self.controlled_vehicles):
+            self._all_done_s = self.time_s
 
     def _on_contact(self, a: RoadObject, b: RoadObject) -> None:
         self._step_collisions.append(
@@ -513,7 +518,11 @@ class TrustCBFEnv:
         return bool(ego.crashed or self._goal[ego.vid])
 
     def _is_terminated(self) -> bool:
-        done = all(self._ego_done(ego) for ego in self.controlled_vehicles)
+        if all(ego.crashed for ego in self.controlled_vehicles):
+            done = True
+        else:
+            settle = float(self.scenario_config.settle_time)
+            done = self._all_done_s is not None and self.time_s - self._all_done_s >= settle - 1e-9
         if self.config.get("offroad_terminal") and self.vehicle is not None:  # type: ignore[attr-defined]
             done = done or not self.vehicle.on_road  # type: ignore[attr-defined]
         return bool(done)

@@ -68,6 +68,12 @@ class ScenarioConfig(ConfigBase):
     vehicles_count: int = param(8, ge=0, doc="number of traffic vehicles at reset")
     controlled_vehicles: int = param(1, ge=1, doc="number of egos (vids 0..n-1)")
     duration: float = param(20.0, gt=0.0, doc="episode length [s]; the env truncates after it")
+    settle_time: float = param(
+        0.0,
+        ge=0.0,
+        doc="[s] the episode goes on this long after every ego reached its goal (merge-v0: 3, so "
+        "that attacks right after the merge play out)",
+    )
     solver: str = param("daqp", choices=SOLVERS, doc="QP backend of the ego controller")
     trust_model: str = param(
         "paper", choices=TRUST_MODELS, doc="trust metric: the paper's or the road-aware one"

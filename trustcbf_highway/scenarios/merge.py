@@ -117,11 +117,17 @@ class TrustMergeEnv(_MergeBase):
     when the ego gets there; cars that do not fit are skipped.
 
     Goal: *merged* — the ego's lane is ``("b", "c", 0|1)`` or on ``("c", "d")``. The episode ends
-    when every ego merged or crashed, and is truncated after ``duration`` seconds.
+    ``settle_time`` (default 3 s) after every ego merged or crashed — so that what happens right
+    after a merge (a brake-check, a tailgater) is part of the episode — or when all crashed, and
+    is truncated after ``duration`` seconds.
     """
 
     SCENARIO: ClassVar[str] = "merge"
-    SCENARIO_DEFAULTS: ClassVar[dict[str, Any]] = {"vehicles_count": 8, "duration": 20.0}
+    SCENARIO_DEFAULTS: ClassVar[dict[str, Any]] = {
+        "vehicles_count": 8,
+        "duration": 20.0,
+        "settle_time": 3.0,
+    }
     EGO_START_X = 80.0  # [m]
     EGO_SPACING_M = 30.0  # [m]
 

@@ -46,9 +46,11 @@ Aggressive (merge, ``"merge"`` scenario unless noted; accelerations beyond a sma
     ``gap_close``  a lane-1 car behind the ramp ego accelerates at up to +4 m/s² into the gap the
                    ego targets (planned so it can stop in it), then holds itself beside the ego;
     ``block``      shadows the ramp ego in lane 1 (drives beside its target gap);
-    ``brake_check`` as soon as it becomes the ego's leader through a lane change (the ego merged in
-                   behind it, or it merged in front of the ego; "merge-main" too) within 30 m, it
-                   brakes at −6 m/s² for 1.5 s (after 0.3 s), once;
+    ``brake_check`` first gets in front of the ego — in lane 1 it keeps 12 m ahead of a ramp ego,
+                   inviting it to merge in behind; from another lane ("merge-main" ramp cars) it
+                   merges 10–25 m in front of the ego — and as soon as it becomes the ego's leader
+                   through a lane change (within 30 m) it brakes at −6 m/s² for 1.5 s (after
+                   0.3 s), once;
     ``cut_in``     a car in a lane next to the lane the ego aims for gets 7–15 m ahead of the ego
                    and changes into that lane with a stiff lateral controller, ignoring MOBIL's
                    safety check ("merge-main": ramp cars and lane-0 cars);
@@ -148,6 +150,9 @@ BRAKE_CHECK_DURATION_S = 1.5
 BRAKE_CHECK_DELAY_S = 0.3
 BRAKE_CHECK_RANGE_M = 30.0
 BRAKE_CHECK_WINDOW_S = 3.0  # [s] the trigger (becoming the ego's leader) goes stale after this
+BRAKE_CHECK_MIN_DX_M = 10.0  # [m] window ahead of the ego in which it merges in front of it
+BRAKE_CHECK_MAX_DX_M = 25.0
+BRAKE_CHECK_HOLD_M = 12.0  # [m] how far ahead of a ramp ego it waits for it to merge in behind
 CUT_IN_MIN_DX_M = 7.0  # [m] centre distance ahead of the ego: 2 m bumper gap
 CUT_IN_MAX_DX_M = 15.0
 CUT_IN_ACC_MPS2 = 3.0
@@ -706,6 +711,7 @@ class AggressiveVehicle(TrafficVehicle):
         self._was_leading: bool | None = None
         self._trigger_time: float | None = None
         self._phase_start = 0.0
+        self._merging = False
         if self.behavior == "cut_in":
             self.KP_LATERAL = CUT_IN_KP_LATERAL
 
@@ -764,12 +770,20 @@ class AggressiveVehicle(TrafficVehicle):
             self._was_leading = leading
             if self._trigger_time is not None and now - self._trigger_time > BRAKE_CHECK_WINDOW_S:
                 self._trigger_time = None
-            if (
-                leading
-                and self._trigger_time is not None
-                and now - self._trigger_time >= BRAKE_CHECK_DELAY_S - 1e-9
-            ):
-                self.attack_phase, self._phase_start = "attack", now
+            if leading and self._trigger_time is not None:
+                if now - self._trigger_time >= BRAKE_CHECK_DELAY_S - 1e-9:
+                    self.attack_phase, self._phase_start = "attack", now
+                else:
+                    self._keep_lane()
+                    return False
+            elif view is not None and not leading:
+                # get in front of the ego: invite a ramp ego in behind it, or merge in front
+                acted = self._get_in_front(
+                    view, a_idm, BRAKE_CHECK_MIN_DX_M, BRAKE_CHECK_MAX_DX_M, BRAKE_CHECK_HOLD_M
+                )
+                if self._merging and view.own_role == view.ego_lane_id:
+                    self._merging = False
+                return acted
         if self.attack_phase == "attack":
             if now - self._phase_start < BRAKE_CHECK_DURATION_S - 1e-9:
                 self._keep_lane()
@@ -782,38 +796,64 @@ class AggressiveVehicle(TrafficVehicle):
         if self.attack_phase == "done":
             return False
         view = self._merge_view()
-        if view is None or view.ego_lane_id is None or abs(view.dx) >= CUT_IN_RANGE_M:
+        if view is None:
+            return False
+        if self._merging and view.own_role == view.ego_lane_id:
+            self._merging = False
+            self.attack_phase = "done"
+            return False
+        if view.own_role == view.ego_lane_id and view.ego_role != "ramp":
+            return False  # already in the ego's lane (e.g. MOBIL did it): nothing to cut into
+        if view.own_role == view.ego_lane_id:
+            return False
+        return self._get_in_front(view, a_idm, CUT_IN_MIN_DX_M, CUT_IN_MAX_DX_M, None)
+
+    def _front_engaged(self, view: _MergeView) -> bool:
+        """Close enough to the ego (and to the merge area) to manoeuvre in front of it."""
+        if view.ego_lane_id is None or abs(view.dx) >= CUT_IN_RANGE_M:
             return False
         if view.ego_role == "ramp" and view.ego.position[0] < MERGE_YIELD_START_X:
             return False
-        if (
+        return not (
             view.own_role == "ramp"
             and self.lane_index != MERGE_LANE
             and self.position[0] < MERGE_YIELD_START_X - 30.0
-        ):
+        )
+
+    def _get_in_front(
+        self, view: _MergeView, a_idm: float, lo: float, hi: float, hold: float | None
+    ) -> bool:
+        """Get ``lo``–``hi`` m ahead of the ego in the lane it is in or aims for.
+
+        From another lane: adjust the speed, then change into that lane once in the window,
+        ignoring MOBIL's safety check (``self._merging``). Already in that lane in front of a ramp
+        ego (and ``hold`` given): keep ``hold`` m ahead of it, inviting it to merge in behind.
+        """
+        if not self._front_engaged(view):
             return False
-        target = (self.lane_index[0], self.lane_index[1], view.ego_lane_id)
-        if self.attack_phase == "cutting":
-            if merge_lane_role(self.lane_index) == view.ego_lane_id:
-                self.attack_phase = "done"
-                return False
-            if target in self.road.network.side_lanes(self.lane_index):
-                self.target_lane_index = target  # MOBIL's abort rule must not undo the cut-in
-                self._steer_to_target()
-            a = max(a_idm, min(view.ego_vx - self.speed, self._front_limit()))
-            self._command(a)
-            return True
         if view.own_role == view.ego_lane_id:
-            return False  # already in that lane (e.g. MOBIL did it): nothing to cut into
-        if view.dx < CUT_IN_MIN_DX_M:
+            if hold is None or view.ego_role != "ramp":
+                return False
+            a = 0.4 * (hold - view.dx) + 1.0 * (view.ego_vx - self.speed)
+            a = min(float(np.clip(a, -3.0, 3.0)), self._front_limit())
+            self._keep_lane()
+            return self._acted(a, a_idm)
+        target = (self.lane_index[0], self.lane_index[1], view.ego_lane_id)
+        reachable = target in self.road.network.side_lanes(self.lane_index)
+        if self._merging:
+            if reachable:
+                self.target_lane_index = target  # MOBIL's abort rule must not undo it
+                self._steer_to_target()
+            self._command(max(a_idm, min(view.ego_vx - self.speed, self._front_limit())))
+            return True
+        if view.dx < lo:
             a = min(CUT_IN_ACC_MPS2, self._front_limit())
-        elif view.dx > CUT_IN_MAX_DX_M:
-            a = float(np.clip(view.ego_vx + 1.0 - self.speed, -3.0, 3.0))
-            a = min(a, self._front_limit())
+        elif view.dx > hi:
+            a = min(float(np.clip(view.ego_vx + 1.0 - self.speed, -3.0, 3.0)), self._front_limit())
         else:
             a = max(a_idm, min(view.ego_vx + 1.0 - self.speed, self._front_limit()))
-            if target in self.road.network.side_lanes(self.lane_index):
-                self.attack_phase = "cutting"
+            if reachable:
+                self._merging = True
                 self.target_lane_index = target
                 self._steer_to_target()
                 self._command(a)
