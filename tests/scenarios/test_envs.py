@@ -121,6 +121,21 @@ def test_info_follows_the_contract(env_id, make_env):
     json.dumps(tc, default=float)  # plain python
 
 
+def test_info_of_identical_runs_compares_equal_despite_nan_and_timings(make_env):
+    infos = []
+    for _ in range(2):
+        env = make_env("trustcbf/merge-main-v0", controller="none", vehicles_count=6)
+        env.reset(seed=5)
+        infos.append([env.step(env.action_space.sample())[4]["trustcbf"] for _ in range(2)])
+    neighbours = infos[0][-1]["egos"][0]["neighbours"]
+    assert neighbours and np.isnan(neighbours[0]["rho"])  # trust fields do not apply
+    assert infos[0] == infos[1]
+    for indent in (None, 1):  # C and pure-python encoders both write NaN
+        text = json.dumps(infos[0], default=float, indent=indent)
+        assert "NaN" in text and "nan" not in text.replace("NaN", "")
+        assert np.isnan(json.loads(text)[-1]["egos"][0]["neighbours"][0]["rho"])
+
+
 def test_several_egos_get_the_first_vids(make_env):
     env = make_env("trustcbf/merge-main-v0", controlled_vehicles=2)
     env.reset(seed=0)

@@ -27,16 +27,20 @@ Egos
     written to ``ego.reference_action`` at the start of every policy step; autonomous egos ignore it.
 Control loop
     Every simulation frame runs ``road.act()`` then ``road.step(dt)`` (DESIGN §6); the observation
-    is computed once per policy step (highway-env's ``step``).
+    is computed once per policy step (highway-env's ``step``). ``policy_frequency`` defaults to
+    5 Hz (highway-env: 1 Hz) so that the per-step info resolves the interactions; the action
+    space is highway-env's ``ContinuousAction`` (ignored by autonomous egos).
 Collisions
     :class:`ContactRecordingRoad` reports each *new* contact between two solid objects (the frame
     highway-env sets ``crashed`` or a collision impulse). The first contact of an ego fixes its
     ``collision_with`` (other's vid; ``-1`` for static obstacles), ``collision_label`` (other's
     label, ``"obstacle"`` for static objects) and ``ego_at_fault`` (:func:`ego_at_fault`).
     ``info["trustcbf"]["collisions"]`` lists the contacts of the step (``b = -1`` for obstacles).
-Timing
-    ``solve_time_us`` is a :class:`WallTime`: a float that compares equal to any other timing, so
-    that info dicts of identical runs compare equal (everything else in them is deterministic).
+Info values
+    Plain python (numpy scalars converted). ``solve_time_us`` is a :class:`WallTime`, a float that
+    compares equal to any other timing, and not-applicable NaNs are :data:`NAN`, a NaN that
+    compares equal to NaN: info dicts of identical runs compare equal (gymnasium's determinism
+    check), everything else in them being deterministic.
 Termination
     ``terminated`` once every ego has crashed, or every ego has crashed or reached its goal and
     ``settle_time`` seconds have passed since (the others keep driving meanwhile; a crashed ego
@@ -69,6 +73,8 @@ __all__ = [
     "ContactRecordingRegulatedRoad",
     "ego_at_fault",
     "WallTime",
+    "NaN",
+    "NAN",
     "HIGHWAY_KEY_DOCS",
 ]
 
@@ -129,6 +135,53 @@ class WallTime(float):
 
     def __repr__(self) -> str:
         return float.__repr__(self)
+
+
+class NaN(float):
+    """The "not applicable" NaN of the info dicts: a float NaN that compares equal to any NaN.
+
+    The contract fills fields that do not apply (trust fields of the ``"idm"``/``"none"``
+    controllers, ...) with NaN; since ``nan != nan``, two identical runs would otherwise give
+    unequal info dicts (gymnasium's determinism check). JSON, numpy and pandas see a NaN.
+    """
+
+    __slots__ = ()
+
+    def __new__(cls) -> NaN:
+        return super().__new__(cls, "nan")
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, (float, np.floating)) and bool(np.isnan(other))
+
+    def __ne__(self, other: object) -> bool:
+        # ``x != x`` stays True: the NaN idiom json's encoder (and others) rely on
+        return other is self or not self.__eq__(other)
+
+    def __hash__(self) -> int:
+        return hash(NaN)
+
+    def __repr__(self) -> str:
+        return "nan"
+
+
+NAN = NaN()
+
+
+def _plain(value: Any) -> Any:
+    """Info values as plain python (numpy scalars → float/int/bool; NaN → :data:`NAN`)."""
+    if isinstance(value, WallTime):
+        return value
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return NAN if np.isnan(value) else float(value)
+    if isinstance(value, Mapping):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
 
 
 def _vid(obj: Any) -> int:
@@ -571,26 +624,28 @@ class TrustCBFEnv:
                     rec["acting"] = bool(getattr(other, "acting", False))
             neighbours.append(rec)
         collision = self._ego_collision.get(ego.vid)
-        return {
-            "ego": int(ego.vid),
-            "controller": self.scenario_config.controller,
-            "x_m": float(ego.position[0]),
-            "y_m": float(ego.position[1]),
-            "heading_rad": float(ego.heading),
-            "speed_mps": float(ego.speed),
-            "u": [float(x) for x in step.get("u", (nan, nan))],
-            "u_ref": [float(x) for x in step.get("u_ref", (nan, nan))],
-            "qp_status": str(step.get("qp_status", "none")),
-            "solve_time_us": WallTime(step.get("solve_time_us", nan)),
-            "fallback": bool(step.get("fallback", False)),
-            "slack": float(step.get("slack", 0.0)),
-            "goal_reached": bool(self._goal[ego.vid]),
-            "crashed": bool(ego.crashed),
-            "collision_with": collision[0] if collision else None,
-            "collision_label": collision[1] if collision else None,
-            "ego_at_fault": bool(collision[2]) if collision else None,
-            "neighbours": neighbours,
-        }
+        return _plain(
+            {
+                "ego": int(ego.vid),
+                "controller": self.scenario_config.controller,
+                "x_m": float(ego.position[0]),
+                "y_m": float(ego.position[1]),
+                "heading_rad": float(ego.heading),
+                "speed_mps": float(ego.speed),
+                "u": [float(x) for x in step.get("u", (nan, nan))],
+                "u_ref": [float(x) for x in step.get("u_ref", (nan, nan))],
+                "qp_status": str(step.get("qp_status", "none")),
+                "solve_time_us": WallTime(step.get("solve_time_us", nan)),
+                "fallback": bool(step.get("fallback", False)),
+                "slack": float(step.get("slack", 0.0)),
+                "goal_reached": bool(self._goal[ego.vid]),
+                "crashed": bool(ego.crashed),
+                "collision_with": collision[0] if collision else None,
+                "collision_label": collision[1] if collision else None,
+                "ego_at_fault": bool(collision[2]) if collision else None,
+                "neighbours": neighbours,
+            }
+        )
 
     # -- helpers for scenarios --------------------------------------------------------------------
     def _far_enough(
