@@ -27,7 +27,27 @@ import pandas as pd
 from trustcbf_highway.analysis.presets import preset_spec, resolve_scenario
 from trustcbf_highway.analysis.runner import BenchmarkSpec, run_benchmark, run_episode
 
-TIMING_COLUMNS = ("solve_time_us_p50", "solve_time_us_p99")
+TIMING_COLUMNS = ("solve_time_us_p50", "solve_time_us_p99", "cpu_time_s")
+
+
+def cpu_timed_episode(task):
+    """:func:`run_episode` plus the CPU time it took in its worker [s] (an extra metric column),
+    which, unlike wall time, does not grow when other processes share the cores."""
+    start = time.process_time()
+    outcome = run_episode(task)
+    cpu = time.process_time() - start
+    for row in outcome.rows:
+        row["cpu_time_s"] = cpu
+    return outcome
+
+
+def _cpu_line(result, jobs: int) -> str:
+    cpu = result.episodes.drop_duplicates("episode")["cpu_time_s"].astype(float)
+    return (
+        f"episode CPU time: {cpu.sum():.0f} s in total, {cpu.mean():.2f} s per episode -> "
+        f"{cpu.sum() / jobs:.0f} s ({cpu.sum() / jobs / 60:.1f} min) of work per core on "
+        f"{jobs} idle cores"
+    )
 
 
 def _load() -> str:
@@ -61,7 +81,9 @@ def sweep(args: argparse.Namespace) -> None:
     rates, frames = {}, {}
     for jobs in (1, 2):
         start = time.perf_counter()
-        result = run_benchmark(spec, n_jobs=jobs, backend="loky", progress=False)
+        result = run_benchmark(
+            spec, n_jobs=jobs, backend="loky", progress=False, episode_fn=cpu_timed_episode
+        )
         wall = time.perf_counter() - start
         failed = result.errors["episode"].nunique()
         rates[jobs] = len(spec) / wall
@@ -71,6 +93,7 @@ def sweep(args: argparse.Namespace) -> None:
             f"{rates[jobs]:.2f} episodes/s ({failed} failed)"
         )
     print(f"speed-up 2 vs 1 workers: {rates[2] / rates[1]:.2f}x (ideal 2.00x)")
+    print(_cpu_line(result, 2))
     same = _comparable(frames[1]).equals(_comparable(frames[2]))
     print(f"same metrics with 1 and 2 workers (timing columns aside): {same}")
     print(f"load average after: {_load()}")
@@ -87,7 +110,14 @@ def standard(jobs: int) -> None:
 
     with tempfile.TemporaryDirectory(prefix="trustcbf-standard-") as out:
         start = time.perf_counter()
-        result = run_benchmark(spec, out_dir=out, n_jobs=jobs, backend="loky", progress=True)
+        result = run_benchmark(
+            spec,
+            out_dir=out,
+            n_jobs=jobs,
+            backend="loky",
+            progress=True,
+            episode_fn=cpu_timed_episode,
+        )
         wall = time.perf_counter() - start
         t_report = time.perf_counter()
         write_report(result, out)
@@ -97,6 +127,9 @@ def standard(jobs: int) -> None:
             f"standard preset: {wall:.0f} s ({wall / 60:.1f} min) for {len(spec)} episodes = "
             f"{len(spec) / wall:.2f} episodes/s, {failed} failed; report {report_s:.1f} s"
         )
+        print(_cpu_line(result, jobs))
+        per = result.episodes.drop_duplicates("episode").groupby("scenario", sort=False)
+        print(per["cpu_time_s"].mean().round(2).rename("CPU s per episode").to_string())
         if failed:
             print(result.errors["error"].str.partition("\n")[0].value_counts().to_string())
         print(result.to_markdown(by=("scenario", "controller")))

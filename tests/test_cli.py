@@ -90,6 +90,37 @@ def test_bad_input_exits_2_with_one_line(argv, match, capsys, tmp_path, monkeypa
     assert not list(tmp_path.iterdir())  # nothing was written
 
 
+def test_unknown_env_key_is_refused_before_running(tmp_path, capsys):
+    argv = [
+        "bench",
+        "--scenarios",
+        "merge",
+        "--env",
+        "vehicle_count=3",
+        "--out",
+        str(tmp_path / "r"),
+    ]
+    assert main(argv) == 2
+    line = one_error_line(capsys.readouterr().err)
+    assert "unknown key 'vehicle_count'" in line and "did you mean" in line
+    assert not (tmp_path / "r").exists()
+
+
+def test_every_episode_failing_exits_1(tmp_path, capsys, monkeypatch):
+    import gymnasium
+
+    def broken_make(*args, **kwargs):
+        raise RuntimeError("no simulator today")
+
+    monkeypatch.setattr(gymnasium, "make", broken_make)
+    argv = ["bench", "--scenarios", "merge", "--controllers", "idm", "--seeds", "2",
+            "--backend", "sequential", "--no-progress", "--out", str(tmp_path)]  # fmt: skip
+    assert main(argv) == 1
+    line = one_error_line(capsys.readouterr().err)
+    assert "every episode failed (first: RuntimeError: no simulator today)" in line
+    assert "RuntimeError: no simulator today" in (tmp_path / "report.md").read_text()
+
+
 def test_report_of_a_folder_without_run(tmp_path, capsys):
     assert main(["report", str(tmp_path)]) == 2
     assert "no spec.yaml" in one_error_line(capsys.readouterr().err)

@@ -323,7 +323,23 @@ def bench_spec(args: argparse.Namespace) -> Any:
     data["scenarios"] = [resolve_scenario(str(s)) for s in scenarios]
     if "seeds" not in data and "episodes" not in data:
         data["episodes"] = DEFAULT_SEEDS
-    return BenchmarkSpec.from_dict(data)
+    spec = BenchmarkSpec.from_dict(data)
+    _check_env_keys(spec)
+    return spec
+
+
+def _check_env_keys(spec: Any) -> None:
+    """Reject an env config key our envs do not know before any episode runs (else every
+    episode would fail with the same error)."""
+    if not spec.env_config:
+        return
+    from trustcbf_highway.config import check_keys
+    from trustcbf_highway.scenarios.registry import ENV_IDS, describe_env
+
+    for scenario in spec.scenarios:
+        if scenario in ENV_IDS:
+            valid = [key for key, _, _ in describe_env(scenario)]
+            check_keys(spec.env_config, valid, f"the env config of {scenario} (--env)")
 
 
 def _headline(result: Any) -> str:
@@ -337,7 +353,7 @@ def _headline(result: Any) -> str:
         + [format_mean_ci(r[f"{m}_mean"], r[f"{m}_ci95"], 2) for m in metrics]
         for _, r in table.iterrows()
     ]
-    widths = [max(len(h), *(len(row[i]) for row in rows)) for i, h in enumerate(header)]
+    widths = [max([len(h), *(len(row[i]) for row in rows)]) for i, h in enumerate(header)]
     lines = ["  ".join(h.ljust(w) for h, w in zip(header, widths))]
     lines += ["  ".join(c.ljust(w) for c, w in zip(row, widths)) for row in rows]
     return "\n".join(lines)
@@ -399,6 +415,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     print(_headline(result))
     print(f"\n{n_tasks} episodes in {wall:.1f} s ({n_failed} failed); mean ± 95 % CI")
     print(f"report: {report}")
+    if n_tasks and n_failed == n_tasks:
+        first = str(result.errors["error"].iloc[0]).partition("\n")[0]
+        _fail(f"every episode failed (first: {first}); see {report}")
+        return 1
     return 0
 
 
@@ -529,7 +549,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     for caption, name in figures:
         lines += [f"### {caption}", "", f"![{caption}]({name})", ""]
     path = _write_text(out / "paper.md", "\n".join(lines))
-    widths = [max(len(h), *(len(r[i]) for r in md_rows)) for i, h in enumerate(header)]
+    widths = [max([len(h), *(len(r[i]) for r in md_rows)]) for i, h in enumerate(header)]
     print("  ".join(h.ljust(w) for h, w in zip(header, widths)))
     for r in md_rows:
         print("  ".join(c.ljust(w) for c, w in zip(r, widths)))

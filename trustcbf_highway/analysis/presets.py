@@ -34,15 +34,15 @@ SCENARIO_ALIASES: dict[str, str] = {
 
 
 def quick() -> dict[str, Any]:
-    """The README quickstart: a first look in about a minute on 2 cores.
+    """The README quickstart: a first look in well under a minute on 2 cores.
 
-    ``trustcbf/merge-v0`` × {trust, fixed:5, idm} × {mixed} × seeds 0–2 = 9 episodes of 20 s
-    with 8 traffic vehicles, per-step records kept (for the trust plots).
+    ``trustcbf/merge-v0`` × {trust, fixed:5, idm} × {mixed} × seeds 0–2 = 9 episodes of at most
+    20 s (an episode ends once the ego merged) with 8 traffic vehicles; per-step records kept
+    (for the trust plots and the confusion matrix).
 
-    Measured (2 cores, ``--jobs 2``, loky): see ``benchmarks/sweep.py``; the figures are in the
-    package README/CLI docs and the final line of this docstring.
-
-    Wall time: QUICK_WALL_TIME.
+    Measured (``trustcbf-highway bench --preset quick --jobs 2``, 2 cores shared with other jobs,
+    load average ≈ 4): 14.5 s for the 9 episodes, 21 s for the whole command (imports, report
+    and figures included).
     """
     return {
         "scenarios": ["trustcbf/merge-v0"],
@@ -59,16 +59,26 @@ def standard() -> dict[str, Any]:
     """The standard benchmark: every scenario, controller family and mix, 10 seeds.
 
     {merge-v0, merge-main-v0, intersection-v0} × {trust, fixed:0.5, fixed:5, none, idm} ×
-    {mostly_cooperative, mixed, mostly_aggressive} × seeds 0–9 = 450 episodes.
+    {mostly_cooperative, mixed, mostly_aggressive} × seeds 0–9 = 450 episodes of at most 25 s
+    with 8 traffic vehicles; per-step records kept.
 
-    Wall time: STANDARD_WALL_TIME.
+    Why 25 s and 8 vehicles: an episode ends when the ego reaches its goal, so the duration only
+    bounds the episodes that do not; 25 s is the merge-main default and covers the slowest
+    intersection crossings seen (time to goal up to ≈ 24 s), and 8 vehicles is the merge default.
+    A single episode took 0.4–1.6 s of wall time on a quiet core (merge-v0 ≈ 0.7 s,
+    merge-main-v0 ≈ 1.1 s, intersection-v0 ≈ 1.1 s on average; up to ≈ 3 s for a stuck
+    intersection ego that runs the full 25 s).
+
+    Measured (``python benchmarks/sweep.py --standard``: loky, 2 workers, on 2 cores shared with
+    other jobs, load average 4–7): 852 s = 14.2 min for the 450 episodes, 0 failed, plus 15 s
+    for the report. On idle cores expect about half of that.
     """
     return {
         "scenarios": list(SCENARIO_ALIASES.values()),
         "controllers": ["trust", "fixed:0.5", "fixed:5", "none", "idm"],
         "mixes": ["mostly_cooperative", "mixed", "mostly_aggressive"],
         "episodes": 10,
-        "duration_s": 20.0,
+        "duration_s": 25.0,
         "vehicles_count": 8,
         "record_steps": True,
     }

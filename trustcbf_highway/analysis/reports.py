@@ -94,7 +94,8 @@ def _write_text(path: Path, text: str) -> Path:
 # -- numbers -------------------------------------------------------------------------------------
 def _mean_ci(values: Iterable[Any]) -> tuple[float, float, int]:
     """Mean, 95 % CI half-width (1.96·sd/√n, ddof = 1; NaN for n < 2) and n of the finite values."""
-    arr = np.asarray(pd.Series(list(values), dtype=object).astype(float), dtype=float)
+    series = pd.to_numeric(pd.Series(list(values), dtype=object), errors="coerce")
+    arr = series.to_numpy(dtype=float, na_value=np.nan)
     arr = arr[np.isfinite(arr)]
     n = int(arr.size)
     if not n:
