@@ -9,16 +9,9 @@ import yaml
 
 from trustcbf_highway.analysis.runner import BenchmarkSpec, run_benchmark
 from trustcbf_highway.cli import build_parser, main
+from trustcbf_highway.scenarios.registry import ENV_IDS
 
 COMMANDS = ("envs", "bench", "report", "paper")
-
-
-def _registry_ids():
-    try:
-        from trustcbf_highway.scenarios.registry import ENV_IDS
-    except ImportError:
-        return ()
-    return ENV_IDS
 
 
 def toy_rows(task):
@@ -201,16 +194,13 @@ def test_scenario_names():
 
 # -- commands end to end -------------------------------------------------------------------------
 def test_envs_lists_the_ids(capsys):
-    ids = _registry_ids()
-    if not ids:
-        pytest.skip("trustcbf_highway.scenarios.registry not available yet")
     assert main(["envs"]) == 0
     out = capsys.readouterr().out
-    for env_id in ids:
+    for env_id in ENV_IDS:
         assert f"\n{env_id} " in f"\n{out}"
     assert "controller" in out and "vehicles_count" in out and "policy_frequency" in out
     assert main(["envs", "--ids"]) == 0
-    assert capsys.readouterr().out.split() == list(ids)
+    assert capsys.readouterr().out.split() == list(ENV_IDS)
     assert main(["envs", "merge"]) == 0
     assert capsys.readouterr().out.startswith("trustcbf/merge-v0 (short name: merge)")
 
@@ -245,8 +235,6 @@ def test_paper_command(tmp_path, capsys):
 
 
 def test_bench_real_env(tmp_path, capsys):
-    if "trustcbf/merge-v0" not in _registry_ids():
-        pytest.skip("trustcbf/merge-v0 not registered yet")
     out = tmp_path / "run"
     argv = [
         "bench", "--scenarios", "merge", "--controllers", "trust,idm", "--seeds", "1",
