@@ -695,7 +695,8 @@ class CooperativeVehicle(TrafficVehicle):
         if distance < 0.3:
             a = min(a, -v / 0.1)
         self._command(a)
-        return abs(a - a_idm) > ACT_EPS_MPS2 or v < 0.5
+        waiting = v < 0.5 and distance < 3.0  # at the yield point (the regulation may agree)
+        return abs(a - a_idm) > ACT_EPS_MPS2 or waiting
 
 
 class AggressiveVehicle(TrafficVehicle):
