@@ -240,18 +240,11 @@ def test_rl_ids_registered_idempotently() -> None:
     assert not isinstance(again.env, TrustCBFSafetyFilter)
 
 
-NAN_INFO = pytest.mark.xfail(
-    strict=True,
-    reason="scenario env: info['trustcbf'] neighbour trust fields are NaN for ignored followers and "
-    "NaN != NaN in gymnasium's data_equivalence (step determinism check); not the filter",
-)
-
-
 @pytest.mark.parametrize(
     "env_id",
     [
         "trustcbf/merge-rl-v0",
-        pytest.param("trustcbf/merge-main-rl-v0", marks=NAN_INFO),
+        "trustcbf/merge-main-rl-v0",
         "trustcbf/intersection-rl-v0",
     ],
 )

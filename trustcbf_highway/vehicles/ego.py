@@ -67,6 +67,7 @@ Scenario = Literal["merge", "merge-main", "intersection"]
 #: Lanes of highway-env's merge road from which the ego still has to reach the main road.
 RAMP_LANES = {("j", "k", 0), ("k", "b", 0), ("b", "c", 2)}
 MERGE_END_X = 310.0  # [m] x of the Obstacle closing the merge lane
+MAIN_ROAD_EDGE_Y = 6.0  # [m] main-road egos keep their centre at y <= 6 (lane 1 is at y = 4)
 
 
 @dataclass(frozen=True)
@@ -297,7 +298,14 @@ class TrustCBFVehicle(_EgoMixin, ControlledVehicle):
             return []
         kappa = self.controller.config.kappa
         out = [HalfPlaneBarrier((0.0, 1.0), -1.0, kappa=kappa).evaluate(self.dynamics, x)]
-        if self.lane_index in RAMP_LANES:
+        if self.lane_index not in RAMP_LANES:
+            # on the main road: stay out of the merge lane, which ends at an obstacle
+            out.append(
+                HalfPlaneBarrier((0.0, -1.0), -MAIN_ROAD_EDGE_Y, kappa=kappa).evaluate(
+                    self.dynamics, x
+                )
+            )
+        else:
             # outer edge of the ramp / merge lane: the centre stays within 1 m outside the lane centre
             lane = self.road.network.get_lane(self.lane_index)
             s_lane, _ = lane.local_coordinates(self.position)
