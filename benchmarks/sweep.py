@@ -7,9 +7,11 @@ Usage::
     python benchmarks/sweep.py --standard           # + wall time of the 'standard' preset (2 workers)
 
 The small grid (default: merge-v0 × {trust, fixed:5, idm} × mixed × 8 seeds, 15 s, 8 vehicles) runs
-twice in one process: ``n_jobs=1`` (joblib runs it in this process) and ``n_jobs=2`` (loky, worker
-start-up included). One warm-up episode runs first so that imports are not charged to the first
-configuration. Both runs must give the same metrics (timing columns aside): the script checks it.
+three times in one process: ``n_jobs=1`` (joblib runs it in this process), ``n_jobs=2`` cold (loky
+starts its 2 workers, which import highway-env etc.) and ``n_jobs=2`` warm (the same pool again).
+One warm-up episode runs first so that imports are not charged to the 1-worker run. Episode CPU
+time is measured in the workers too: unlike wall time it does not grow when other processes share
+the cores. Both runs must give the same metrics (timing columns aside): the script checks it.
 The load average is printed because other processes on the machine skew the numbers.
 """
 
@@ -79,20 +81,26 @@ def sweep(args: argparse.Namespace) -> None:
     if warm.error:
         sys.exit(f"warm-up episode failed:\n{warm.error}")
     rates, frames = {}, {}
-    for jobs in (1, 2):
+    # "2 workers (cold)" starts the loky pool (each worker imports highway-env etc.); the warm
+    # run reuses it, as every run after the first one in a session does.
+    for jobs, label in ((1, "1 worker        "), (2, "2 workers (cold)"), (2, "2 workers (warm)")):
         start = time.perf_counter()
         result = run_benchmark(
             spec, n_jobs=jobs, backend="loky", progress=False, episode_fn=cpu_timed_episode
         )
         wall = time.perf_counter() - start
         failed = result.errors["episode"].nunique()
-        rates[jobs] = len(spec) / wall
+        rates[label.strip()] = len(spec) / wall
         frames[jobs] = result.episodes
         print(
-            f"{jobs} worker{'s' if jobs > 1 else ' '}: {len(spec)} episodes in {wall:6.1f} s = "
-            f"{rates[jobs]:.2f} episodes/s ({failed} failed)"
+            f"{label}: {len(spec)} episodes in {wall:6.1f} s = "
+            f"{len(spec) / wall:.2f} episodes/s ({failed} failed)"
         )
-    print(f"speed-up 2 vs 1 workers: {rates[2] / rates[1]:.2f}x (ideal 2.00x)")
+    one = rates["1 worker"]
+    print(
+        f"speed-up 2 vs 1 workers: {rates['2 workers (warm)'] / one:.2f}x warm, "
+        f"{rates['2 workers (cold)'] / one:.2f}x cold (ideal 2.00x)"
+    )
     print(_cpu_line(result, 2))
     same = _comparable(frames[1]).equals(_comparable(frames[2]))
     print(f"same metrics with 1 and 2 workers (timing columns aside): {same}")

@@ -36,7 +36,7 @@ SCENARIO_ALIASES: dict[str, str] = {
 def quick() -> dict[str, Any]:
     """The README quickstart: a first look in well under a minute on 2 cores.
 
-    ``trustcbf/merge-v0`` × {trust, fixed:5, idm} × {mixed} × seeds 0–2 = 9 episodes of at most
+    ``trustcbf/merge-v0`` × {trust, trust-road, fixed:5, idm} × {mixed} × seeds 0–2 = 12 episodes of at most
     20 s (an episode ends once the ego merged) with 8 traffic vehicles; per-step records kept
     (for the trust plots and the confusion matrix).
 
@@ -46,7 +46,7 @@ def quick() -> dict[str, Any]:
     """
     return {
         "scenarios": ["trustcbf/merge-v0"],
-        "controllers": ["trust", "fixed:5", "idm"],
+        "controllers": ["trust", "trust-road", "fixed:5", "idm"],
         "mixes": ["mixed"],
         "episodes": 3,
         "duration_s": 20.0,
@@ -58,8 +58,8 @@ def quick() -> dict[str, Any]:
 def standard() -> dict[str, Any]:
     """The standard benchmark: every scenario, controller family and mix, 10 seeds.
 
-    {merge-v0, merge-main-v0, intersection-v0} × {trust, fixed:0.5, fixed:5, none, idm} ×
-    {mostly_cooperative, mixed, mostly_aggressive} × seeds 0–9 = 450 episodes of at most 25 s
+    {merge-v0, merge-main-v0, intersection-v0} × {trust, trust-road, fixed:0.5, fixed:5, none,
+    idm} × {mostly_cooperative, mixed, mostly_aggressive} × seeds 0–9 = 540 episodes of at most 25 s
     with 8 traffic vehicles; per-step records kept.
 
     Why 25 s and 8 vehicles: an episode ends when the ego reaches its goal, so the duration only
@@ -70,12 +70,14 @@ def standard() -> dict[str, Any]:
     intersection ego that runs the full 25 s).
 
     Measured (``python benchmarks/sweep.py --standard``: loky, 2 workers, on 2 cores shared with
-    other jobs, load average 4–7): 852 s = 14.2 min for the 450 episodes, 0 failed, plus 15 s
-    for the report. On idle cores expect about half of that.
+    other jobs, one of them at nice -10; load average 4–7): 852 s = 14.2 min and 617 s = 10.3 min
+    in two runs, 0 failed, plus 10–15 s for the report. The episodes' CPU time, which does not
+    depend on the load, was 549 s in total (1.22 s per episode: merge-v0 0.94 s, merge-main-v0
+    1.14 s, intersection-v0 1.58 s), i.e. ≈ 4.6 min per core on 2 idle cores.
     """
     return {
         "scenarios": list(SCENARIO_ALIASES.values()),
-        "controllers": ["trust", "fixed:0.5", "fixed:5", "none", "idm"],
+        "controllers": ["trust", "trust-road", "fixed:0.5", "fixed:5", "none", "idm"],
         "mixes": ["mostly_cooperative", "mixed", "mostly_aggressive"],
         "episodes": 10,
         "duration_s": 25.0,
