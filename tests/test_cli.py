@@ -139,7 +139,7 @@ def spec_of(argv):
 def test_quick_preset_spec():
     spec = spec_of(["--preset", "quick"])
     assert spec.scenarios == ("trustcbf/merge-v0",)
-    assert spec.controllers == ("trust", "fixed:5", "idm")
+    assert spec.controllers == ("trust", "trust-road", "fixed:5", "idm")
     assert list(spec.mixes) == ["mixed"]
     assert spec.seeds == (0, 1, 2)
     assert spec.record_steps
@@ -147,7 +147,7 @@ def test_quick_preset_spec():
 
 def test_standard_preset_spec():
     spec = spec_of(["--preset", "standard"])
-    assert len(spec) == 3 * 5 * 3 * 10
+    assert len(spec) == 3 * 6 * 3 * 10
     assert set(spec.scenarios) == {
         "trustcbf/merge-v0",
         "trustcbf/merge-main-v0",

@@ -81,7 +81,7 @@ __all__ = [
     "BenchmarkResult",
 ]
 
-CONTROLLER_KINDS = ("trust", "fixed", "none", "idm")
+CONTROLLER_KINDS = ("trust", "trust-road", "fixed", "none", "idm")
 #: Traffic mixes by name: label -> fraction of the non-ego vehicles.
 MIX_PRESETS: dict[str, dict[str, float]] = {
     "mostly_cooperative": {"cooperative": 0.7, "aggressive": 0.1, "indifferent": 0.2},
@@ -122,6 +122,8 @@ class ControllerChoice:
 
     def env_config(self) -> dict[str, Any]:
         """The env config keys for this controller (``controller`` and, if fixed, ``alpha``)."""
+        if self.kind == "trust-road":
+            return {"controller": "trust", "trust_model": "road"}
         out: dict[str, Any] = {"controller": self.kind}
         if self.alpha is not None:
             out["alpha"] = self.alpha
@@ -131,7 +133,9 @@ class ControllerChoice:
 def parse_controller(name: str) -> ControllerChoice:
     """Parse a controller name; :class:`ConfigError` names what is wrong.
 
-    ``"trust"`` (trust-tuned rates), ``"fixed:<alpha>"`` (fixed CBF rate α > 0 [1/s], e.g.
+    ``"trust"`` (trust-tuned rates with the paper's trust metric), ``"trust-road"`` (the road-aware
+    trust estimator with its per-scenario defaults, ``vehicles/ego.py:ROAD_TRUST_DEFAULTS``),
+    ``"fixed:<alpha>"`` (fixed CBF rate α > 0 [1/s], e.g.
     ``"fixed:0.5"``), ``"none"`` (reference input, no filter) and ``"idm"`` (highway-env's IDM).
     """
     if not isinstance(name, str):
@@ -142,7 +146,7 @@ def parse_controller(name: str) -> ControllerChoice:
         hint = (
             f"; did you mean {(close[0] + ':' + arg) if sep else close[0]!r}?"
             if close
-            else "; valid controllers are 'trust', 'fixed:<alpha>', 'none', 'idm'"
+            else "; valid controllers are 'trust', 'trust-road', 'fixed:<alpha>', 'none', 'idm'"
         )
         raise ConfigError(f"unknown controller {name!r}{hint}")
     if kind != "fixed":

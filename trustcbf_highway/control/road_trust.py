@@ -67,6 +67,12 @@ class RoadTrustConfig(ConfigBase):
     radius_gain_mps2: float = param(
         2.0, ge=0.0, doc="b_trust: extra uncertainty radius for untrusted cars [m/s²]"
     )
+    radius_for: str = param(
+        "untrusted",
+        choices=("untrusted", "distrusted"),
+        doc="extra radius b_trust·(1 − max(ρ,0)) for every car not yet trusted, or b_trust·max(−ρ,0) "
+        "only for cars with negative trust",
+    )
     direction_gain: float = param(1.0, gt=0.0, doc="k of the reported ρ_θ = (1+tanh(kδ))/2")
 
 
@@ -99,11 +105,16 @@ class RoadTrust(TrustEstimator):
         return np.array([self._rho.get(int(i), 0.0) for i in ids], dtype=float)
 
     def extra_radius(self, ids: np.ndarray) -> np.ndarray:
-        """b_trust·(1 − max(ρ, 0)) [m/s²] per id, from the previous step's trust."""
+        """Extra uncertainty radius [m/s²] per id from the previous step's trust:
+        b_trust·(1 − max(ρ, 0)) (``radius_for="untrusted"``) or b_trust·max(−ρ, 0)
+        (``"distrusted"``)."""
         gain = self.config.radius_gain_mps2
         if gain == 0.0:
             return np.zeros(len(ids))
-        return gain * (1.0 - np.maximum(self.trust_of(ids), 0.0))
+        rho = self.trust_of(ids)
+        if self.config.radius_for == "distrusted":
+            return gain * np.maximum(-rho, 0.0)
+        return gain * (1.0 - np.maximum(rho, 0.0))
 
     def deviation(self, ctx: TrustContext) -> np.ndarray:
         """δ_j = ŝ_a · (a_j − a_j^n) [m/s²]; 0 where j's acceleration or nominal is unknown.

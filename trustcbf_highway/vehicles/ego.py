@@ -70,6 +70,25 @@ MERGE_END_X = 310.0  # [m] x of the Obstacle closing the merge lane
 MAIN_ROAD_EDGE_Y = 6.0  # [m] main-road egos keep their centre at y <= 6 (lane 1 is at y = 4)
 
 
+#: Defaults of ``trust_model="road"`` per scenario, under the user's ``controller_config``
+#: (measured on training seeds 0–19, attack-heavy traffic; README "Trust that tells intent"):
+#: on merge roads trust only *relaxes* α above a well-chosen fixed α = 5 (it never falls below
+#: it, since lowering α for identified aggressors froze the ego); at the intersection α stays
+#: fixed and trust sets the uncertainty radius instead, b_j += 3·max(−ρ_j, 0) m/s², so that a
+#: wrong (deceived) trust can only shrink a ball, never weaken the barrier (DESIGN §9).
+ROAD_TRUST_DEFAULTS: dict[str, dict[str, dict[str, Any]]] = {
+    "merge": {"rates": {"alpha_min": 5.0, "alpha_max": 15.0}, "road": {"radius_gain_mps2": 0.0}},
+    "merge-main": {
+        "rates": {"alpha_min": 5.0, "alpha_max": 15.0},
+        "road": {"radius_gain_mps2": 0.0},
+    },
+    "intersection": {
+        "rates": {"k_alpha": 0.0},
+        "road": {"radius_gain_mps2": 3.0, "radius_for": "distrusted"},
+    },
+}
+
+
 @dataclass(frozen=True)
 class EgoConfig(ConfigBase):
     """Settings of an ego vehicle (the ``"ego"`` entry of the env's ``controller_config``).
@@ -101,13 +120,23 @@ def ego_settings(
     ``overrides`` (the env's top-level ``controller``, ``alpha``, ``solver``, ``trust_model``) win
     over the same keys in the mapping and are validated together with it."""
     mapping = dict(mapping or {})
+    overrides = dict(overrides or {})
     ego_map = mapping.pop("ego", {}) or {}
     ego = EgoConfig.from_dict(ego_map)
     defaults: dict[str, Any] = {"input_weight": (1.0, 100.0)}
     if scenario == "intersection":
         defaults["input_weight"] = (1.0, 1.0)
     check_keys(mapping, {f[0] for f in ControllerConfig.describe()} | {"ego"}, "controller_config")
-    ctrl = ControllerConfig.from_dict({**defaults, **mapping, **(overrides or {})})
+    road = overrides.get("trust_model", mapping.get("trust_model")) == "road"
+    if road:
+        for key, value in ROAD_TRUST_DEFAULTS[scenario].items():
+            user = mapping.get(key) or {}
+            mapping[key] = {**value, **dict(user)}
+        rates = mapping["rates"]
+        if "alpha" in overrides and "alpha_min" in rates:  # start inside the rate range
+            lo, hi = rates["alpha_min"], rates.get("alpha_max", overrides["alpha"])
+            overrides["alpha"] = float(np.clip(overrides["alpha"], lo, hi))
+    ctrl = ControllerConfig.from_dict({**defaults, **mapping, **overrides})
     return ctrl, ego
 
 
