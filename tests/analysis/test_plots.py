@@ -85,6 +85,19 @@ def test_trust_over_time(result, tmp_path):
     check_figure(plot_trust_over_time(result))  # episodes taken from the result
 
 
+def test_trust_over_time_one_line_style_per_trust_controller():
+    both = run(controllers=("trust", "trust-road", "idm"), scenarios=("toy/merge-v0",))
+    fig = plot_trust_over_time(both)
+    check_figure(fig)
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert [lab.rsplit(" (", 1)[0] for lab in labels] == [
+        f"{c}: {label}"
+        for c in ("trust", "trust-road")
+        for label in ("cooperative", "aggressive", "indifferent")
+    ]
+    assert {line.get_linestyle() for line in fig.axes[0].get_lines()[:-1]} == {"-", "--"}
+
+
 def test_min_h(result, tmp_path):
     fig = plot_min_h(result, path=tmp_path / "min_h.png")
     check_figure(fig)

@@ -26,7 +26,7 @@ def unit(task, salt) -> float:
 
 def toy_infos(task):
     kind = task.controller.partition(":")[0]
-    has_trust = kind in ("trust", "fixed")
+    has_trust = kind.startswith("trust") or kind == "fixed"
     crash_step = 8 if unit(task, "crash") < 0.3 else None
     infos = []
     for k in range(1, N_STEPS + 1):
@@ -45,7 +45,7 @@ def toy_infos(task):
                     "id": nid,
                     "label": label,
                     "h": 2.0 - 0.1 * k * (1 + unit(task, nid)),
-                    "alpha": (1.0 + 0.5 * rho * k) if kind == "trust" else 5.0,
+                    "alpha": (1.0 + 0.5 * rho * k) if kind.startswith("trust") else 5.0,
                     "rho": rho if has_trust else math.nan,
                     "rho_d": 0.5,
                     "rho_theta": rho,

@@ -126,8 +126,9 @@ def _rate_ci(values: np.ndarray) -> tuple[float, float]:
     return float(values.mean()), float(1.96 * values.std(ddof=1) / math.sqrt(values.size))
 
 
-def _controller_kind(name: Any) -> str:
-    return str(name).partition(":")[0]
+def _is_trust(name: Any) -> bool:
+    """A trust-tuned controller (``"trust"``, ``"trust-road"``): ρ and α adapt."""
+    return str(name).partition(":")[0].startswith("trust")
 
 
 # -- outcome rates -------------------------------------------------------------------------------
@@ -209,15 +210,19 @@ def _trust_frame(pairs: pd.DataFrame | None, episodes: pd.DataFrame | None) -> p
     frame = pairs
     if episodes is not None and len(episodes):
         trust_eps = episodes.loc[
-            episodes["controller"].map(_controller_kind) == "trust", ["episode", "scenario"]
+            episodes["controller"].map(_is_trust).astype(bool),
+            ["episode", "scenario", "controller"],
         ].drop_duplicates("episode")
         frame = frame.merge(trust_eps, on="episode", how="inner")
-    elif "scenario" not in frame.columns:
-        frame = frame.assign(scenario="all scenarios")
+    else:
+        if "scenario" not in frame.columns:
+            frame = frame.assign(scenario="all scenarios")
+        if "controller" not in frame.columns:
+            frame = frame.assign(controller="")
     frame = frame[np.isfinite(frame["rho"].to_numpy(dtype=float, na_value=np.nan))]
     frame = frame[frame["label"].isin(tuple(LABEL_COLORS))]
     if not len(frame):
-        raise _NoData("no finite trust ρ in the pair records (no 'trust' controller episodes)")
+        raise _NoData("no finite trust ρ in the pair records (no trust-tuned controller episodes)")
     first = frame.groupby(["episode", "ego", "neighbour"])["t_s"].transform("min")
     return frame.assign(
         since_s=np.floor((frame["t_s"] - first) / TRUST_TIME_BIN_S + 1e-9) * TRUST_TIME_BIN_S
@@ -227,7 +232,9 @@ def _trust_frame(pairs: pd.DataFrame | None, episodes: pd.DataFrame | None) -> p
 def _draw_trust_over_time(pairs: pd.DataFrame | None, episodes: pd.DataFrame | None) -> Figure:
     frame = _trust_frame(pairs, episodes)
     scenarios = list(dict.fromkeys(frame["scenario"]))
-    fig = _new_figure(5.0 * len(scenarios), 6.0)
+    controllers = list(dict.fromkeys(frame["controller"]))
+    styles = dict(zip(controllers, ("-", "--", ":", "-.") * len(controllers)))
+    fig = _new_figure(5.5 * len(scenarios), 6.5)
     axes = fig.subplots(2, len(scenarios), squeeze=False, sharex="col")
     for col, scenario in enumerate(scenarios):
         sub = frame[frame["scenario"] == scenario]
@@ -235,8 +242,10 @@ def _draw_trust_over_time(pairs: pd.DataFrame | None, episodes: pd.DataFrame | N
             (("rho", "trust ρ [-]"), ("alpha", "CBF rate α [1/s]"))
         ):
             ax = axes[row, col]
-            for label, color in LABEL_COLORS.items():
-                lab = sub[(sub["label"] == label)]
+            for controller, (label, color) in (
+                (c, item) for c in controllers for item in LABEL_COLORS.items()
+            ):
+                lab = sub[(sub["label"] == label) & (sub["controller"] == controller)]
                 lab = lab[np.isfinite(lab[column].to_numpy(dtype=float, na_value=np.nan))]
                 if not len(lab):
                     continue
@@ -248,8 +257,15 @@ def _draw_trust_over_time(pairs: pd.DataFrame | None, episodes: pd.DataFrame | N
                 mean = stats["mean"].to_numpy(dtype=float)
                 half = 1.96 * stats["std"].fillna(0.0).to_numpy(dtype=float)
                 half = half / np.sqrt(stats["count"].to_numpy(dtype=float))
-                ax.plot(t, mean, color=color, label=f"{label} (n={n_inter})")
-                ax.fill_between(t, mean - half, mean + half, color=color, alpha=0.2, lw=0)
+                name_c = f"{controller}: " if len(controllers) > 1 else ""
+                ax.plot(
+                    t,
+                    mean,
+                    color=color,
+                    ls=styles[controller],
+                    label=f"{name_c}{label} (n={n_inter})",
+                )
+                ax.fill_between(t, mean - half, mean + half, color=color, alpha=0.15, lw=0)
             if column == "rho":
                 ax.axhline(0.0, color="k", lw=0.7, ls="--")
             ax.set_title(f"{_short(scenario)}: mean {name.split(' [')[0]}")
@@ -257,7 +273,10 @@ def _draw_trust_over_time(pairs: pd.DataFrame | None, episodes: pd.DataFrame | N
             ax.set_ylabel(name)
             if ax.get_legend_handles_labels()[0]:
                 ax.legend(title="ground truth", fontsize=7, title_fontsize=7)
-    fig.suptitle("Trust and CBF rate per ground-truth label ('trust' egos; mean ± 95 % CI)")
+    fig.suptitle(
+        "Trust and CBF rate per ground-truth label (trust-tuned egos; mean ± 95 % CI; "
+        "line style = controller)"
+    )
     return fig
 
 
@@ -275,7 +294,8 @@ def plot_trust_over_time(
         :attr:`BenchmarkResult.pairs` (columns of ``metrics.PAIR_STEP_DTYPES``). Given a result,
         its episodes frame is used too.
     episodes : DataFrame, optional
-        When given, only episodes of a ``"trust"`` controller are drawn, one column per scenario.
+        When given, only episodes of trust-tuned controllers (``"trust"``, ``"trust-road"``) are
+        drawn, one column per scenario, one line style per controller.
     path
         Save the figure there (PNG).
 
@@ -350,9 +370,9 @@ def plot_min_h(episodes: Any, *, path: str | os.PathLike[str] | None = None) -> 
 
 # -- example trajectory --------------------------------------------------------------------------
 def pick_example_episode(episodes: pd.DataFrame | None, steps: pd.DataFrame | None) -> Any:
-    """The episode :func:`save_plots` draws: the first ``"trust"`` episode (task order) with
-    recorded positions, preferring one where the ego crashed or reached its goal; else the first
-    episode with positions; ``None`` if none."""
+    """The episode :func:`save_plots` draws: the first episode (task order) of a trust-tuned
+    controller with recorded positions; else the first episode with positions; ``None`` if
+    none."""
     if steps is None or not len(steps):
         return None
     finite = steps[np.isfinite(steps["x_m"]) & np.isfinite(steps["y_m"])]
@@ -362,7 +382,7 @@ def pick_example_episode(episodes: pd.DataFrame | None, steps: pd.DataFrame | No
     order = list(dict.fromkeys(steps["episode"]))
     if episodes is not None and len(episodes):
         ok = _ok_rows(episodes)
-        trust = ok[ok["controller"].map(_controller_kind) == "trust"]
+        trust = ok[ok["controller"].map(_is_trust).astype(bool)]
         for frame in (trust, ok):
             candidates = [e for e in dict.fromkeys(frame["episode"]) if e in have]
             if candidates:

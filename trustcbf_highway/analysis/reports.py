@@ -149,10 +149,6 @@ def _derived_result(result: BenchmarkResult) -> BenchmarkResult:
 
 
 # -- trust ---------------------------------------------------------------------------------------
-def _controller_kind(name: Any) -> str:
-    return str(name).partition(":")[0]
-
-
 def trust_classification(result: BenchmarkResult) -> pd.DataFrame | None:
     """:func:`classify_interactions` of ``result.pairs`` joined with the episode ids
     (``scenario``, ``controller``, ``mix``, ``seed``); only interactions with a prediction
