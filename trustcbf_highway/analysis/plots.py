@@ -146,7 +146,7 @@ def _draw_outcome_rates(episodes: pd.DataFrame | None) -> Figure:
     controllers = list(dict.fromkeys(rows["controller"]))
     mixes = list(dict.fromkeys(rows["mix"]))
     width = max(4.5, 0.55 * len(controllers) * max(1, len(mixes)) + 1.5)
-    fig = _new_figure(width * len(scenarios), 3.2 * len(metrics))
+    fig = _new_figure(max(7.0, width * len(scenarios)), 3.2 * len(metrics))
     axes = np.atleast_2d(fig.subplots(len(metrics), len(scenarios), squeeze=False))
     bar_w = 0.8 / len(mixes)
     x = np.arange(len(controllers))
@@ -177,7 +177,7 @@ def _draw_outcome_rates(episodes: pd.DataFrame | None) -> Figure:
             ax.set_ylabel(f"{title} [fraction of episodes]")
     handles, labels = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, labels, title="traffic mix", loc="outside right upper", fontsize=8)
-    fig.suptitle("Outcome rates by controller and traffic mix (mean ± 95 % CI)")
+    fig.suptitle("Outcome rates by controller and traffic mix\n(mean ± 95 % CI)", fontsize=11)
     return fig
 
 
@@ -234,7 +234,7 @@ def _draw_trust_over_time(pairs: pd.DataFrame | None, episodes: pd.DataFrame | N
     scenarios = list(dict.fromkeys(frame["scenario"]))
     controllers = list(dict.fromkeys(frame["controller"]))
     styles = dict(zip(controllers, ("-", "--", ":", "-.") * len(controllers)))
-    fig = _new_figure(5.5 * len(scenarios), 6.5)
+    fig = _new_figure(max(7.0, 5.5 * len(scenarios)), 6.5)
     axes = fig.subplots(2, len(scenarios), squeeze=False, sharex="col")
     for col, scenario in enumerate(scenarios):
         sub = frame[frame["scenario"] == scenario]
@@ -274,8 +274,9 @@ def _draw_trust_over_time(pairs: pd.DataFrame | None, episodes: pd.DataFrame | N
             if ax.get_legend_handles_labels()[0]:
                 ax.legend(title="ground truth", fontsize=7, title_fontsize=7)
     fig.suptitle(
-        "Trust and CBF rate per ground-truth label (trust-tuned egos; mean ± 95 % CI; "
-        "line style = controller)"
+        "Trust ρ and CBF rate α per ground-truth label\n"
+        "(trust-tuned egos; mean ± 95 % CI over interactions; line style = controller)",
+        fontsize=11,
     )
     return fig
 
@@ -322,7 +323,7 @@ def _draw_min_h(episodes: pd.DataFrame | None) -> Figure:
         raise _NoData("min_h is NaN in every episode (no neighbours were ever in range)")
     scenarios = list(dict.fromkeys(rows["scenario"]))
     controllers = list(dict.fromkeys(episodes["controller"]))
-    fig = _new_figure(max(4.5, 0.9 * len(controllers) + 1.5) * len(scenarios), 3.8)
+    fig = _new_figure(max(7.0, max(4.5, 0.9 * len(controllers) + 1.5) * len(scenarios)), 4.0)
     axes = fig.subplots(1, len(scenarios), squeeze=False)[0]
     rng = np.random.default_rng(0)  # jitter only; fixed so the figure is reproducible
     for ax, scenario in zip(axes, scenarios):
@@ -354,7 +355,10 @@ def _draw_min_h(episodes: pd.DataFrame | None) -> Figure:
         ax.set_xlabel("controller")
         ax.set_ylabel("min h [barrier units]")
         ax.legend(fontsize=7, loc="best")
-    fig.suptitle("Distribution of min h by controller (box: quartiles; dots: episodes)")
+    fig.suptitle(
+        "Distribution of min h by controller\n(box: quartiles and median; dots: episodes)",
+        fontsize=11,
+    )
     return fig
 
 
