@@ -129,6 +129,8 @@ PAIR_STEP_DTYPES: dict[str, str | None] = {
     "gap_m": "float64",
     "ttc_s": "float64",
     "acting": "bool",
+    "relevant": "bool",
+    "behavior": "object",
 }
 
 
@@ -232,6 +234,8 @@ def step_records(
                 for c in ("h", "alpha", "rho", "rho_d", "rho_theta", "d", "gap_m", "ttc_s"):
                     pair_cols[c].append(_nan(nb.get(c)))
                 pair_cols["acting"].append(bool(nb.get("acting", False)))
+                pair_cols["relevant"].append(bool(nb.get("relevant", True)))
+                pair_cols["behavior"].append(nb.get("behavior"))
     ego_steps = cast_frame(pd.DataFrame(ego_cols), EGO_STEP_DTYPES)
     pair_steps = cast_frame(pd.DataFrame(pair_cols), PAIR_STEP_DTYPES)
     return ego_steps, pair_steps
@@ -492,8 +496,15 @@ def time_to_goal_s(ep: EgoEpisode) -> float:
 
 
 def min_h(ep: EgoEpisode) -> float:
-    """Smallest barrier value h over all neighbours and steps; NaN without neighbours."""
-    return _nanmin(ep.pairs["h"])
+    """Smallest barrier value h over the relevant neighbours and steps; NaN without any.
+
+    Relevant = the cars the ego's barriers act on (all but those directly behind it in its lane,
+    which the ego cannot act on); the same rule for every controller, so that ``idm`` and
+    ``none`` are scored on the same pairs as the CBF controllers."""
+    pairs = ep.pairs
+    if "relevant" in pairs.columns:
+        pairs = pairs[pairs["relevant"].to_numpy(dtype=bool)]
+    return _nanmin(pairs["h"])
 
 
 def min_ttc_s(ep: EgoEpisode) -> float:
@@ -637,7 +648,7 @@ METRIC_DOCS: dict[str, str] = {
     "ego_at_fault": "the ego was at fault in its first crash (bool; NA without crash)",
     "success": "goal reached and no crash in the episode (bool)",
     "time_to_goal_s": "simulation time when the goal was first reached [s]; NaN if never",
-    "min_h": "smallest barrier value h over neighbours and steps [barrier units]; < 0 = violated",
+    "min_h": "smallest barrier value h (high-order: h = dh0/dt + kappa h0) over relevant neighbours and steps [m/s for the road ellipse]; < 0 = violated",
     "min_ttc_s": "smallest time to collision over neighbours and steps [s]; inf = never closing",
     "min_gap_m": "smallest gap to any neighbour [m]",
     "mean_speed_mps": "mean ego speed [m/s]",

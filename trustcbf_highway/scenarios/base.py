@@ -598,6 +598,8 @@ class TrustCBFEnv:
     # -- info -------------------------------------------------------------------------------------
     def _info(self, obs: Any, action: Any = None) -> dict[str, Any]:
         info: dict[str, Any] = super()._info(obs, action)  # type: ignore[misc]
+        if isinstance(info.get("action"), np.ndarray):  # never hand back the caller's buffer
+            info["action"] = info["action"].copy()
         info["trustcbf"] = self._trustcbf_info()
         return info
 

@@ -236,6 +236,8 @@ class _EgoMixin:
 
     def _neighbour_records(self, others, h, extra=None) -> list[dict]:
         gap, ttc = self._pair_geometry(others)
+        kept = self._relevant(others)
+        relevant = [any(v is o for o in kept) for v in others]
         recs = []
         for k, v in enumerate(others):
             rec = {
@@ -250,6 +252,8 @@ class _EgoMixin:
                 "gap_m": float(gap[k]),
                 "ttc_s": float(ttc[k]),
                 "acting": bool(getattr(v, "acting", False)),
+                "relevant": bool(relevant[k]),
+                "behavior": getattr(v, "behavior", None),  # ground truth, scoring only
             }
             if extra is not None and k in extra:
                 rec.update(extra[k])
