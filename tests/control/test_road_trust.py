@@ -1,0 +1,78 @@
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from trustcbf_highway.control.estimators import TrustContext
+from trustcbf_highway.control.road_trust import RoadTrust, RoadTrustConfig
+from trustcbf_highway.errors import ConfigError
+
+
+def _ctx(accel, nominal, ids=(0,), dt=0.1, A=None, extras=None):
+    m = len(ids)
+    A = np.tile([0.0, 0.0, 1.0, 0.0], (m, 1)) if A is None else A
+    z = np.zeros((m, 4))
+    return TrustContext(
+        ids=np.asarray(ids), dt=dt, t=0.0, h=np.ones(m), A=A, b_half=np.zeros(m), a_j=z, y=z,
+        y_hat=z, accel=np.asarray(accel, float).reshape(m, 2),
+        accel_nominal=np.asarray(nominal, float).reshape(m, 2), extras=extras,
+    )  # fmt: skip
+
+
+def test_evidence_sign_and_leaky_accumulation_by_hand():
+    est = RoadTrust(RoadTrustConfig(tau_s=1.0, evidence_scale=1.0, dead_zone_mps2=0.5))
+    # ŝ_a = +x; j accelerates 2 m/s² more than the nominal in the direction that raises h
+    out = est.evaluate(_ctx([2.0, 0.0], [0.0, 0.0]))
+    e1 = (2.0 - 0.5) * 0.1
+    assert out.rho[0] == pytest.approx(np.tanh(e1))
+    out = est.evaluate(_ctx([2.0, 0.0], [0.0, 0.0]))
+    assert out.rho[0] == pytest.approx(np.tanh(e1 * np.exp(-0.1) + e1))
+    assert np.isnan(out.rho_d).all() and np.isnan(out.d).all()
+
+
+def test_trust_is_lost_faster_than_gained_and_dead_zone():
+    cfg = RoadTrustConfig(gain_positive=1.0, gain_negative=2.0, dead_zone_mps2=0.5)
+    up = RoadTrust(cfg).evaluate(_ctx([1.5, 0.0], [0.0, 0.0])).rho[0]
+    down = RoadTrust(cfg).evaluate(_ctx([-1.5, 0.0], [0.0, 0.0])).rho[0]
+    assert down < 0 < up and abs(down) > abs(up)
+    assert RoadTrust(cfg).evaluate(_ctx([0.4, 0.0], [0.0, 0.0])).rho[0] == 0.0
+
+
+def test_explicit_direction_and_lateral_evidence():
+    est = RoadTrust()
+    # direction −x given explicitly: accelerating along +x is then hostile
+    out = est.evaluate(_ctx([2.0, 0.0], [0.0, 0.0], extras={"direction": np.array([[-1.0, 0.0]])}))
+    assert out.rho[0] < 0
+    est.reset()
+    out = est.evaluate(_ctx([0.0, 0.0], [0.0, 0.0], extras={"lateral_mps2": np.array([-3.0])}))
+    assert out.rho[0] < 0
+
+
+def test_extra_radius_modes():
+    untrusted = RoadTrust(RoadTrustConfig(radius_gain_mps2=2.0))
+    distrusted = RoadTrust(RoadTrustConfig(radius_gain_mps2=2.0, radius_for="distrusted"))
+    ids = np.array([0, 1])
+    for est in (untrusted, distrusted):
+        est.evaluate(_ctx([[3.0, 0.0], [-3.0, 0.0]], np.zeros((2, 2)), ids=(0, 1)))
+    r_u, r_d = untrusted.extra_radius(ids), distrusted.extra_radius(ids)
+    rho = untrusted.trust_of(ids)
+    np.testing.assert_allclose(r_u, 2.0 * (1 - np.maximum(rho, 0)))
+    np.testing.assert_allclose(r_d, 2.0 * np.maximum(-rho, 0))
+    assert r_d[0] == 0.0 and r_d[1] > 0.0
+    assert np.all(RoadTrust(RoadTrustConfig(radius_gain_mps2=0.0)).extra_radius(ids) == 0)
+    with pytest.raises(ConfigError, match="radius_for must be one of 'untrusted', 'distrusted'"):
+        RoadTrustConfig(radius_for="everyone")
+
+
+def test_unknown_motion_gives_no_evidence():
+    ctx = _ctx([1.0, 0.0], [0.0, 0.0])
+    ctx = TrustContext(**{**ctx.__dict__, "accel_nominal": None})
+    assert RoadTrust().evaluate(ctx).rho[0] == 0.0
+
+
+@given(st.lists(st.floats(-20, 20), min_size=1, max_size=30))
+def test_rho_bounded_and_never_nan(devs):
+    est = RoadTrust()
+    for d in devs:
+        out = est.evaluate(_ctx([d, 0.0], [0.0, 0.0]))
+        assert -1.0 <= out.rho[0] <= 1.0 and np.isfinite(out.rho[0])

@@ -1,0 +1,72 @@
+"""The indifferent-driver counterfactual: exact for IDM traffic, the road's rules replicated."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+import trustcbf_highway  # noqa: F401
+from trustcbf_highway.vehicles.nominal import (
+    HIGHWAY_IDM,
+    INTERSECTION_IDM,
+    idm_acceleration,
+    idm_desired_speed,
+)
+
+
+def test_idm_free_road_and_leader_by_hand():
+    assert idm_acceleration(10.0, 20.0, np.inf, 0.0) == pytest.approx(3.0 * (1 - 0.5**4))
+    # s* = 10 + 1.5·10 + 0 = 25 at equal speeds; gap 50 -> −3·(1/2)²
+    a = idm_acceleration(10.0, 10.0, 50.0, 0.0)
+    assert a == pytest.approx(-3.0 * 0.25)
+    assert idm_acceleration(30.0, 1.0, 1.0, 30.0) == -6.0  # clipped like highway-env
+
+
+@given(
+    st.floats(2.0, 30.0), st.floats(0.5, 2.0), st.sampled_from([np.inf, 40.0, 80.0]),
+    st.floats(-3.0, 3.0), st.sampled_from([HIGHWAY_IDM, INTERSECTION_IDM]),
+)  # fmt: skip
+def test_desired_speed_inverts_idm(speed, ratio, gap, closing, p):
+    v0 = speed * ratio
+    a = idm_acceleration(speed, v0, gap, closing, p)
+    est = idm_desired_speed(speed, a, gap, closing, p)
+    if est is not None and -5.9 < a < 5.9:
+        assert est == pytest.approx(v0, rel=1e-6)
+
+
+def _deviations(env_id, seed, steps):
+    env = gym.make(
+        env_id,
+        config={"trust_model": "road", "duration": 30.0, "vehicles_count": 8,
+                "traffic_mix": {"cooperative": 0.0, "aggressive": 0.0, "indifferent": 1.0}},
+    )  # fmt: skip
+    env.reset(seed=seed)
+    ego = env.unwrapped.controlled_vehicles[0]
+    model = ego.nominal_model
+    original = model.update
+    out = []
+
+    def spy(e, cars):
+        est = original(e, cars)
+        out.extend(abs(est.accel - est.nominal).tolist())
+        return est
+
+    model.update = spy
+    for _ in range(steps):
+        _, _, term, trunc, _ = env.step(env.action_space.sample())
+        if term or trunc:
+            break
+    return np.array(out)
+
+
+@pytest.mark.parametrize("env_id", ["trustcbf/merge-v0", "trustcbf/intersection-v0"])
+def test_indifferent_traffic_gives_no_evidence(env_id):
+    """For IDM/MOBIL traffic the counterfactual matches what the cars do (DESIGN §9's key
+    ingredient: the nominal). Measured on these seeds: median |a − a_n| 0.03 m/s² (merge) and
+    0 (intersection); 98 % of frames below 0.5 m/s² (MOBIL lane changes, crashes between
+    traffic cars and the first frames of a car are the rest)."""
+    dev = np.concatenate([_deviations(env_id, seed, 60) for seed in (0, 1)])
+    assert len(dev) > 200
+    assert np.median(dev) < 0.05
+    assert np.mean(dev < 0.5) > 0.97, np.sort(dev)[-10:]
