@@ -59,6 +59,12 @@ def _load() -> str:
         return "n/a"
 
 
+def _same(x, y) -> bool:
+    if pd.isna(x) and pd.isna(y):
+        return True
+    return bool(x == y)
+
+
 def _comparable(frame: pd.DataFrame) -> pd.DataFrame:
     return frame.drop(columns=[c for c in TIMING_COLUMNS if c in frame.columns])
 
@@ -102,8 +108,21 @@ def sweep(args: argparse.Namespace) -> None:
         f"{rates['2 workers (cold)'] / one:.2f}x cold (ideal 2.00x)"
     )
     print(_cpu_line(result, 2))
-    same = _comparable(frames[1]).equals(_comparable(frames[2]))
+    a, b = _comparable(frames[1]), _comparable(frames[2])
+    same = a.equals(b)
     print(f"same metrics with 1 and 2 workers (timing columns aside): {same}")
+    if not same and a.shape == b.shape and list(a.columns) == list(b.columns):
+        differ = [c for c in a.columns if not a[c].equals(b[c])]
+        rows = sorted(
+            {
+                a.at[i, "episode"]
+                for c in differ
+                for i in a.index
+                if not _same(a.at[i, c], b.at[i, c])
+            }
+        )
+        print(f"  differing columns: {', '.join(differ)}; episodes: {', '.join(rows[:5])}")
+        print("  (the workers import the source tree afresh: edits made during the run show here)")
     print(f"load average after: {_load()}")
 
 
