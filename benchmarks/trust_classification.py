@@ -61,7 +61,17 @@ def evaluate(scenario: str, seeds, jobs: int, trust_model: str, mix: str, durati
         "collisions": int(res.episodes["collided"].sum()),
         "success": float(res.episodes["success"].mean()),
     }
-    return out, confusion_matrix(cls)
+    by_behavior = (
+        acted.assign(ok=acted["correct_within_2s"].astype(float))
+        .groupby(["label", "behavior"])["ok"]
+        .agg(["mean", "count"])
+        .rename(columns={"mean": "correct_within_2s", "count": "n"})
+    )
+    honest = acted[acted["behavior"] != "fake_yield"]
+    out["acc_acted_2s_no_fake_yield"] = (
+        float(honest["correct_within_2s"].astype(float).mean()) if len(honest) else np.nan
+    )
+    return out, confusion_matrix(cls), by_behavior
 
 
 def main(argv=None) -> None:

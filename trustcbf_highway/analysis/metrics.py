@@ -310,6 +310,7 @@ _INTERACTION_DTYPES: dict[str, str | None] = {
     "ego": "int64",
     "neighbour": "int64",
     "label": "object",
+    "behavior": "object",
     "n_steps": "int64",
     "first_t_s": "float64",
     "mean_rho": "float64",
@@ -346,6 +347,8 @@ def interaction_table(
             ["episode", "ego", "neighbour"], sort=False
         ):
             row = {"episode": episode, "ego": ego, "neighbour": neighbour}
+            if "behavior" in g.columns:
+                row["behavior"] = g["behavior"].iloc[0]
             row.update(
                 _interaction_row(
                     g["t_s"].to_numpy(dtype=float),
