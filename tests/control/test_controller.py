@@ -162,3 +162,124 @@ def test_random_states_never_nan(seed, m):
         ):
             assert np.all(np.isfinite(arr))
         assert np.all(dec.u >= dyn.u_min - 1e-7) and np.all(dec.u <= dyn.u_max + 1e-7)
+
+
+# -- optimised hot path vs straightforward reference computations (benchmarks/controller_speed.py)
+def _highway_state(rng, m):
+    """A bicycle ego and m double-integrator neighbours on a three-lane road."""
+    x = np.array([0.0, 0.0, rng.uniform(-0.05, 0.05), rng.uniform(15.0, 30.0)])
+    pos = np.column_stack([rng.uniform(-60, 60, m), rng.choice([-4.0, 0.0, 4.0], m)])
+    vel = np.column_stack([rng.uniform(15, 30, m), rng.normal(0, 0.3, m)])
+    acc = rng.normal(0, 1.5, (m, 2))
+    nb = Neighbours(
+        ids=np.arange(m),
+        y=np.hstack([pos, vel]),
+        y_hat=np.hstack([vel, acc]),
+        radius=0.1 * np.linalg.norm(acc, axis=1) + 0.2,
+        uncertain=np.array([False, False, True, True]),
+    )
+    return x, nb
+
+
+def _reference_lp_max(rows, A_all, b_all, lb, ub, solver):
+    """The per-neighbour loop of Eq. (LP): one solve_lp_max per j with row j deleted."""
+    from trustcbf_highway.control.qp import solve_lp_max
+
+    out, statuses = [], []
+    for j in range(len(rows.b)):
+        A_o, b_o = np.delete(A_all, j, axis=0), np.delete(b_all, j)
+        value, _, status = solve_lp_max(rows.A[j], A_o, b_o, lb, ub, solver=solver)
+        out.append(rows.Lf[j] + value)
+        statuses.append(status)
+    return np.array(out), statuses
+
+
+@pytest.mark.parametrize("solver", ["daqp", "cvxpy"])
+@pytest.mark.parametrize("seed", range(4))
+def test_batched_lps_equal_per_lp_reference(seed, solver):
+    """solve_lp_max_many (one batch, LP j without row j) = one solve_lp_max per LP."""
+    from trustcbf_highway.control.barriers import pairwise_barrier
+    from trustcbf_highway.control.cbf import static_rows, worst_case_rows
+    from trustcbf_highway.control.controller import _normalise_rows
+    from trustcbf_highway.control.qp import solve_lp_max, solve_lp_max_many
+
+    rng = np.random.default_rng(seed)
+    dyn = KinematicBicycle()
+    ctrl = TrustCBFController(dyn, EllipseBarrier(10, 3), {"solver": solver})
+    m = (1, 4, 8, 12)[seed] if solver == "daqp" else 3
+    x, nb = _highway_state(rng, m)
+    bar = pairwise_barrier(ctrl.shape, dyn, x, nb.y)
+    rows = worst_case_rows(bar, dyn.f(x), dyn.g(x), nb.y_hat, nb.radius, np.ones(m), nb.uncertain)
+    edges = [HalfPlaneBarrier((0.0, 1.0), -6.0), HalfPlaneBarrier((0.0, -1.0), -6.0)]
+    st_rows = [static_rows(e.evaluate(dyn, x), dyn.f(x), dyn.g(x), 1.0) for e in edges]
+    A = np.vstack([rows.A, *(a for a, _ in st_rows)])
+    b = np.concatenate([rows.b, *(c for _, c in st_rows)])
+    A_all, b_all = _normalise_rows(A, b)
+    lb, ub = dyn.u_min, dyn.u_max
+    for A_, b_ in ((A_all, b_all), (A_all[:m], b_all[:m])):  # with and without static rows
+        got, bad = ctrl._lp_max(rows, A_, b_, lb, ub)
+        want, statuses = _reference_lp_max(rows, A_, b_, lb, ub, solver)
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+        assert bad == sum(s != "optimal" for s in statuses)
+    # no row left out, and rows that make every LP infeasible (-> box value, "infeasible")
+    C = rng.normal(size=(3, 2))
+    A_bad = np.vstack([A_all, [1.0, 0.0], [-1.0, 0.0]])
+    b_bad = np.concatenate([b_all, [1.0, 0.0]])  # a >= 1 and a <= 0
+    for A_, b_, ex in ((A_all, b_all, None), (A_bad, b_bad, [0, 2, 1])):
+        values, U, statuses = solve_lp_max_many(C, A_, b_, lb, ub, solver=solver, exclude=ex)
+        for i in range(3):
+            keep = np.ones(len(b_), bool) if ex is None else np.arange(len(b_)) != ex[i]
+            v, u, s = solve_lp_max(C[i], A_[keep], b_[keep], lb, ub, solver=solver)
+            assert statuses[i] == s and abs(values[i] - v) <= 1e-9
+            if solver == "daqp":
+                np.testing.assert_allclose(U[i], u, rtol=0, atol=1e-9)
+        if ex is not None:
+            assert statuses == ["infeasible"] * 3
+
+
+def test_batched_lps_edge_cases():
+    from trustcbf_highway.control.qp import ProblemError, solve_lp_max, solve_lp_max_many
+
+    lb, ub = np.array([-1.0, -2.0]), np.array([3.0, 2.0])
+    # one LP, its only row left out: the closed-form box solution
+    values, U, statuses = solve_lp_max_many([[1.0, -1.0]], [[1.0, 1.0]], [0.0], lb, ub, exclude=[0])
+    assert values.tolist() == [5.0] and U.tolist() == [[3.0, -2.0]] and statuses == ["optimal"]
+    # NaN data: the generic path, status "error" with the box value (as solve_lp_max)
+    values, _, statuses = solve_lp_max_many([[1.0, 1.0]], [[np.nan, 1.0]], [0.0], 0.0, 1.0)
+    assert (values[0], statuses[0]) == solve_lp_max([1.0, 1.0], [[np.nan, 1.0]], [0.0], 0, 1)[::2]
+    values, U, statuses = solve_lp_max_many(np.zeros((0, 2)), np.zeros((0, 2)), [], lb, ub)
+    assert values.shape == (0,) and U.shape == (0, 2) and statuses == []
+    with pytest.raises(ProblemError, match=r"exclude must index rows of A in \[0, 1\)"):
+        solve_lp_max_many([[1.0, 0.0]], [[1.0, 1.0]], [0.0], lb, ub, exclude=[1])
+    with pytest.raises(ProblemError, match="exclude must hold 1 integer row indices"):
+        solve_lp_max_many([[1.0, 0.0]], [[1.0, 1.0]], [0.0], lb, ub, exclude=[0.0])
+    with pytest.raises(ProblemError, match=r"C must have shape \(p, n\)"):
+        solve_lp_max_many([1.0, 0.0], [[1.0, 1.0]], [0.0], lb, ub)
+
+
+@pytest.mark.parametrize("heading", [0.0, 0.3, "per-neighbour"])
+def test_explicit_barrier_arithmetic_equals_einsum_reference(heading):
+    """pairwise_barrier's 2-D arithmetic = the (m, 2, 2) einsum form of its docstring."""
+    from trustcbf_highway.control.barriers import pairwise_barrier
+
+    rng = np.random.default_rng(1)
+    m, kappa = 7, 1.3
+    dyn = KinematicBicycle()
+    phi = rng.uniform(-0.5, 0.5, m) if heading == "per-neighbour" else heading
+    for shape in (EllipseBarrier(10, 3, phi), DiscBarrier(4.0)):
+        x, nb = _highway_state(rng, m)
+        ev = pairwise_barrier(shape, dyn, x, nb.y, kappa=kappa)
+        M, c = shape.matrices(m)
+        r = dyn.position(x)[None, :] - nb.y[:, :2]
+        v_rel = dyn.velocity(x)[None, :] - nb.y[:, 2:4]
+        Mr = np.einsum("mij,mj->mi", M, r)
+        h0 = np.einsum("mi,mi->m", r, Mr) - c
+        g0 = 2.0 * Mr
+        d_dp = 2.0 * np.einsum("mij,mj->mi", M, v_rel) + kappa * g0
+        close = {"rtol": 1e-12, "atol": 1e-12}  # the same sums in the same order: equal
+        np.testing.assert_allclose(ev.h0, h0, **close)
+        np.testing.assert_allclose(ev.h, np.einsum("mi,mi->m", g0, v_rel) + kappa * h0, **close)
+        np.testing.assert_allclose(
+            ev.dh_dxi, d_dp @ dyn.position_jacobian(x) + g0 @ dyn.velocity_jacobian(x), **close
+        )
+        np.testing.assert_allclose(ev.dh_dyj, -np.hstack([d_dp, g0]), **close)

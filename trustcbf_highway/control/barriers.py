@@ -85,6 +85,11 @@ class QuadraticBarrier:
         """Return ``M (m,2,2)`` and ``c (m,)``."""
         raise NotImplementedError
 
+    def compact(self, m: int) -> tuple[np.ndarray, float | np.ndarray]:
+        """``M`` and ``c`` as :meth:`matrices`, but ``M (2, 2)`` and ``c`` a float when all m
+        neighbours share them (no (m, 2, 2) tensor to build); the default is :meth:`matrices`."""
+        return self.matrices(m)
+
     def h0(self, r: np.ndarray) -> np.ndarray:
         M, c = self.matrices(len(r))
         return np.einsum("mi,mij,mj->m", r, M, r) - c
@@ -102,6 +107,9 @@ class DiscBarrier(QuadraticBarrier):
 
     def matrices(self, m: int) -> tuple[np.ndarray, np.ndarray]:
         return np.broadcast_to(np.eye(2), (m, 2, 2)), np.full(m, self.radius**2)
+
+    def compact(self, m: int) -> tuple[np.ndarray, float]:
+        return np.eye(2), self.radius**2
 
 
 class EllipseBarrier(QuadraticBarrier):
@@ -133,6 +141,14 @@ class EllipseBarrier(QuadraticBarrier):
         M[:, 1, 1] = ia * s * s + ib * c * c
         M[:, 0, 1] = M[:, 1, 0] = (ia - ib) * c * s
         return M, np.ones(m)
+
+    def compact(self, m: int) -> tuple[np.ndarray, float | np.ndarray]:
+        if self.heading.ndim:  # one heading per neighbour
+            return self.matrices(m)
+        c, s = float(np.cos(self.heading)), float(np.sin(self.heading))
+        ia, ib = 1.0 / self.semi_long**2, 1.0 / self.semi_lat**2
+        m01 = (ia - ib) * c * s  # the same expressions as in matrices()
+        return np.array([[ia * c * c + ib * s * s, m01], [m01, ia * s * s + ib * c * c]]), 1.0
 
 
 def pairwise_barrier(
@@ -166,39 +182,49 @@ def pairwise_barrier(
     -------
     BarrierEval
     """
-    y_j = np.atleast_2d(np.asarray(y_j, dtype=float))
+    y_j = np.asarray(y_j, dtype=float)
+    if y_j.ndim != 2:
+        y_j = np.atleast_2d(y_j)
     m, n_j = y_j.shape
     order = dynamics.relative_degree if order is None else order
+    if order not in (1, 2):
+        raise ConfigError(f"barrier order must be 1 or 2, got {order}")
+    if order == 2:
+        if n_j < 4:
+            raise ConfigError(
+                "a high-order (order=2) barrier needs neighbour velocities: y_j (m, 4)"
+            )
+        if not kappa > 0:
+            raise ConfigError(f"high-order barrier kappa must be > 0 1/s, got {kappa}")
     p_i = dynamics.position(x_i)
     J_p = dynamics.position_jacobian(x_i)
-    r = p_i[None, :] - y_j[:, :2]
-    M, c = shape.matrices(m)
-    Mr = np.einsum("mij,mj->mi", M, r)
-    h0 = np.einsum("mi,mi->m", r, Mr) - c
+    # M is (2, 2) (shared) or (m, 2, 2); M[..., k] is its column k. Products are written out
+    # for 2-D vectors, in the order einsum would sum them (the values are identical).
+    M, c = shape.compact(m)
+    M0, M1 = M[..., 0], M[..., 1]
+    r = p_i - y_j[:, :2]  # r = p_i - p_j
+    Mr = r[:, 0:1] * M0 + r[:, 1:2] * M1
+    h0 = r[:, 0] * Mr[:, 0] + r[:, 1] * Mr[:, 1] - c  # h0 = rᵀ M r - c
+    g0 = 2.0 * Mr  # ∂h0/∂p_i = 2 M r
     if order == 1:
-        g0 = 2.0 * Mr
-        dh_dxi = g0 @ J_p
-        dh_dyj = np.zeros((m, n_j))
-        dh_dyj[:, :2] = -g0
-        return BarrierEval(h=h0, h0=h0, dh_dxi=dh_dxi, dh_dyj=dh_dyj)
-    if order != 2:
-        raise ConfigError(f"barrier order must be 1 or 2, got {order}")
-    if n_j < 4:
-        raise ConfigError("a high-order (order=2) barrier needs neighbour velocities: y_j (m, 4)")
-    if not kappa > 0:
-        raise ConfigError(f"high-order barrier kappa must be > 0 1/s, got {kappa}")
+        return BarrierEval(h=h0, h0=h0, dh_dxi=g0 @ J_p, dh_dyj=_pad(-g0, n_j))
     v_i = dynamics.velocity(x_i)
     J_v = dynamics.velocity_jacobian(x_i)
-    v_rel = v_i[None, :] - y_j[:, 2:4]
-    g0 = 2.0 * Mr
-    h0_dot = np.einsum("mi,mi->m", g0, v_rel)
-    h = h0_dot + kappa * h0
-    d_dp = 2.0 * np.einsum("mij,mj->mi", M, v_rel) + kappa * g0
+    v_rel = v_i - y_j[:, 2:4]
+    h0_dot = g0[:, 0] * v_rel[:, 0] + g0[:, 1] * v_rel[:, 1]  # ḣ0 = 2 (M r)·(v_i - v_j)
+    h = h0_dot + kappa * h0  # h = ḣ0 + κ h0
+    d_dp = 2.0 * (v_rel[:, 0:1] * M0 + v_rel[:, 1:2] * M1) + kappa * g0  # ∂h/∂p_i
     dh_dxi = d_dp @ J_p + g0 @ J_v
-    dh_dyj = np.zeros((m, n_j))
-    dh_dyj[:, :2] = -d_dp
-    dh_dyj[:, 2:4] = -g0
-    return BarrierEval(h=h, h0=h0, dh_dxi=dh_dxi, dh_dyj=dh_dyj)
+    dh_dyj = np.concatenate((d_dp, g0), axis=1)
+    np.negative(dh_dyj, out=dh_dyj)  # ∂h/∂p_j = -∂h/∂p_i, ∂h/∂v_j = -∂h/∂v_i
+    return BarrierEval(h=h, h0=h0, dh_dxi=dh_dxi, dh_dyj=_pad(dh_dyj, n_j))
+
+
+def _pad(a: np.ndarray, n: int) -> np.ndarray:
+    """``a`` (m, k) with zero columns appended up to n (components the barrier ignores)."""
+    if a.shape[1] == n:
+        return a
+    return np.hstack((a, np.zeros((a.shape[0], n - a.shape[1]))))
 
 
 @dataclass(frozen=True)

@@ -73,10 +73,16 @@ def actual_motion(
         Components the ball covers (default all). ``A_u`` is A with the others zeroed.
         Where ‖A_u‖ = 0 the worst case equals ŷ_j.
     """
-    A_u = dh_dyj if uncertain is None else dh_dyj * uncertain[None, :]
-    norm = np.linalg.norm(A_u, axis=1)
+    # A_u: A with the components outside the ball zeroed (a float mask: no casting per row)
+    A_u = dh_dyj if uncertain is None else dh_dyj * np.asarray(uncertain, dtype=float)[None, :]
+    norm = _row_norm(A_u)
     scale = np.where(norm > _EPS, np.asarray(radius) / np.maximum(norm, _EPS), 0.0)
     return y_hat - scale[:, None] * A_u
+
+
+def _row_norm(A: np.ndarray) -> np.ndarray:
+    """‖A_k‖ per row: ``np.linalg.norm(A, axis=1)`` (the same sum) without its Python overhead."""
+    return np.sqrt(np.add.reduce(A * A, axis=1))
 
 
 def worst_case_rows(

@@ -27,10 +27,15 @@ Choices that depart from the paper's reference code (DESIGN §1):
   (k ≠ j), the static rows and **input bounds** (without bounds it is often unbounded); if those
   rows are infeasible, the bounds alone are used;
 * every QP/LP row is normalised by its norm (same feasible set, better conditioning).
+
+Speed: the m LPs of Eq. (LP) share one stacked row matrix and are solved in one batch
+(:func:`~trustcbf_highway.control.qp.solve_lp_max_many`, LP j leaves out row j); the QP cost
+matrices are built once. ``benchmarks/controller_speed.py`` times one decision.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Literal
@@ -39,9 +44,9 @@ import numpy as np
 
 from trustcbf_highway.config import ConfigBase, param
 from trustcbf_highway.control.barriers import QuadraticBarrier, StaticEval, pairwise_barrier
-from trustcbf_highway.control.cbf import static_rows, worst_case_rows
+from trustcbf_highway.control.cbf import _row_norm, static_rows, worst_case_rows
 from trustcbf_highway.control.estimators import PaperTrust, TrustContext, TrustEstimator
-from trustcbf_highway.control.qp import QPProblem, solve_lp_max, solve_safe
+from trustcbf_highway.control.qp import QPProblem, solve_lp_max_many, solve_safe
 from trustcbf_highway.control.rates import RateConfig, theorem2_lower_bound, update_alpha
 from trustcbf_highway.control.road_trust import RoadTrust, RoadTrustConfig
 from trustcbf_highway.control.solvers import get_solver
@@ -227,6 +232,9 @@ class TrustCBFController:
                 f"got {len(config.input_weight)}"
             )
         self._W = np.diag(w)
+        # QP cost of Eq. (CBF), ‖u - u_r‖²_W = ½ uᵀ H u + fᵀ u + const: H = 2W, f = -2W u_r
+        self._H = 2.0 * self._W
+        self._f_of_uref = -2.0 * self._W
         self._alpha: dict[int, float] = {}
         self.t = 0.0
 
@@ -239,8 +247,8 @@ class TrustCBFController:
 
     def alpha_of(self, ids: np.ndarray) -> np.ndarray:
         """Current α_ij for the given neighbour ids (new neighbours start at ``config.alpha``)."""
-        a0 = self.config.alpha
-        return np.array([self._alpha.get(int(i), a0) for i in ids], dtype=float)
+        a0, get = self.config.alpha, self._alpha.get
+        return np.array([get(int(i), a0) for i in ids], dtype=float)
 
     # -- Algorithm 1 --------------------------------------------------------------------------
     def decide(
@@ -278,7 +286,7 @@ class TrustCBFController:
         lb = dyn.u_min if lb is None else np.maximum(np.asarray(lb, float), dyn.u_min)
         ub = dyn.u_max if ub is None else np.minimum(np.asarray(ub, float), dyn.u_max)
         ub = np.maximum(ub, lb)
-        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(u_ref))):
+        if not _finite(x, u_ref):
             raise ConfigError("TrustCBFController.decide: x and u_ref must be finite")
         m = len(neighbours)
         ids = np.asarray(neighbours.ids, dtype=int)
@@ -293,7 +301,7 @@ class TrustCBFController:
         alpha = self.alpha_of(ids) if cfg.mode == "trust" else np.full(m, cfg.alpha)
 
         if cfg.mode == "none":
-            u = np.clip(u_ref, lb, ub)
+            u = np.minimum(np.maximum(u_ref, lb), ub)  # np.clip, without its overhead
             self.t += dt
             return Decision(
                 u=u, u_ref=u_ref, mode="none", status="none", slack=0.0,
@@ -310,22 +318,19 @@ class TrustCBFController:
                 bar, f_x, g_x, neighbours.y_hat, neighbours.radius, alpha, neighbours.uncertain
             )
             A_rows, b_rows = rows.A, rows.b
-        A_st = np.zeros((0, dyn.input_dim))
-        b_st = np.zeros(0)
-        if static:
+        if static:  # neighbour rows first, then the static rows
             parts = [static_rows(s, f_x, g_x, cfg.static_alpha) for s in static]
-            A_st = np.vstack([p[0] for p in parts])
-            b_st = np.concatenate([p[1] for p in parts])
-        A_all, b_all = _normalise_rows(np.vstack([A_rows, A_st]), np.concatenate([b_rows, b_st]))
+            A_rows = np.vstack([A_rows, *(p[0] for p in parts)])
+            b_rows = np.concatenate([b_rows, *(p[1] for p in parts)])
+        A_all, b_all = _normalise_rows(A_rows, b_rows)
 
-        H = 2.0 * self._W
-        fq = -2.0 * self._W @ u_ref
+        fq = self._f_of_uref @ u_ref
         t_qp = time.perf_counter()
         sol = solve_safe(
-            QPProblem(H=H, f=fq, A=A_all, b=b_all, lb=lb, ub=ub),
+            QPProblem(H=self._H, f=fq, A=A_all, b=b_all, lb=lb, ub=ub),
             solver=cfg.solver,
             slack_weight=cfg.slack_weight,
-            fallback_u=np.clip(dyn.safe_fallback(x), lb, ub),
+            fallback_u=np.minimum(np.maximum(dyn.safe_fallback(x), lb), ub),
         )
         qp_time = time.perf_counter() - t_qp
 
@@ -334,7 +339,7 @@ class TrustCBFController:
         lp_bad = 0
         evaluate_trust = m and (cfg.mode == "trust" or cfg.diagnose_fixed)
         if evaluate_trust:
-            lp_max, lp_bad = self._lp_max(rows, A_all[:m], b_all[:m], A_all[m:], b_all[m:], lb, ub)
+            lp_max, lp_bad = self._lp_max(rows, A_all, b_all, lb, ub)
             # allowed half-space A ẋ_j ≥ b (Eq. (allowed_halfspace))
             b_half = -alpha * h - lp_max
             ctx = TrustContext(
@@ -355,8 +360,7 @@ class TrustCBFController:
                 alpha_next = np.asarray(
                     update_alpha(alpha, rho, dt, cfg.rates, lower_bound=lower), dtype=float
                 )
-                for k, i in enumerate(ids):
-                    self._alpha[int(i)] = float(alpha_next[k])
+                self._alpha.update(zip(ids.tolist(), alpha_next.tolist()))
         self.t += dt
         return Decision(
             u=sol.u, u_ref=u_ref, mode=cfg.mode, status=sol.status, slack=float(sol.slack),
@@ -366,25 +370,28 @@ class TrustCBFController:
             d=np.asarray(d, float), lp_infeasible=lp_bad,
         )  # fmt: skip
 
-    def _lp_max(self, rows, An, bn, A_st, b_st, lb, ub) -> tuple[np.ndarray, int]:
+    def _lp_max(self, rows, A_all, b_all, lb, ub) -> tuple[np.ndarray, int]:
         """max_u ∂h_ij/∂x_i ẋ_i s.t. rows k ≠ j, static rows, bounds — Eq. (LP), for every j.
 
-        ``An, bn`` and ``A_st, b_st`` are the normalised neighbour and static rows; the LP
-        objective uses the unnormalised L_g h_ij (``rows.A``) so that its value is in units of ḣ.
+        ``A_all, b_all`` are the normalised rows, the m neighbour rows first, then the static
+        rows; LP j uses all of them but row j (one batch, no per-LP array building). The LP
+        objective uses the unnormalised L_g h_ij (``rows.A``) so that its value is in units of
+        ḣ; returns ``L_f h_ij + max_u L_g h_ij u`` and the number of non-optimal LPs.
         """
-        m = len(bn)
-        out = np.empty(m)
-        bad = 0
-        keep = np.ones(m, dtype=bool)
-        for j in range(m):
-            keep[j] = False
-            A_o = np.vstack([An[keep], A_st]) if len(A_st) else An[keep]
-            b_o = np.concatenate([bn[keep], b_st]) if len(b_st) else bn[keep]
-            keep[j] = True
-            value, _, status = solve_lp_max(rows.A[j], A_o, b_o, lb, ub, solver=self.config.solver)
-            bad += status != "optimal"
-            out[j] = rows.Lf[j] + value
-        return out, bad
+        m = len(rows.b)
+        value, _, status = solve_lp_max_many(
+            rows.A, A_all, b_all, lb, ub, solver=self.config.solver, exclude=np.arange(m)
+        )
+        return rows.Lf + value, m - status.count("optimal")
+
+
+def _finite(*arrays: np.ndarray) -> bool:
+    """True if every entry is finite (one dot product per array; exact check only if needed)."""
+    total = 0.0
+    for a in arrays:
+        flat = a.ravel()
+        total += flat.dot(flat)
+    return math.isfinite(total) or all(bool(np.isfinite(a).all()) for a in arrays)
 
 
 def _normalise_rows(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -392,7 +399,7 @@ def _normalise_rows(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarra
 
     Rows with A ≈ 0 (the input cannot change ḣ) are left as ``0 ≥ b``: satisfied or not
     whatever u is, so an honest infeasibility reaches the slack-relaxed QP."""
-    norm = np.linalg.norm(A, axis=1)
+    norm = _row_norm(A)
     scale = np.where(norm > _TINY, norm, 1.0)
     return A / scale[:, None], b / scale
 

@@ -9,6 +9,9 @@ Every program here uses the CBF convention of one-sided rows ``A u >= b`` plus s
 * :func:`solve_lp_max` maximises ``c . u`` over the same kind of polytope (the LP of the paper
   that bounds what a neighbour can achieve); it is called once per neighbour per control step and
   is tuned for speed.
+* :func:`solve_lp_max_many` solves a batch of such LPs that share their rows, each with one row
+  left out (Eq. (LP) for all neighbours at once: LP j uses the barrier rows k != j); with the
+  DAQP backend the batch is prepared with a few array operations and DAQP is called directly.
 
 Backends are looked up by name in :mod:`trustcbf_highway.control.solvers` (``"daqp"`` by default,
 ``"cvxpy"`` as a slow reference).
@@ -25,7 +28,9 @@ Example
 
 from __future__ import annotations
 
+import itertools
 import math
+import sys
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -43,6 +48,7 @@ __all__ = [
     "solve_qp",
     "solve_safe",
     "solve_lp_max",
+    "solve_lp_max_many",
 ]
 
 #: Possible values of :attr:`QPSolution.status`.
@@ -524,7 +530,14 @@ def solve_lp_max(
     try:
         u, status, _, objective, _ = fn(None, -c, A, b, lb, ub)
     except Exception:  # treated like any other solver failure
-        status = "error"
+        u, status, objective = None, "error", _NAN
+    return _lp_outcome(c, lb, ub, u, status, objective)
+
+
+def _lp_outcome(
+    c: np.ndarray, lb: np.ndarray, ub: np.ndarray, u: Any, status: str, objective: float
+) -> tuple[float, np.ndarray, str]:
+    """Result of :func:`solve_lp_max` from the backend's ``u``, status and ``-c . u``."""
     if status == "optimal" and math.isfinite(objective):
         return -objective, u, status
     value, u, box_status = _box_max(c, lb, ub)
@@ -533,3 +546,172 @@ def solve_lp_max(
     if status == "unbounded":  # only consistent if the box itself is unbounded
         return value, u, ("unbounded" if box_status == "unbounded" else "error")
     return value, u, "infeasible"
+
+
+# -- a batch of LPs sharing their rows (Eq. (LP) for every neighbour) ---------------------------
+_DAQP_BACKEND = "trustcbf_highway.control.solvers.daqp_backend"
+
+
+def _rowdot_loop(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    return np.array([x.dot(y) for x, y in zip(X, Y)])
+
+
+#: ``[X[i].dot(Y[i]) for i]``, bit for bit (numpy >= 2: ``np.vecdot``, the same inner loop).
+_rowdot = getattr(np, "vecdot", _rowdot_loop)
+
+
+def _sq_finite(*arrays: np.ndarray) -> bool:
+    """True if the sum of squares of all entries is finite (no NaN/inf, nothing near overflow)."""
+    total = 0.0
+    for x in arrays:
+        flat = x.ravel()
+        total += flat.dot(flat)
+    return math.isfinite(total)
+
+
+def solve_lp_max_many(
+    C: Any,
+    A: Any,
+    b: Any,
+    lb: Any,
+    ub: Any,
+    solver: str = "daqp",
+    exclude: Any = None,
+) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Solve ``p`` LPs ``max C[i] . u  s.t.  A_i u >= b_i, lb <= u <= ub`` that share rows.
+
+    ``A_i, b_i`` are ``A, b`` without row ``exclude[i]`` (all rows if ``exclude`` is None). For
+    Eq. (LP) of the paper, LP j maximises ``∂h_j/∂x_i ẋ_i`` over the barrier rows of the other
+    neighbours (``exclude = arange(m)``) and the static rows stacked after them.
+
+    Each result is what ``solve_lp_max(C[i], A_i, b_i, lb, ub, solver)`` returns, to the last
+    bit (statuses and fallbacks as there). With the built-in DAQP backend and finite data the
+    whole batch is prepared with a few array operations and ``daqp.solve`` is called directly
+    on views of it, with the backend's arrays, options and cost normalisation; an LP that is
+    not solved to optimality there, and every LP with another backend, goes through
+    :func:`solve_lp_max`.
+
+    Parameters
+    ----------
+    C : array_like, shape (p, n)
+        One objective per LP.
+    A : array_like, shape (r, n)
+        Shared constraint rows.
+    b : array_like, shape (r,)
+        Row lower bounds.
+    lb, ub : array_like, shape (n,) or float
+        Input bounds (as :func:`solve_lp_max`).
+    solver : str, optional
+        Backend name (default ``"daqp"``).
+    exclude : array_like of int, shape (p,), optional
+        The row of ``A`` that LP ``i`` leaves out, in ``[0, r)``.
+
+    Returns
+    -------
+    values : ndarray, shape (p,)
+        Optimal values (``+inf`` if unbounded, the box value on failure).
+    U : ndarray, shape (p, n)
+        Maximisers.
+    statuses : list of str
+        Status of each LP, as :func:`solve_lp_max`.
+
+    Raises
+    ------
+    ProblemError
+        If a shape does not match, an ``exclude`` index is out of range or ``lb > ub``
+        somewhere (as :func:`solve_lp_max`).
+    SolverNotFoundError
+        If ``solver`` is unknown or not installed.
+    """
+    fn = get_solver(solver)
+    try:
+        C = np.asarray(C, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ProblemError(f"C must be an array of numbers, got {C!r}") from exc
+    if C.ndim != 2:
+        raise ProblemError(f"C must have shape (p, n), got shape {C.shape}")
+    C = _matrix(C, "C", None, C.shape[1])
+    p, n = C.shape
+    A = _matrix(A, "A", None, n)
+    r = A.shape[0]
+    b = _vector(b, "b", r)
+    lb = _vector(lb, "lb", n, scalar_ok=True)
+    ub = _vector(ub, "ub", n, scalar_ok=True)
+    idx = None  # rows of LP i: idx[i] (all rows but exclude[i], in order, as np.delete)
+    if exclude is not None:
+        ex = np.asarray(exclude)
+        if ex.shape != (p,) or (p and ex.dtype.kind not in "iu"):
+            raise ProblemError(f"exclude must hold {p} integer row indices, got {exclude!r}")
+        if p and (ex.min() < 0 or ex.max() >= r):
+            raise ProblemError(f"exclude must index rows of A in [0, {r}), got {ex.tolist()}")
+    values = np.empty(p)
+    U = np.zeros((p, n))
+    statuses = ["optimal"] * p
+    if r - (exclude is not None) <= 0:  # no rows left: closed form (as solve_lp_max)
+        for i in range(p):
+            values[i], U[i], statuses[i] = _box_max(C[i], lb, ub)
+        return values, U, statuses
+    if exclude is not None:
+        J = np.arange(r - 1)
+        idx = J + (J >= ex[:, None])  # idx[i, j] = j, or j + 1 from the left-out row on
+    backend = sys.modules.get(_DAQP_BACKEND)
+    if p and backend is not None and fn is backend.solve and _sq_finite(C, A, b, lb, ub):
+        todo = _lp_many_daqp(backend, C, A, b, lb, ub, idx, values, U, statuses)
+    else:
+        todo = range(p)
+    for i in todo:
+        A_i, b_i = (A, b) if idx is None else (A[idx[i]], b[idx[i]])
+        values[i], U[i], statuses[i] = solve_lp_max(C[i], A_i, b_i, lb, ub, solver=solver)
+    return values, U, statuses
+
+
+def _lp_many_daqp(backend, C, A, b, lb, ub, idx, values, U, statuses) -> list[int]:
+    """Direct DAQP calls of :func:`solve_lp_max_many`; returns the LPs it left undone.
+
+    Mirrors ``solve_lp_max(C[i], ...)`` through ``daqp_backend.solve(None, -C[i], A_i, b_i, lb,
+    ub)`` for finite data: bounds ``[ub | DAQP_INF]`` and ``[lb | b_i]``, cost ``-C[i]`` scaled
+    to unit norm, ``H = 0``, the backend's ``eps_prox`` and exit flags; objective ``-C[i] . u``
+    of the unscaled cost.
+    """
+    p, n = C.shape
+    k = n + (A.shape[0] if idx is None else idx.shape[1])
+    bu = np.empty(k)  # the same upper bounds for every LP (DAQP only reads them)
+    bu[:n] = ub
+    bu[n:] = backend.DAQP_INF
+    BL = np.empty((p, k))
+    BL[:, :n] = lb
+    BL[:, n:] = b if idx is None else b[idx]
+    rows = A.copy() if idx is None else A[idx]  # (r, n) shared, or (p, r - 1, n)
+    F = -C
+    scale = np.sqrt(_rowdot(F, F))  # finite: the data passed _sq_finite
+    if scale.all():
+        Fn = F * (1.0 / scale)[:, None]  # the backend's np.multiply(f, 1.0 / scale)
+    else:  # a zero cost is passed as it is
+        Fn = F.copy()
+        pos = scale > 0.0
+        Fn[pos] = F[pos] * (1.0 / scale[pos])[:, None]
+    H = np.zeros((n, n))
+    sense = np.zeros(k, dtype=np.intc)
+    solve, eps_prox = backend.daqp.solve, backend._LP_EPS_PROX
+    row_sets = itertools.repeat(rows, p) if idx is None else rows
+    other = {}  # LPs that did not end with exit flag 1, and their results
+    for i, (f, A_i, bl) in enumerate(zip(Fn, row_sets, BL)):
+        try:
+            x, _, flag, _ = solve(H, f, A_i, bu, bl, sense, eps_prox=eps_prox)
+        except Exception:  # a backend failure: status "error"
+            x, flag = None, None
+        if flag == 1:
+            U[i] = x
+            continue
+        status = "error" if flag is None else backend.EXIT_FLAGS.get(flag, ("error", ""))[0]
+        objective = float(F[i].dot(x)) if status == "optimal" else _NAN
+        other[i] = _lp_outcome(C[i], lb, ub, x, status, objective)
+    objective = _rowdot(F, U)  # the backend's f . x with f = -c
+    np.negative(objective, out=values)
+    for i, (value, u, status) in other.items():
+        values[i], U[i], statuses[i] = value, u, status
+        objective[i] = 0.0  # done
+    if math.isfinite(objective.sum()):
+        return []
+    # exit flag 1 with a non-finite objective: left to solve_lp_max (status "error")
+    return np.flatnonzero(~np.isfinite(objective)).tolist()
