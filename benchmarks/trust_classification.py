@@ -85,13 +85,14 @@ def main(argv=None) -> None:
     p.add_argument("--duration", type=float, default=30.0)
     args = p.parse_args(argv)
     for model in ("paper", "road"):
-        out, cm = evaluate(
+        out, cm, by_behavior = evaluate(
             args.scenario, _seeds(args.seeds), args.jobs, model, args.mix, args.duration
         )
         print(
             " ".join(f"{k}={v:.3f}" if isinstance(v, float) else f"{k}={v}" for k, v in out.items())
         )
         print(cm.to_string())
+        print(by_behavior.to_string())
 
 
 if __name__ == "__main__":
