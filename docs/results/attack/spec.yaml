@@ -1,0 +1,61 @@
+scenarios:
+- trustcbf/merge-v0
+- trustcbf/intersection-v0
+controllers:
+- trust
+- trust-road
+- fixed:1
+- fixed:2
+- fixed:5
+mixes:
+  mostly_aggressive:
+    cooperative: 0.1
+    aggressive: 0.7
+    indifferent: 0.2
+seeds:
+- 100
+- 101
+- 102
+- 103
+- 104
+- 105
+- 106
+- 107
+- 108
+- 109
+- 110
+- 111
+- 112
+- 113
+- 114
+- 115
+- 116
+- 117
+- 118
+- 119
+- 120
+- 121
+- 122
+- 123
+- 124
+- 125
+- 126
+- 127
+- 128
+- 129
+- 130
+- 131
+- 132
+- 133
+- 134
+- 135
+- 136
+- 137
+- 138
+- 139
+episodes: null
+duration_s: 30.0
+vehicles_count: null
+env_config: {}
+record_steps: true
+steps_format: parquet
