@@ -36,13 +36,13 @@ SCENARIO_ALIASES: dict[str, str] = {
 def quick() -> dict[str, Any]:
     """The README quickstart: a first look in well under a minute on 2 cores.
 
-    ``trustcbf/merge-v0`` × {trust, trust-road, fixed:5, idm} × {mixed} × seeds 0–2 = 12 episodes of at most
-    20 s (an episode ends once the ego merged) with 8 traffic vehicles; per-step records kept
-    (for the trust plots and the confusion matrix).
+    ``trustcbf/merge-v0`` × {trust, trust-road, fixed:5, idm} × {mixed} × seeds 0–2 = 12 episodes
+    of at most 20 s (an episode ends once the ego merged) with 8 traffic vehicles; per-step
+    records kept (for the trust plots and the confusion matrix).
 
-    Measured (``trustcbf-highway bench --preset quick --jobs 2``, 2 cores shared with other jobs,
-    load average ≈ 4): 14.5 s for the 9 episodes, 21 s for the whole command (imports, report
-    and figures included).
+    Measured (``trustcbf-highway bench --preset quick --jobs 2`` on 2 cores shared with other
+    jobs, load average ≈ 7): 31.5 s for the 12 episodes, 37 s for the whole command (imports,
+    report and figures included); with 3 controllers and load ≈ 4 it was 14.5 s / 21 s.
     """
     return {
         "scenarios": ["trustcbf/merge-v0"],
@@ -59,21 +59,24 @@ def standard() -> dict[str, Any]:
     """The standard benchmark: every scenario, controller family and mix, 10 seeds.
 
     {merge-v0, merge-main-v0, intersection-v0} × {trust, trust-road, fixed:0.5, fixed:5, none,
-    idm} × {mostly_cooperative, mixed, mostly_aggressive} × seeds 0–9 = 540 episodes of at most 25 s
-    with 8 traffic vehicles; per-step records kept.
+    idm} × {mostly_cooperative, mixed, mostly_aggressive} × seeds 0–9 = 540 episodes of at most
+    25 s with 8 traffic vehicles; per-step records kept.
 
     Why 25 s and 8 vehicles: an episode ends when the ego reaches its goal, so the duration only
     bounds the episodes that do not; 25 s is the merge-main default and covers the slowest
-    intersection crossings seen (time to goal up to ≈ 24 s), and 8 vehicles is the merge default.
-    A single episode took 0.4–1.6 s of wall time on a quiet core (merge-v0 ≈ 0.7 s,
-    merge-main-v0 ≈ 1.1 s, intersection-v0 ≈ 1.1 s on average; up to ≈ 3 s for a stuck
-    intersection ego that runs the full 25 s).
+    intersection crossings seen (time to goal up to ≈ 24 s; at 20 s most trust-tuned crossings
+    would be cut off), and 8 vehicles is the merge default.
 
-    Measured (``python benchmarks/sweep.py --standard``: loky, 2 workers, on 2 cores shared with
-    other jobs, one of them at nice -10; load average 4–7): 852 s = 14.2 min and 617 s = 10.3 min
-    in two runs, 0 failed, plus 10–15 s for the report. The episodes' CPU time, which does not
-    depend on the load, was 549 s in total (1.22 s per episode: merge-v0 0.94 s, merge-main-v0
-    1.14 s, intersection-v0 1.58 s), i.e. ≈ 4.6 min per core on 2 idle cores.
+    Measured with ``python benchmarks/sweep.py --standard`` (loky, 2 workers). The 2 cores were
+    shared with other jobs throughout (load average 4–8), so wall times are upper bounds; the
+    episodes' CPU time is the load-independent figure:
+
+    * 540 episodes: 1160 s = 19.3 min wall, 0 failed, report 13.5 s; CPU 829 s in total,
+      1.54 s per episode (merge-v0 1.20 s, merge-main-v0 1.58 s, intersection-v0 1.82 s;
+      trust-road's decisions take ≈ 2–6 ms against ≈ 1.5 ms for trust), i.e. ≈ 6.9 min of work
+      per core on 2 idle cores — about 7.5 min with worker start-up and report.
+    * the earlier 450-episode grid (without trust-road): 852 s and 617 s wall in two runs; CPU
+      549 s (1.22 s per episode).
     """
     return {
         "scenarios": list(SCENARIO_ALIASES.values()),
