@@ -25,13 +25,14 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from trustcbf_highway.analysis.files import atomic_write, write_text
 from trustcbf_highway.analysis.metrics import (
     DEFAULT_AGGR_THRESHOLD,
     DEFAULT_COOP_THRESHOLD,
@@ -76,21 +77,6 @@ _TARGET_SIGN = {"cooperative": 1.0, "aggressive": -1.0}
 
 
 # -- files ---------------------------------------------------------------------------------------
-def _atomic(path: Path, write: Callable[[Path], None]) -> Path:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return path
-
-
-def _write_text(path: Path, text: str) -> Path:
-    return _atomic(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
-
-
 # -- numbers -------------------------------------------------------------------------------------
 def _mean_ci(values: Iterable[Any]) -> tuple[float, float, int]:
     """Mean, 95 % CI half-width (1.96·sd/√n, ddof = 1; NaN for n < 2) and n of the finite values."""
@@ -458,20 +444,20 @@ def write_report(
     derived = _derived_result(result)
     notes: list[str] = []
 
-    _atomic(out / "episodes.csv", lambda tmp: result.episodes.to_csv(tmp, index=False))
+    atomic_write(out / "episodes.csv", lambda tmp: result.episodes.to_csv(tmp, index=False))
     try:
         import pyarrow  # noqa: F401
     except ImportError:
         notes.append("episodes.parquet not written: pyarrow is not installed.")
     else:
         try:
-            _atomic(
+            atomic_write(
                 out / "episodes.parquet", lambda tmp: result.episodes.to_parquet(tmp, index=False)
             )
         except Exception as exc:  # e.g. an extra metric column of mixed types
             notes.append(f"episodes.parquet not written: {type(exc).__name__}: {exc}")
     summary = derived.summary()
-    _atomic(out / "summary.csv", lambda tmp: summary.to_csv(tmp, index=False))
+    atomic_write(out / "summary.csv", lambda tmp: summary.to_csv(tmp, index=False))
 
     plot_files = save_plots(result, out / "plots") if plots else []
     try:
@@ -501,7 +487,7 @@ def write_report(
     lines += _definitions_section(derived.episodes.columns)
     if notes:
         lines += ["## Notes", "", *(f"- {n}" for n in notes), ""]
-    return _write_text(out / "report.md", "\n".join(lines).rstrip() + "\n")
+    return write_text(out / "report.md", "\n".join(lines).rstrip() + "\n")
 
 
 def load_and_report(

@@ -52,6 +52,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from trustcbf_highway.analysis.files import atomic_write, write_text
 from trustcbf_highway.analysis.metrics import (
     EGO_STEP_DTYPES,
     METRIC_DOCS,
@@ -579,25 +580,11 @@ def _record(outcome: EpisodeOutcome) -> tuple[dict[str, Any], str]:
 
 
 # -- files ---------------------------------------------------------------------------------------
-def _atomic_write(path: Path, write: Callable[[Path], None]) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
-def _write_text(path: Path, text: str) -> None:
-    _atomic_write(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
-
-
 def _write_frame(path: Path, frame: pd.DataFrame, fmt: str) -> None:
     if fmt == "parquet":
-        _atomic_write(path, lambda tmp: frame.to_parquet(tmp, index=False))
+        atomic_write(path, lambda tmp: frame.to_parquet(tmp, index=False))
     else:
-        _atomic_write(path, lambda tmp: frame.to_csv(tmp, index=False, compression="gzip"))
+        atomic_write(path, lambda tmp: frame.to_csv(tmp, index=False, compression="gzip"))
 
 
 def _read_frame(path: Path, fmt: str, dtypes: Mapping[str, str | None]) -> pd.DataFrame:
@@ -642,7 +629,7 @@ def _write_spec(path: Path, spec: BenchmarkSpec) -> None:
     import yaml
 
     text = yaml.safe_dump(_plain(spec.to_dict(), "spec"), sort_keys=False)
-    _write_text(path, text)
+    write_text(path, text)
 
 
 def _prepare_out_dir(out: Path, spec: BenchmarkSpec, overwrite: bool) -> None:
@@ -864,7 +851,7 @@ def run_benchmark(
                     for sub, frame in (("steps", outcome.ego_steps), ("pairs", outcome.pair_steps)):
                         if frame is not None:
                             _write_frame(out / sub / f"{key}{suffix}", frame, spec.steps_format)
-                _write_text(out / "episodes" / f"{key}.json", text)
+                write_text(out / "episodes" / f"{key}.json", text)
             elif spec.record_steps:
                 frames[index] = (outcome.ego_steps, outcome.pair_steps)
             records[index] = record
