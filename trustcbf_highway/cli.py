@@ -474,8 +474,9 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     import matplotlib.pyplot as plt
     import pandas as pd
 
+    from trustcbf_highway.analysis.files import write_text
     from trustcbf_highway.analysis.plots import save_figure
-    from trustcbf_highway.analysis.reports import _md_table, _write_text
+    from trustcbf_highway.analysis.reports import _md_table
     from trustcbf_highway.scenarios.paper import run_paper_scenario
 
     out: Path = args.out
@@ -548,7 +549,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     ]
     for caption, name in figures:
         lines += [f"### {caption}", "", f"![{caption}]({name})", ""]
-    path = _write_text(out / "paper.md", "\n".join(lines))
+    path = write_text(out / "paper.md", "\n".join(lines))
     widths = [max([len(h), *(len(r[i]) for r in md_rows)]) for i, h in enumerate(header)]
     print("  ".join(h.ljust(w) for h, w in zip(header, widths)))
     for r in md_rows:

@@ -264,7 +264,9 @@ class BenchmarkSpec(ConfigBase):
     vehicles_count: int | None = param(None, ge=1, doc="vehicles per episode (env default if None)")
     env_config: Mapping[str, Any] = param(default_factory=dict, doc="extra env config keys")
     record_steps: bool = param(False, doc="also store the per-step frames")
-    steps_format: str = param("parquet", choices=("parquet", "csv.gz"), doc="per-step file format")
+    steps_format: str = param(
+        "csv.gz", choices=("csv.gz", "parquet"), doc="per-step file format (parquet needs pyarrow)"
+    )
 
     def validate(self) -> None:
         if not self.scenarios:
