@@ -113,3 +113,8 @@ def test_steering_and_acceleration_stay_within_highway_env_limits():
         assert abs(ego.action["steering"]) <= ego.MAX_STEERING_ANGLE + 1e-9
         assert ego.dynamics.a_min - 1e-9 <= ego.action["acceleration"] <= ego.dynamics.a_max + 1e-9
     assert np.isfinite(ego.position).all()
+
+
+def test_road_defaults_leave_fixed_alpha_alone():
+    fixed, _ = ego_settings("merge", {}, {"mode": "fixed", "alpha": 0.8, "trust_model": "road"})
+    assert fixed.mode == "fixed" and fixed.alpha == 0.8

@@ -10,8 +10,9 @@ observations only (never from labels or controllers):
   with â_j the finite-difference acceleration, the ball covering the acceleration only, radius
   ``c_rel ‖â_j‖ + c_abs`` [m/s²].
 
-A neighbour seen for the first time has no history: ŷ uses zero acceleration (or, for positions,
-zero velocity) and the ball gets the extra radius ``c_new`` for that step.
+A neighbour seen for the first time — or again after missed observations, whose finite
+difference would span several steps — has no history: ŷ uses zero acceleration (or, for
+positions, zero velocity) and the ball gets the extra radius ``c_new`` for that step.
 """
 
 from __future__ import annotations
@@ -45,7 +46,8 @@ class MotionTracker:
     c_abs: float = 0.2
     c_new: float = 1.0
     _last: dict[int, np.ndarray] = field(default_factory=dict, repr=False)
-    _rate: dict[int, np.ndarray] = field(default_factory=dict, repr=False)
+    _seen: dict[int, int] = field(default_factory=dict, repr=False)
+    _step: int = field(default=0, repr=False)
 
     def __post_init__(self) -> None:
         if self.kind not in ("position", "double"):
@@ -57,7 +59,8 @@ class MotionTracker:
 
     def reset(self) -> None:
         self._last.clear()
-        self._rate.clear()
+        self._seen.clear()
+        self._step = 0
 
     def update(
         self, ids: np.ndarray, positions: np.ndarray, velocities: np.ndarray | None, dt: float
@@ -85,14 +88,16 @@ class MotionTracker:
             obs = np.asarray(velocities, dtype=float).reshape(-1, 2)
         rate = np.zeros((m, 2))
         new = np.zeros(m, dtype=bool)
+        self._step += 1
         for k, i in enumerate(ids):
             i = int(i)
             last = self._last.get(i)
-            if last is None:
-                new[k] = True
+            if last is None or self._seen.get(i) != self._step - 1:
+                new[k] = True  # never seen, or missed frames: no valid finite difference
             else:
                 rate[k] = (obs[k] - last) / dt
             self._last[i] = obs[k].copy()
+            self._seen[i] = self._step
         radius = self.c_rel * np.linalg.norm(rate, axis=1) + self.c_abs + self.c_new * new
         if self.kind == "position":
             return MotionEstimate(

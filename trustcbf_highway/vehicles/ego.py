@@ -48,7 +48,7 @@ from trustcbf_highway.control.barriers import (
     pairwise_barrier,
 )
 from trustcbf_highway.control.controller import ControllerConfig, Neighbours, TrustCBFController
-from trustcbf_highway.control.estimation import MotionTracker
+from trustcbf_highway.control.estimation import MotionEstimate, MotionTracker
 from trustcbf_highway.vehicles.dynamics import (
     KinematicBicycle,
     omega_from_steering,
@@ -133,7 +133,8 @@ def ego_settings(
             user = mapping.get(key) or {}
             mapping[key] = {**value, **dict(user)}
         rates = mapping["rates"]
-        if "alpha" in overrides and "alpha_min" in rates:  # start inside the rate range
+        mode = overrides.get("mode", mapping.get("mode", "trust"))
+        if mode == "trust" and "alpha" in overrides and "alpha_min" in rates:  # start in range
             lo, hi = rates["alpha_min"], rates.get("alpha_max", overrides["alpha"])
             overrides["alpha"] = float(np.clip(overrides["alpha"], lo, hi))
     ctrl = ControllerConfig.from_dict({**defaults, **mapping, **overrides})
@@ -366,21 +367,28 @@ class TrustCBFVehicle(_EgoMixin, ControlledVehicle):
         dt = self.sim_dt
         x = self.state_vector()
         others = self._relevant(others_all)
-        ids = np.array([getattr(v, "vid", k) for k, v in enumerate(others)], dtype=int)
-        if others:
-            P = np.array([v.position for v in others])
-            V = np.array([v.velocity for v in others])
+        keep = [k for k, v in enumerate(others_all) if any(v is o for o in others)]
+        # the tracker sees every observed car, so that a car ignored for a while (e.g. behind
+        # in the ego's lane) has a valid one-step finite difference when it becomes relevant
+        ids_all = np.array([getattr(v, "vid", k) for k, v in enumerate(others_all)], dtype=int)
+        if others_all:
+            P_all = np.array([v.position for v in others_all])
+            V_all = np.array([v.velocity for v in others_all])
         else:
-            P = np.zeros((0, 2))
-            V = np.zeros((0, 2))
-        est = self.tracker.update(ids, P, V, dt)
+            P_all = np.zeros((0, 2))
+            V_all = np.zeros((0, 2))
+        est_all = self.tracker.update(ids_all, P_all, V_all, dt)
+        ids, P = ids_all[keep], P_all[keep]
+        est = MotionEstimate(
+            y=est_all.y[keep], y_hat=est_all.y_hat[keep], radius=est_all.radius[keep],
+            uncertain=est_all.uncertain, accel=est_all.accel[keep],
+        )  # fmt: skip
         shape = self._shape(others)
         radius, accel, nominal, extras = est.radius, est.accel, None, None
         estimator = self.controller.estimator
         if getattr(estimator, "name", "") == "road":
             # all observed cars: the road's priority rule involves cars the ego ignores too
             nom = self.nominal_model.update(self, others_all)
-            keep = [k for k, v in enumerate(others_all) if any(v is o for o in others)]
             if others:
                 D = np.array([v.direction for v in others])
                 accel = nom.accel[keep, None] * D

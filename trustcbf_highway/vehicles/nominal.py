@@ -118,6 +118,8 @@ class IndifferentDriverModel:
     _nominal: dict[int, float] = field(default_factory=dict, repr=False)
     _v0: dict[int, tuple[float, float]] = field(default_factory=dict, repr=False)
     _yielders: set[int] = field(default_factory=set, repr=False)
+    _seen: dict[int, int] = field(default_factory=dict, repr=False)
+    _frame: int = 0
     time: float = 0.0
 
     def reset(self) -> None:
@@ -125,6 +127,8 @@ class IndifferentDriverModel:
         self._nominal.clear()
         self._v0.clear()
         self._yielders.clear()
+        self._seen.clear()
+        self._frame = 0
         self.time = 0.0
 
     def _update_yielders(self, ego, cars: list) -> None:
@@ -157,9 +161,14 @@ class IndifferentDriverModel:
         nominal = np.zeros(m)
         lateral = np.zeros(m)
         road = ego.road
+        self._frame += 1
         for k, v in enumerate(cars):
             vid = int(getattr(v, "vid", k))
             speed = float(v.speed)
+            if self._seen.get(vid) != self._frame - 1:  # new, or back in view after a gap
+                self._speed.pop(vid, None)
+                self._nominal.pop(vid, None)
+            self._seen[vid] = self._frame
             prev = self._speed.get(vid)
             a_meas = (speed - prev) / self.dt if prev is not None else 0.0
             accel[k] = a_meas
