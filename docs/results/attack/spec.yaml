@@ -58,4 +58,4 @@ duration_s: 30.0
 vehicles_count: null
 env_config: {}
 record_steps: true
-steps_format: parquet
+steps_format: csv.gz
