@@ -38,4 +38,4 @@ duration_s: 25.0
 vehicles_count: 8
 env_config: {}
 record_steps: true
-steps_format: parquet
+steps_format: csv.gz
