@@ -158,7 +158,10 @@ def test_task_env_config_and_pickling():
         ("fixed:nan", "must be a positive number"),
         ("fixed", "needs its rate"),
         ("none:1", "takes no ':' parameter"),
-        ("pidcontrol", "valid controllers are 'trust', 'trust-road', 'fixed:<alpha>', 'none', 'idm'"),
+        (
+            "pidcontrol",
+            "valid controllers are 'trust', 'trust-road', 'fixed:<alpha>', 'none', 'idm'",
+        ),
     ],
 )
 def test_bad_controller_names_raise_config_error(name, match):
