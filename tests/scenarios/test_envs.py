@@ -186,12 +186,7 @@ def test_reference_mode_hands_the_action_to_the_ego(make_env):
 # -- episodes ---------------------------------------------------------------------------------
 def _run(env, seed=0):
     env.reset(seed=seed)
-    steps = 0
-    while True:
-        _, _, terminated, truncated, info = env.step(env.action_space.sample())
-        steps += 1
-        if terminated or truncated:
-            return steps, terminated, truncated, info
+    return _run_from_here(env)
 
 
 def test_envs_truncate_at_duration(make_env):

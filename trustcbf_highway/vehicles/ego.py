@@ -426,7 +426,7 @@ class TrustCBFVehicle(_EgoMixin, ControlledVehicle):
         extra = {k: r for k, r in enumerate(dec.neighbour_records())}
         # diagnostics for all observed cars (the ignored followers get h from the same barrier)
         rel_ids = {int(i): k for k, i in enumerate(ids)}
-        h_all, merged = self._diagnostic_h(others_all), {}
+        h_all, merged = self._diagnostic_h(others_all, keep, dec.h), {}
         for k, v in enumerate(others_all):
             j = rel_ids.get(int(getattr(v, "vid", -1)))
             if j is not None:
@@ -437,13 +437,20 @@ class TrustCBFVehicle(_EgoMixin, ControlledVehicle):
         self.last_info = self._info_dict(dec, others_all, h_all, merged, time.perf_counter() - t0)
         self.time += dt
 
-    def _diagnostic_h(self, others: list) -> np.ndarray:
-        if not others:
-            return np.zeros(0)
-        y = np.array([[*v.position, *v.velocity] for v in others])
-        bar = pairwise_barrier(self._shape(others), self.dynamics, self.state_vector(), y,
-                               kappa=self.controller.config.kappa)  # fmt: skip
-        return bar.h
+    def _diagnostic_h(self, others: list, keep: list, h_kept: np.ndarray) -> np.ndarray:
+        """h for every observed car: the decision's values for the cars in the QP (``keep``),
+        the same barrier evaluated only for the ignored ones (for the info)."""
+        h = np.empty(len(others))
+        h[keep] = h_kept
+        kept = set(keep)
+        rest = [k for k in range(len(others)) if k not in kept]
+        if rest:
+            ignored = [others[k] for k in rest]
+            y = np.array([[*v.position, *v.velocity] for v in ignored])
+            bar = pairwise_barrier(self._shape(ignored), self.dynamics, self.state_vector(), y,
+                                   kappa=self.controller.config.kappa)  # fmt: skip
+            h[rest] = bar.h
+        return h
 
     def _info_dict(self, dec, others, h, extra, elapsed) -> dict:
         return {
