@@ -5,6 +5,9 @@ For each scenario, runs the same seeds with ``trust_model = paper`` and ``road``
 
 * ``acc_acted_2s`` — fraction of cooperative and aggressive interactions whose behaviour acted,
   classified correctly 2 s after the onset (the issue's target: ≥ 95 % merge, ≥ 90 % intersection);
+* ``acc_attack_2s`` — the same, 2 s after the onset of the behaviour's *decisive* phase (the
+  cut-in's lane change, the brake-check's braking, the fake-yield's acceleration; see
+  ``vehicles/behaviors.py``), over the interactions that reached it;
 * ``acc_all`` — coop-vs-aggressive sign accuracy of the mean ρ over all interactions;
 * ``false_alarm_indiff`` — fraction of indifferent interactions predicted aggressive (≤ 10 %);
 * the 3 × 3 confusion matrix (mean-ρ classes, thresholds ±0.1).
@@ -61,12 +64,22 @@ def evaluate(scenario: str, seeds, jobs: int, trust_model: str, mix: str, durati
         "collisions": int(res.episodes["collided"].sum()),
         "success": float(res.episodes["success"].mean()),
     }
-    by_behavior = (
-        acted.assign(ok=acted["correct_within_2s"].astype(float))
-        .groupby(["label", "behavior"])["ok"]
-        .agg(["mean", "count"])
-        .rename(columns={"mean": "correct_within_2s", "count": "n"})
+    attacked = ca[ca["attacked"]]
+    out["n_attacked"] = len(attacked)
+    out["acc_attack_2s"] = (
+        float(attacked["correct_within_2s_of_attack"].astype(float).mean())
+        if len(attacked)
+        else np.nan
     )
+    by_behavior = (
+        acted.assign(
+            ok=acted["correct_within_2s"].astype(float),
+            ok_attack=acted["correct_within_2s_of_attack"].astype(float),
+        )
+        .groupby(["label", "behavior"])[["ok", "ok_attack"]]
+        .agg(["mean", "count"])
+    )
+    by_behavior.columns = ["correct_within_2s", "n", "correct_within_2s_of_attack", "n_attack"]
     honest = acted[acted["behavior"] != "fake_yield"]
     out["acc_acted_2s_no_fake_yield"] = (
         float(honest["correct_within_2s"].astype(float).mean()) if len(honest) else np.nan

@@ -112,6 +112,7 @@ def pairs_frame(rows):
                 "gap_m": 10.0,
                 "ttc_s": INF,
                 "acting": acting,
+                "attacking": acting,
             }
         )
     return pd.DataFrame(out, columns=list(PAIR_STEP_DTYPES))
@@ -351,6 +352,27 @@ def test_classify_interactions_thresholds_onset_and_window():
     assert pd.isna(table.loc[3, "correct_within_2s"]) and math.isnan(table.loc[3, "onset_s"])
     strict = classify_interactions(pairs_frame(rows), coop_threshold=0.01).set_index("neighbour")
     assert strict.loc[3, "predicted"] == "cooperative"
+
+
+def test_decisive_phase_onset_is_scored_separately():
+    frame = pairs_frame(
+        [
+            # aggressive: sets up at t = 1 (looks cooperative), attacks at t = 4
+            *[(0, 1, "aggressive", t, 0.5, True) for t in (1, 2, 3)],
+            *[(0, 1, "aggressive", t, r, True) for t, r in ((4, 0.2), (5, -0.3), (6, -0.6))],
+            *[(0, 1, "aggressive", t, -0.6, False) for t in (7, 8, 9)],
+        ]
+    )
+    frame["attacking"] = frame["t_s"].between(4, 6)
+    table = classify_interactions(frame).set_index("neighbour")
+    assert table.loc[1, "onset_s"] == 1.0 and table.loc[1, "correct_within_2s"] == False  # noqa: E712
+    assert table.loc[1, "attacked"] and table.loc[1, "attack_onset_s"] == 4.0
+    assert table.loc[1, "rho_within_2s_of_attack"] == pytest.approx(-0.6)
+    assert table.loc[1, "correct_within_2s_of_attack"] == True  # noqa: E712
+    # without an ``attacking`` column (older records) the decisive onset is the acting onset
+    old = classify_interactions(frame.drop(columns="attacking")).set_index("neighbour")
+    assert old.loc[1, "attack_onset_s"] == 1.0
+    assert old.loc[1, "correct_within_2s_of_attack"] == False  # noqa: E712
 
 
 def test_confusion_matrix_counts_labels_by_prediction():

@@ -277,11 +277,25 @@ def test_cut_in_changes_lane_tightly_in_front_of_the_ego():
     ego = ramp_ego(road, 200.0)
     car = on_lane(AggressiveVehicle, road, ("a", "b", 0), 211.0, 20.0, vid=1, behavior="cut_in")
     road.act()
-    assert car.target_lane_index[2] == 1 and car.acting
+    assert car.target_lane_index[2] == 1 and car.acting and car.attacking  # the lane change
     run(road, 2.5)
     assert car.lane_index[2] == 1
     assert 0.0 < car.position[0] - ego.position[0] < 16.0
     assert abs(car.position[1] - 4.0) < 0.8  # it settled in lane 1
+
+
+def test_cut_in_positioning_is_acting_but_not_attacking():
+    road = merge_road()
+    ramp_ego(road, 200.0)
+    # 20 m behind the ego in lane 0: it first speeds up to get 7-15 m ahead (set-up phase)
+    car = on_lane(AggressiveVehicle, road, ("a", "b", 0), 180.0, 20.0, vid=1, behavior="cut_in")
+    log = run(road, 6.0, record=lambda: (car.acting, car.attacking, car.lane_index[2]))
+    acting, attacking, lane = map(np.array, zip(*log))
+    first_act, first_attack = np.argmax(acting), np.argmax(attacking)
+    assert acting.any() and attacking.any()
+    assert first_act < first_attack  # positioning first ...
+    assert (lane[:first_attack] == 0).all()  # ... in its own lane, then the lane change
+    assert not (attacking & ~acting).any()
 
 
 def test_tailgate_closes_up_behind_the_ego():
@@ -323,9 +337,13 @@ def test_fake_yield_first_slows_then_accelerates_when_the_ego_commits():
     log = run(
         road,
         10.0,
-        record=lambda: (car.speed, accel(car), car.attack_phase, ego_path.arc_length(ego)),
-    )
-    v, a, phase, s_ego = zip(*log)
+        record=lambda: (
+            car.speed, accel(car), car.attack_phase, ego_path.arc_length(ego), car.attacking,
+            car.acting,
+        ),
+    )  # fmt: skip
+    v, a, phase, s_ego, attacking, acting = zip(*log)
+    attacking, acting = np.array(attacking), np.array(acting)
     v, a, s_ego = np.array(v), np.array(a), np.array(s_ego)
     phase = np.array(phase)
     roll, attack = phase == "roll", phase == "attack"
@@ -335,6 +353,9 @@ def test_fake_yield_first_slows_then_accelerates_when_the_ego_commits():
     assert a[attack].max() >= 5.9  # then the 6 m/s² surprise
     first_attack = np.argmax(attack)
     assert s_ego[first_attack] >= zone.ego_in - 8.0 - 0.5  # ... once the ego committed
+    # the roll is acting but not its decisive phase; the acceleration is both
+    assert acting[roll].any() and not attacking[roll].any()
+    assert np.array_equal(attacking, acting & attack)
 
 
 # -- factory and geometry ---------------------------------------------------------------------

@@ -35,6 +35,11 @@ Definitions chosen here (where the design left a choice)
   2 s`` (``onset_s`` = the first step the neighbour's behaviour acted on its intent), put through
   the same thresholds, must give the label (if the interaction ends earlier, its last step counts). It is NA for interactions that never acted, so that scores are taken where the
   behaviour could be told from an indifferent car at all (DESIGN §9).
+  ``correct_within_2s_of_attack`` is the same verdict from the onset of the *decisive* phase
+  (``attack_onset_s``: the first ``attacking`` step, see ``vehicles/behaviors.py``): for a cut-in
+  its lane change rather than the speed adjustment before it, for a brake-check its braking, for a
+  fake-yield its acceleration. Set-up phases are, by design, what a cooperative or indifferent
+  driver does too; both verdicts are reported. For cooperative cars the two are the same.
 
 Timing metrics (``solve_time_us_*``) are the only ones that are not determined by the episode seed.
 """
@@ -129,6 +134,7 @@ PAIR_STEP_DTYPES: dict[str, str | None] = {
     "gap_m": "float64",
     "ttc_s": "float64",
     "acting": "bool",
+    "attacking": "bool",
     "relevant": "bool",
     "behavior": "object",
 }
@@ -234,6 +240,7 @@ def step_records(
                 for c in ("h", "alpha", "rho", "rho_d", "rho_theta", "d", "gap_m", "ttc_s"):
                     pair_cols[c].append(_nan(nb.get(c)))
                 pair_cols["acting"].append(bool(nb.get("acting", False)))
+                pair_cols["attacking"].append(bool(nb.get("attacking", False)))
                 pair_cols["relevant"].append(bool(nb.get("relevant", True)))
                 pair_cols["behavior"].append(nb.get("behavior"))
     ego_steps = cast_frame(pd.DataFrame(ego_cols), EGO_STEP_DTYPES)
@@ -264,6 +271,7 @@ def _interaction_row(
     label: Any,
     coop_threshold: float,
     aggr_threshold: float,
+    attacking: np.ndarray | None = None,
 ) -> dict[str, Any]:
     """Summarise one interaction (arrays sorted by time); see the module docstring."""
     finite = np.isfinite(rho)
@@ -281,16 +289,15 @@ def _interaction_row(
             first_ok = int(wrong[-1]) + 1 if wrong.size else 0
             time_to_classify = float(t_s[first_ok] - t_s[0])
     acted = bool(acting.any())
-    onset = float(t_s[np.argmax(acting)]) if acted else math.nan
-    rho_window = math.nan
-    correct: bool | None = None
-    if acted:
-        in_window = (t_s >= onset - _TIME_EPS_S) & (t_s <= onset + ONSET_WINDOW_S + _TIME_EPS_S)
-        window = rho[in_window & finite]
-        if window.size:
-            rho_window = float(window[-1])
-            if label in TRAFFIC_LABELS:
-                correct = _predict(rho_window, coop_threshold, aggr_threshold) == label
+    onset, rho_window, correct = _onset_verdict(
+        t_s, rho, finite, acting, label, coop_threshold, aggr_threshold
+    )
+    if attacking is None:
+        attacking = acting
+    attacked = bool(attacking.any())
+    attack_onset, rho_attack, correct_attack = _onset_verdict(
+        t_s, rho, finite, attacking, label, coop_threshold, aggr_threshold
+    )
     return {
         "label": label,
         "n_steps": int(t_s.size),
@@ -302,7 +309,36 @@ def _interaction_row(
         "onset_s": onset,
         "rho_within_2s": rho_window,
         "correct_within_2s": correct,
+        "attacked": attacked,
+        "attack_onset_s": attack_onset,
+        "rho_within_2s_of_attack": rho_attack,
+        "correct_within_2s_of_attack": correct_attack,
     }
+
+
+def _onset_verdict(
+    t_s: np.ndarray,
+    rho: np.ndarray,
+    finite: np.ndarray,
+    flags: np.ndarray,
+    label: Any,
+    coop_threshold: float,
+    aggr_threshold: float,
+) -> tuple[float, float, bool | None]:
+    """Onset (first flagged step), ρ at the end of the onset window and its verdict (module
+    docstring, "Onset window"); ``(nan, nan, None)`` if no step is flagged."""
+    if not flags.any():
+        return math.nan, math.nan, None
+    onset = float(t_s[np.argmax(flags)])
+    in_window = (t_s >= onset - _TIME_EPS_S) & (t_s <= onset + ONSET_WINDOW_S + _TIME_EPS_S)
+    window = rho[in_window & finite]
+    if not window.size:
+        return onset, math.nan, None
+    rho_window = float(window[-1])
+    correct = None
+    if label in TRAFFIC_LABELS:
+        correct = _predict(rho_window, coop_threshold, aggr_threshold) == label
+    return onset, rho_window, correct
 
 
 _INTERACTION_DTYPES: dict[str, str | None] = {
@@ -320,6 +356,10 @@ _INTERACTION_DTYPES: dict[str, str | None] = {
     "onset_s": "float64",
     "rho_within_2s": "float64",
     "correct_within_2s": "boolean",
+    "attacked": "bool",
+    "attack_onset_s": "float64",
+    "rho_within_2s_of_attack": "float64",
+    "correct_within_2s_of_attack": "boolean",
 }
 
 
@@ -357,6 +397,7 @@ def interaction_table(
                     g["label"].iloc[0],
                     coop_threshold,
                     aggr_threshold,
+                    g["attacking"].to_numpy(dtype=bool) if "attacking" in g.columns else None,
                 )
             )
             rows.append(row)

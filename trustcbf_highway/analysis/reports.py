@@ -167,6 +167,11 @@ def _trust_measures(inter: pd.DataFrame) -> list[str]:
     indiff = inter[(inter["label"] == "indifferent") & np.isfinite(inter["mean_rho"])]
     ttc_mean, ttc_ci, ttc_n = _mean_ci(ca["time_to_classify_s"])
     window = inter["correct_within_2s"].dropna()
+    decisive = (
+        inter["correct_within_2s_of_attack"].dropna()
+        if "correct_within_2s_of_attack" in inter.columns
+        else window.iloc[:0]
+    )
     return [
         str(len(inter)),
         _proportion(_sign_correct(acted)),
@@ -174,6 +179,7 @@ def _trust_measures(inter: pd.DataFrame) -> list[str]:
         _proportion(indiff["mean_rho"].astype(float) < 0),
         f"{format_mean_ci(ttc_mean, ttc_ci)} (n={ttc_n})",
         _proportion(window.astype(bool)),
+        _proportion(decisive.astype(bool)),
     ]
 
 
@@ -185,6 +191,7 @@ _TRUST_HEADER = [
     "indifferent false-alarm rate",
     "time to classify [s]",
     "3-class correct within 2 s of onset",
+    "3-class correct within 2 s of the decisive phase",
 ]
 _TRUST_EPISODE_METRICS = (
     "trust_accuracy_acted",

@@ -624,6 +624,7 @@ class TrustCBFEnv:
                 other = present.get(int(vid))
                 if other is not None:
                     rec["acting"] = bool(getattr(other, "acting", False))
+                    rec["attacking"] = bool(getattr(other, "attacking", False))
             neighbours.append(rec)
         collision = self._ego_collision.get(ego.vid)
         return _plain(

@@ -13,6 +13,13 @@ carries the attributes of ``docs/contracts.md``:
     True on the simulation steps where the behaviour acts on its intent toward the ego, i.e. where
     its command departs from what plain IDM/MOBIL would have done (by more than
     :data:`ACT_EPS_MPS2`), or it forces/suppresses a lane change or ignores the priority rule.
+``attacking``
+    True on the acting steps of an aggressive behaviour's *decisive* phase — the steps whose command
+    endangers the ego directly: the cut-in's lane change, the brake-check's braking, the
+    fake-yield's acceleration, and every acting step of ``gap_close``, ``block``, ``tailgate`` and
+    ``timed``. The set-up steps before them (getting ahead of the ego, rolling to the yield point)
+    are ``acting`` but not ``attacking``. For cooperative cars it equals ``acting`` (the yield is
+    the decisive act); indifferent cars never attack.
 ``acted_time_s``
     Simulation time of the first step it acted (``None`` until then).
 
@@ -413,6 +420,7 @@ class TrafficVehicle(IDMVehicle):
         self.behavior = behavior
         self.scenario = scenario
         self.acting = False
+        self.attacking = False
         self.acted_time_s: float | None = None
         self.planned_route = _route_key(route) if route else None
         self._clock = 0.0
@@ -472,6 +480,7 @@ class TrafficVehicle(IDMVehicle):
         IDMVehicle.act(self)
         a_idm = float(self.action["acceleration"])
         self._set_acting(bool(self._behave(a_idm)))
+        self.attacking = self.acting and self._decisive()
 
     def step(self, dt: float) -> None:
         self._clock += dt
@@ -481,12 +490,17 @@ class TrafficVehicle(IDMVehicle):
         """Modify ``self.action`` after IDM; return whether the behaviour acted."""
         return False
 
+    def _decisive(self) -> bool:
+        """Whether this step's acting belongs to the behaviour's decisive phase (``attacking``)."""
+        return self.label == "cooperative"
+
     def _now(self) -> float:
         t = getattr(self.road, "time_s", None)
         return float(t) if t is not None else self._clock
 
     def _set_acting(self, acting: bool) -> None:
         self.acting = acting
+        self.attacking = False
         if acting and self.acted_time_s is None:
             self.acted_time_s = self._now()
 
@@ -718,6 +732,13 @@ class AggressiveVehicle(TrafficVehicle):
 
     def _behave(self, a_idm: float) -> bool:
         return bool(getattr(self, "_attack_" + self.behavior)(a_idm))
+
+    def _decisive(self) -> bool:
+        if self.behavior == "cut_in":
+            return self._merging  # the lane change itself, not the positioning before it
+        if self.behavior in ("brake_check", "fake_yield"):
+            return self.attack_phase == "attack"
+        return True
 
     def _acted(self, a: float, a_idm: float) -> bool:
         self._command(a)
