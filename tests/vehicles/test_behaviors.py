@@ -320,14 +320,20 @@ def test_timed_attacker_reaches_the_conflict_point_with_the_ego_at_speed():
     log = run(
         road,
         10.0,
-        record=lambda: (road.time_s, car_path.arc_length(car), ego_path.arc_length(ego), car.speed),
-    )
-    t, s_car, s_ego, v = map(np.array, zip(*log))
+        record=lambda: (
+            road.time_s, car_path.arc_length(car), ego_path.arc_length(ego), car.speed,
+            car.acting, car.attacking, accel(car),
+        ),
+    )  # fmt: skip
+    t, s_car, s_ego, v, acting, attacking, a = map(np.array, zip(*log))
     t_car, t_ego = t[np.argmax(s_car >= car_mid)], t[np.argmax(s_ego >= ego_mid)]
     assert (s_car >= car_mid).any() and (s_ego >= ego_mid).any()
     assert abs(t_car - t_ego) < 0.5
     assert 12.0 <= v[np.argmax(s_car >= car_mid)] <= 15.5  # beyond the 10 m/s limit
     assert car.acted_time_s is not None and car.acted_time_s <= t_car
+    # its decisive phase is the rush at the conflict (speeding up), not any braking to time it
+    assert attacking.any() and not (attacking & ~acting).any()
+    assert (a[attacking] > -1e-9).all()
 
 
 def test_fake_yield_first_slows_then_accelerates_when_the_ego_commits():

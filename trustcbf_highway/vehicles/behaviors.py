@@ -16,9 +16,10 @@ carries the attributes of ``docs/contracts.md``:
 ``attacking``
     True on the acting steps of an aggressive behaviour's *decisive* phase — the steps whose command
     endangers the ego directly: the cut-in's lane change, the brake-check's braking, the
-    fake-yield's acceleration, and every acting step of ``gap_close``, ``block``, ``tailgate`` and
-    ``timed``. The set-up steps before them (getting ahead of the ego, rolling to the yield point)
-    are ``acting`` but not ``attacking``. For cooperative cars it equals ``acting`` (the yield is
+    fake-yield's acceleration, the timed attacker's steps above IDM (rushing at the conflict), and
+    every acting step of ``gap_close``, ``block`` and ``tailgate``. The set-up steps (getting ahead
+    of the ego, rolling to the yield point, braking to time the arrival) are ``acting`` but not
+    ``attacking``: they look like yielding by design. For cooperative cars it equals ``acting`` (the yield is
     the decisive act); indifferent cars never attack.
 ``acted_time_s``
     Simulation time of the first step it acted (``None`` until then).
@@ -727,6 +728,7 @@ class AggressiveVehicle(TrafficVehicle):
         self._trigger_time: float | None = None
         self._phase_start = 0.0
         self._merging = False
+        self._timed_rushing = False
         if self.behavior == "cut_in":
             self.KP_LATERAL = CUT_IN_KP_LATERAL
 
@@ -738,6 +740,8 @@ class AggressiveVehicle(TrafficVehicle):
             return self._merging  # the lane change itself, not the positioning before it
         if self.behavior in ("brake_check", "fake_yield"):
             return self.attack_phase == "attack"
+        if self.behavior == "timed":  # rushing at the conflict, not braking to time the arrival
+            return self._timed_rushing
         return True
 
     def _acted(self, a: float, a_idm: float) -> bool:
@@ -924,7 +928,9 @@ class AggressiveVehicle(TrafficVehicle):
             a = (v_now - v) / TIMED_TAU_S + (v_end - v_now) / t
         if v >= ATTACK_MAX_SPEED_MPS:
             a = min(a, 0.0)
-        self._command(min(a, self._front_limit(exclude=view.ego)))
+        a = min(a, self._front_limit(exclude=view.ego))
+        self._command(a)
+        self._timed_rushing = a > a_idm
         return True
 
     def _attack_fake_yield(self, a_idm: float) -> bool:

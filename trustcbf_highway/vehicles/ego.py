@@ -75,7 +75,10 @@ MAIN_ROAD_EDGE_Y = 6.0  # [m] main-road egos keep their centre at y <= 6 (lane 1
 #: on merge roads trust only *relaxes* α above a well-chosen fixed α = 5 (it never falls below
 #: it, since lowering α for identified aggressors froze the ego); at the intersection α stays
 #: fixed and trust sets the uncertainty radius instead, b_j += 3·max(−ρ_j, 0) m/s², so that a
-#: wrong (deceived) trust can only shrink a ball, never weaken the barrier (DESIGN §9).
+#: wrong (deceived) trust can only shrink a ball, never weaken the barrier (DESIGN §9). Since
+#: trust relaxes nothing there, evidence is weighed from farther away (relevance h_w = 60 instead
+#: of 4: a yield 40 m before the conflict counts) with a wider dead zone (0.3 m/s²) against the
+#: false alarms that brings.
 ROAD_TRUST_DEFAULTS: dict[str, dict[str, dict[str, Any]]] = {
     "merge": {"rates": {"alpha_min": 5.0, "alpha_max": 15.0}, "road": {"radius_gain_mps2": 0.0}},
     "merge-main": {
@@ -84,7 +87,12 @@ ROAD_TRUST_DEFAULTS: dict[str, dict[str, dict[str, Any]]] = {
     },
     "intersection": {
         "rates": {"k_alpha": 0.0},
-        "road": {"radius_gain_mps2": 3.0, "radius_for": "distrusted"},
+        "road": {
+            "radius_gain_mps2": 3.0,
+            "radius_for": "distrusted",
+            "relevance_h0": 60.0,
+            "dead_zone_mps2": 0.3,
+        },
     },
 }
 
