@@ -70,3 +70,37 @@ def test_indifferent_traffic_gives_no_evidence(env_id):
     assert len(dev) > 200
     assert np.median(dev) < 0.05
     assert np.mean(dev < 0.5) > 0.97, np.sort(dev)[-10:]
+
+
+def test_cut_in_towards_the_lane_a_ramp_ego_aims_for_is_lateral_evidence():
+    """A ramp ego aims for main lane 1: a car moving from lane 0 into lane 1 just ahead of it
+    imposes braking beyond MOBIL's limit — negative evidence — though the ego's own lane is the
+    ramp; the same car drifting away from lane 1 gives none."""
+    from types import SimpleNamespace
+
+    from highway_env.vehicle.kinematics import Vehicle
+
+    from trustcbf_highway.vehicles.nominal import IndifferentDriverModel
+
+    env = gym.make("trustcbf/merge-v0")
+    env.reset(seed=0)
+    road = env.unwrapped.road
+    ramp = road.network.get_lane(("k", "b", 0))
+    s_e = ramp.local_coordinates(np.array([200.0, 0.0]))[0]
+    ego_pos = ramp.position(s_e, 0.0)
+    ego = SimpleNamespace(
+        road=road, position=ego_pos, speed=20.0, velocity=np.array([20.0, 0.0]),
+        direction=np.array([1.0, 0.0]), lane_index=("k", "b", 0),
+        target_lane_index=("k", "b", 0), aimed_lane_index=("b", "c", 1),
+    )  # fmt: skip
+    lane0 = road.network.get_lane(("a", "b", 0))
+    evidence = {}
+    for name, heading in (("towards", 0.15), ("away", -0.15)):
+        car = Vehicle(road, lane0.position(float(ego_pos[0]) + 9.0, 1.5), heading, 20.0)
+        evidence[name] = IndifferentDriverModel._lane_change_evidence(ego, car)
+    assert evidence["towards"] < -1.0
+    assert evidence["away"] == 0.0
+    ego.aimed_lane_index = None  # scored against the ramp lane it is in: no cut-in seen
+    car = Vehicle(road, lane0.position(float(ego_pos[0]) + 9.0, 1.5), 0.15, 20.0)
+    assert IndifferentDriverModel._lane_change_evidence(ego, car) == 0.0
+    env.close()

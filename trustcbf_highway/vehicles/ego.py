@@ -312,6 +312,14 @@ class TrustCBFVehicle(_EgoMixin, ControlledVehicle):
         return self.controller.config.mode
 
     # -- reference input ----------------------------------------------------------------------
+    @property
+    def aimed_lane_index(self) -> tuple:
+        """The lane the ego aims for: main lane 1 while on the on-ramp of a merge, else its target
+        lane (used to score cut-ins into it)."""
+        if self.scenario == "merge" and self.lane_index in RAMP_LANES:
+            return ("b", "c", 1)
+        return self.target_lane_index
+
     def _target_lane(self) -> tuple:
         if self.scenario == "merge" and self.lane_index in RAMP_LANES:
             if self.lane_index == ("b", "c", 2):

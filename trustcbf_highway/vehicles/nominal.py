@@ -21,7 +21,8 @@ behaviours or internal controller state.
 * **Timing**: a car's measured acceleration over the last frame is what it commanded one frame
   ago, so it is compared with the nominal predicted one frame ago (same information).
 * **Wrecks**: a crashed car gives no evidence.
-* **Lane changes** (merges): a car that moves laterally into the ego's lane ahead of it while the
+* **Lane changes** (merges): a car that moves laterally into the ego's lane (the lane it aims
+  for: main lane 1 while the ego is still on the on-ramp) ahead of it while the
   ego would have to brake harder than MOBIL's safety limit (2 m/s²) behind it breaks the rule an
   indifferent MOBIL driver follows; that excess braking is reported as (negative) lateral evidence.
 """
@@ -217,7 +218,8 @@ class IndifferentDriverModel:
         """Braking beyond MOBIL's safety limit that v's lane change into the ego's lane imposes on
         the ego (≤ 0 m/s²; 0 when v is not cutting in ahead of it)."""
         network = ego.road.network
-        lane = network.get_lane(getattr(ego, "target_lane_index", None) or ego.lane_index)
+        aimed = getattr(ego, "aimed_lane_index", None) or getattr(ego, "target_lane_index", None)
+        lane = network.get_lane(aimed or ego.lane_index)
         if not isinstance(lane, StraightLane) or v.lane is lane:
             return 0.0
         s_e, _ = lane.local_coordinates(ego.position)
