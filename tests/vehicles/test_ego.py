@@ -78,12 +78,13 @@ def test_aggressive_cut_in_lowers_trust_and_alpha(trust_model):
 
 def test_road_trust_defaults_per_scenario():
     merge, _ = ego_settings("merge", {}, {"mode": "trust", "alpha": 1.0, "trust_model": "road"})
-    assert merge.alpha == 5.0 and merge.rates.alpha_min == 5.0 and merge.rates.alpha_max == 15.0
+    assert merge.alpha == 3.0 and merge.rates.alpha_min == 3.0 and merge.rates.alpha_max == 15.0
     inter, _ = ego_settings(
         "intersection", {}, {"mode": "trust", "alpha": 1.0, "trust_model": "road"}
     )
     assert inter.rates.k_alpha == 0.0 and inter.road.radius_gain_mps2 == 3.0
     assert inter.road.radius_for == "distrusted"
+    assert inter.road.relevance_h0 == 60.0 and inter.road.dead_zone_mps2 == 0.3
     user, _ = ego_settings(
         "intersection",
         {"road": {"radius_gain_mps2": 1.0}},

@@ -72,17 +72,18 @@ MAIN_ROAD_EDGE_Y = 6.0  # [m] main-road egos keep their centre at y <= 6 (lane 1
 
 #: Defaults of ``trust_model="road"`` per scenario, under the user's ``controller_config``
 #: (measured on training seeds 0–19, attack-heavy traffic; README "Trust that tells intent"):
-#: on merge roads trust only *relaxes* α above a well-chosen fixed α = 5 (it never falls below
-#: it, since lowering α for identified aggressors froze the ego); at the intersection α stays
+#: on merge roads trust only *relaxes* α above a well-chosen fixed α = 3 (it never falls below
+#: it, since lowering α for identified aggressors froze the ego; a floor of 5 instead had one
+#: ego-at-fault crash more, 2 the same outcomes as fixed α = 2); at the intersection α stays
 #: fixed and trust sets the uncertainty radius instead, b_j += 3·max(−ρ_j, 0) m/s², so that a
 #: wrong (deceived) trust can only shrink a ball, never weaken the barrier (DESIGN §9). Since
 #: trust relaxes nothing there, evidence is weighed from farther away (relevance h_w = 60 instead
 #: of 4: a yield 40 m before the conflict counts) with a wider dead zone (0.3 m/s²) against the
 #: false alarms that brings.
 ROAD_TRUST_DEFAULTS: dict[str, dict[str, dict[str, Any]]] = {
-    "merge": {"rates": {"alpha_min": 5.0, "alpha_max": 15.0}, "road": {"radius_gain_mps2": 0.0}},
+    "merge": {"rates": {"alpha_min": 3.0, "alpha_max": 15.0}, "road": {"radius_gain_mps2": 0.0}},
     "merge-main": {
-        "rates": {"alpha_min": 5.0, "alpha_max": 15.0},
+        "rates": {"alpha_min": 3.0, "alpha_max": 15.0},
         "road": {"radius_gain_mps2": 0.0},
     },
     "intersection": {
