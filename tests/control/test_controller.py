@@ -124,6 +124,8 @@ def test_config_errors():
         TrustCBFController(SingleIntegrator(), DiscBarrier(1.0), {"input_weight": (1.0,)})
     with pytest.raises(ConfigError, match="solver must be one of"):
         ControllerConfig(solver="gurobi")
+    with pytest.raises(ConfigError, match="lp_method must be one of .*did you mean 'vertices'"):
+        ControllerConfig(lp_method="vertex")
 
 
 def test_empty_neighbourhood():
@@ -235,6 +237,28 @@ def test_batched_lps_equal_per_lp_reference(seed, solver):
                 np.testing.assert_allclose(U[i], u, rtol=0, atol=1e-9)
         if ex is not None:
             assert statuses == ["infeasible"] * 3
+
+
+@pytest.mark.parametrize("mode", ["trust", "fixed"])
+@pytest.mark.parametrize("seed", range(3))
+def test_vertex_lps_decide_as_the_solver_path(seed, mode):
+    """lp_method "auto" (vertex enumeration for the bicycle's 2 inputs) = "solver" (DAQP LPs)."""
+    rng = np.random.default_rng(seed)
+    edges = [HalfPlaneBarrier((0.0, 1.0), -6.0), HalfPlaneBarrier((0.0, -1.0), -6.0)]
+    cfg = {"mode": mode, "alpha": 1.0, "diagnose_fixed": True}
+    fast = TrustCBFController(KinematicBicycle(), EllipseBarrier(10, 3), cfg)
+    ref = TrustCBFController(
+        KinematicBicycle(), EllipseBarrier(10, 3), {**cfg, "lp_method": "solver"}
+    )
+    for step in range(40):
+        m = int(rng.integers(1, 16))
+        x, nb = _highway_state(rng, m)
+        u_ref = rng.normal(0.0, 1.0, 2)
+        static = [e.evaluate(fast.dynamics, x) for e in edges] if step % 2 else None
+        a, b = (c.decide(x, u_ref, nb, 1 / 15, static=static) for c in (fast, ref))
+        assert a.status == b.status and a.lp_infeasible == b.lp_infeasible
+        for name in ("u", "alpha", "alpha_next", "rho", "rho_d", "rho_theta", "d", "h"):
+            np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-9, atol=1e-9)
 
 
 def test_batched_lps_edge_cases():

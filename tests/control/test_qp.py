@@ -14,6 +14,7 @@ from trustcbf_highway.control.qp import (
     QPProblem,
     QPSolution,
     solve_lp_max,
+    solve_lp_max_many,
     solve_qp,
     solve_safe,
 )
@@ -358,3 +359,118 @@ def test_lp_daqp_agrees_with_cvxpy(seed, n, m):
     assert s_fast == s_ref == "optimal"
     assert v_fast == pytest.approx(v_ref, rel=1e-7, abs=1e-8)
     assert p.constraint_violation(u_fast) <= 1e-8
+
+
+# -- Eq. (LP) batches: vertex enumeration vs the solver ------------------------------------------
+def _random_lp_batch(seed: int, n: int, r: int, p: int, infeasible: bool):
+    """p LPs with r shared rows on a box (feasible around u0 unless ``infeasible``)."""
+    rng = np.random.default_rng(seed)
+    lb = -rng.uniform(0.1, 5.0, n)
+    ub = rng.uniform(0.1, 5.0, n)
+    u0 = rng.uniform(lb, ub)
+    A = rng.standard_normal((r, n))
+    b = A @ u0 - rng.exponential(1.0, r) * (rng.random(r) < 0.7)
+    if infeasible:  # a . u >= beta and a . u <= beta - gap: every LP keeps both rows
+        a = rng.standard_normal(n)
+        beta = float(a @ u0)
+        A = np.vstack([A, a, -a])
+        b = np.concatenate([b, [beta, 0.2 * (1.0 + np.linalg.norm(a)) - beta]])
+    C = rng.standard_normal((p, n))
+    exclude = rng.choice(r, p, replace=False) if rng.random() < 0.8 else None
+    return C, A, b, lb, ub, exclude
+
+
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n=st.integers(1, 2),
+    r=st.integers(1, 30),
+    frac=st.floats(0.0, 1.0),
+    infeasible=st.booleans(),
+)
+def test_lp_vertices_agree_with_daqp(seed, n, r, frac, infeasible):
+    p = 1 + int(frac * (r - 1))
+    C, A, b, lb, ub, ex = _random_lp_batch(seed, n, r, p, infeasible)
+    v_vert, U_vert, s_vert = solve_lp_max_many(C, A, b, lb, ub, exclude=ex, method="vertices")
+    v_daqp, U_daqp, s_daqp = solve_lp_max_many(C, A, b, lb, ub, exclude=ex, method="solver")
+    assert s_vert == s_daqp
+    if infeasible:  # no admissible vertex: the solver's fallback, bit for bit
+        assert s_vert == ["infeasible"] * p
+        np.testing.assert_array_equal(v_vert, v_daqp)
+        np.testing.assert_array_equal(U_vert, U_daqp)
+        return
+    assert s_vert == ["optimal"] * p
+    np.testing.assert_allclose(v_vert, v_daqp, rtol=1e-7, atol=1e-9)
+    for i in range(p):  # each maximiser is feasible for its own LP and attains the value
+        keep = np.ones(len(b), bool)
+        if ex is not None:
+            keep[ex[i]] = False
+        prob = QPProblem(H=np.eye(n), f=np.zeros(n), A=A[keep], b=b[keep], lb=lb, ub=ub)
+        assert prob.constraint_violation(U_vert[i]) <= 1e-8
+        assert C[i] @ U_vert[i] == pytest.approx(v_vert[i], rel=1e-12, abs=1e-12)
+
+
+def test_lp_vertices_known_optimum():
+    # rows u1 + u2 <= 4 (row 0) and u1 - u2 >= -2 (row 1) on the box 0 <= u <= 3:
+    # LP 0: max u1 + 2 u2 without row 0 -> (3, 3), value 9
+    # LP 1: max u1 + u2/2 without row 1 -> (3, 1), value 3.5
+    # LP 2: max -u1 - u2 without row 0 -> (0, 0), value 0
+    A = [[-1.0, -1.0], [1.0, -1.0]]
+    b = [-4.0, -2.0]
+    C = [[1.0, 2.0], [1.0, 0.5], [-1.0, -1.0]]
+    values, U, statuses = solve_lp_max_many(C, A, b, 0.0, 3.0, exclude=[0, 1, 0], method="vertices")
+    assert statuses == ["optimal"] * 3
+    np.testing.assert_allclose(values, [9.0, 3.5, 0.0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(U, [[3.0, 3.0], [3.0, 1.0], [0.0, 0.0]], rtol=0, atol=1e-12)
+    # with both rows, max u1 + 2 u2 is at their intersection (1, 3), value 7
+    values, U, statuses = solve_lp_max_many(C[:1], A, b, 0.0, 3.0, method="vertices")
+    assert values.tolist() == [7.0] and U.tolist() == [[1.0, 3.0]]  # both rows: (1, 3)
+    # one input: max 2u s.t. u <= 1.5 (row 0), u >= 2 (row 1, infeasible with row 0), 0 <= u <= 3
+    A1, b1 = [[-1.0], [1.0]], [-1.5, 2.0]
+    values, U, statuses = solve_lp_max_many([[2.0], [-1.0]], A1, b1, 0.0, 3.0, exclude=[1, 0])
+    assert statuses == ["optimal"] * 2
+    np.testing.assert_allclose(values, [3.0, -2.0], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(U, [[1.5], [2.0]], rtol=0, atol=1e-15)
+
+
+def test_lp_vertices_fall_back_to_the_solver():
+    calls = []
+    lb, ub = np.array([-1.0, -1.0]), np.array([1.0, 1.0])
+    A = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0]])
+    b = np.array([0.5, 0.0, 0.0])  # rows 0 and 1 (u1 >= 0.5, u1 <= 0) contradict each other
+    C = np.array([[1.0, 1.0], [1.0, -1.0], [0.0, 1.0]])
+    ref = solve_lp_max_many(C, A, b, lb, ub, exclude=[0, 1, 2], method="solver")
+    got = solve_lp_max_many(C, A, b, lb, ub, exclude=[0, 1, 2], method="vertices")
+    # LPs 0 and 1 leave out one of the contradicting rows (vertices); LP 2 keeps both (solver)
+    assert got[2] == ref[2] == ["optimal", "optimal", "infeasible"]
+    np.testing.assert_allclose(got[0], ref[0], rtol=1e-12)
+    assert got[0][2] == ref[0][2] and got[1][2].tolist() == ref[1][2].tolist()
+
+    def spy(H, f, A, b, lb, ub):  # a solver that is not DAQP: "auto" never enumerates
+        calls.append(A.shape)
+        return np.zeros(2), "infeasible", 0, math.nan, "spy"
+
+    register_solver("spy", spy)
+    try:
+        solve_lp_max_many(C, A, b, lb, ub, solver="spy", exclude=[0, 1, 2])
+        assert len(calls) == 3
+        calls.clear()  # "vertices" with any solver: only the undone LP reaches it
+        solve_lp_max_many(C, A, b, lb, ub, solver="spy", exclude=[0, 1, 2], method="vertices")
+        assert calls == [(2, 2)]
+    finally:
+        unregister_solver("spy")
+    # non-finite data or an unbounded box: the solver path, statuses as solve_lp_max
+    for A_, lb_ in ((np.vstack([A[:1], [np.nan, 1.0]]), lb), (A[:2], np.array([-np.inf, -1.0]))):
+        got = solve_lp_max_many(C[:2], A_, b[:2], lb_, ub, exclude=[0, 1], method="vertices")
+        ref = solve_lp_max_many(C[:2], A_, b[:2], lb_, ub, exclude=[0, 1], method="solver")
+        assert got[2] == ref[2]
+        np.testing.assert_array_equal(got[0], ref[0])
+
+
+def test_lp_method_errors():
+    args = ([[1.0, 0.0]], [[1.0, 1.0]], [0.0], 0.0, 1.0)
+    with pytest.raises(ProblemError, match="method must be one of 'auto', 'solver', 'vertices'"):
+        solve_lp_max_many(*args, method="simplex")
+    with pytest.raises(ProblemError, match="method='vertices' needs at most 2 inputs, got n = 3"):
+        solve_lp_max_many([[1.0, 0.0, 0.0]], [[1.0, 1.0, 1.0]], [0.0], 0.0, 1.0, method="vertices")
+    with pytest.raises(ProblemError, match=r"lb must be <= ub elementwise"):
+        solve_lp_max_many(*args[:3], [2.0, 0.0], [1.0, 1.0], method="vertices")

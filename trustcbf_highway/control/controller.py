@@ -29,7 +29,9 @@ Choices that depart from the paper's reference code (DESIGN §1):
 * every QP/LP row is normalised by its norm (same feasible set, better conditioning).
 
 Speed: the m LPs of Eq. (LP) share one stacked row matrix and are solved in one batch
-(:func:`~trustcbf_highway.control.qp.solve_lp_max_many`, LP j leaves out row j); the QP cost
+(:func:`~trustcbf_highway.control.qp.solve_lp_max_many`, LP j leaves out row j), for egos with
+one or two inputs by one vectorised vertex enumeration (``lp_method="auto"`` with DAQP;
+``"solver"`` calls DAQP once per LP, as the cvxpy reference path always does); the QP cost
 matrices are built once. ``benchmarks/controller_speed.py`` times one decision.
 """
 
@@ -46,7 +48,7 @@ from trustcbf_highway.config import ConfigBase, param
 from trustcbf_highway.control.barriers import QuadraticBarrier, StaticEval, pairwise_barrier
 from trustcbf_highway.control.cbf import _row_norm, static_rows, worst_case_rows
 from trustcbf_highway.control.estimators import PaperTrust, TrustContext, TrustEstimator
-from trustcbf_highway.control.qp import QPProblem, solve_lp_max_many, solve_safe
+from trustcbf_highway.control.qp import LP_METHODS, QPProblem, solve_lp_max_many, solve_safe
 from trustcbf_highway.control.rates import RateConfig, theorem2_lower_bound, update_alpha
 from trustcbf_highway.control.road_trust import RoadTrust, RoadTrustConfig
 from trustcbf_highway.control.solvers import get_solver
@@ -66,6 +68,11 @@ class ControllerConfig(ConfigBase):
     mode: Literal["trust", "fixed", "none"] = param("trust", doc="trust | fixed | none")
     alpha: float = param(0.8, gt=0.0, doc="initial (trust) or constant (fixed) α_ij [1/s]")
     solver: str = param("daqp", choices=("daqp", "cvxpy"), doc="QP/LP backend")
+    lp_method: str = param(
+        "auto",
+        choices=LP_METHODS,
+        doc="LPs of Eq. (LP): auto | solver | vertices (auto: vertices for ≤ 2 inputs with daqp)",
+    )
     kappa: float = param(1.0, gt=0.0, doc="κ of the high-order barrier h = ḣ0 + κ h0 [1/s]")
     input_weight: tuple[float, ...] = param((), doc="diagonal QP cost weights on u (empty: ones)")
     slack_weight: float = param(1e4, gt=0.0, doc="cost of the slack of the relaxed QP")
@@ -380,7 +387,14 @@ class TrustCBFController:
         """
         m = len(rows.b)
         value, _, status = solve_lp_max_many(
-            rows.A, A_all, b_all, lb, ub, solver=self.config.solver, exclude=np.arange(m)
+            rows.A,
+            A_all,
+            b_all,
+            lb,
+            ub,
+            solver=self.config.solver,
+            exclude=np.arange(m),
+            method=self.config.lp_method,
         )
         return rows.Lf + value, m - status.count("optimal")
 

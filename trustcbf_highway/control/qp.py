@@ -10,8 +10,10 @@ Every program here uses the CBF convention of one-sided rows ``A u >= b`` plus s
   that bounds what a neighbour can achieve); it is called once per neighbour per control step and
   is tuned for speed.
 * :func:`solve_lp_max_many` solves a batch of such LPs that share their rows, each with one row
-  left out (Eq. (LP) for all neighbours at once: LP j uses the barrier rows k != j); with the
-  DAQP backend the batch is prepared with a few array operations and DAQP is called directly.
+  left out (Eq. (LP) for all neighbours at once: LP j uses the barrier rows k != j). For one or
+  two inputs the whole batch is solved by one vectorised vertex enumeration (``method=
+  "vertices"``, the default with DAQP); otherwise, with the DAQP backend, the batch is prepared
+  with a few array operations and DAQP is called directly.
 
 Backends are looked up by name in :mod:`trustcbf_highway.control.solvers` (``"daqp"`` by default,
 ``"cvxpy"`` as a slow reference).
@@ -49,7 +51,11 @@ __all__ = [
     "solve_safe",
     "solve_lp_max",
     "solve_lp_max_many",
+    "LP_METHODS",
 ]
+
+#: Values of the ``method`` argument of :func:`solve_lp_max_many`.
+LP_METHODS = ("auto", "solver", "vertices")
 
 #: Possible values of :attr:`QPSolution.status`.
 STATUSES = ("optimal", "relaxed", "infeasible", "unbounded", "error", "fallback")
@@ -577,6 +583,7 @@ def solve_lp_max_many(
     ub: Any,
     solver: str = "daqp",
     exclude: Any = None,
+    method: str = "auto",
 ) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Solve ``p`` LPs ``max C[i] . u  s.t.  A_i u >= b_i, lb <= u <= ub`` that share rows.
 
@@ -584,12 +591,33 @@ def solve_lp_max_many(
     Eq. (LP) of the paper, LP j maximises ``∂h_j/∂x_i ẋ_i`` over the barrier rows of the other
     neighbours (``exclude = arange(m)``) and the static rows stacked after them.
 
-    Each result is what ``solve_lp_max(C[i], A_i, b_i, lb, ub, solver)`` returns, to the last
-    bit (statuses and fallbacks as there). With the built-in DAQP backend and finite data the
-    whole batch is prepared with a few array operations and ``daqp.solve`` is called directly
-    on views of it, with the backend's arrays, options and cost normalisation; an LP that is
-    not solved to optimality there, and every LP with another backend, goes through
-    :func:`solve_lp_max`.
+    Two methods (``method``):
+
+    ``"solver"``
+        Each result is what ``solve_lp_max(C[i], A_i, b_i, lb, ub, solver)`` returns, to the
+        last bit (statuses and fallbacks as there). With the built-in DAQP backend and finite
+        data the whole batch is prepared with a few array operations and ``daqp.solve`` is
+        called directly on views of it, with the backend's arrays, options and cost
+        normalisation; an LP that is not solved to optimality there, and every LP with another
+        backend, goes through :func:`solve_lp_max`.
+    ``"vertices"`` (one or two inputs, ``n <= 2``)
+        One vectorised vertex enumeration for the whole batch: the rows ``G u >= g`` of
+        ``[A; I; -I] u >= [b; lb; -ub]`` are intersected pairwise (n = 2; each row alone for
+        n = 1), and each candidate vertex ``v`` is checked against every row at once (slack
+        ``G v - g``). LP ``i`` takes the best ``C[i] . v`` over the candidates that violate no
+        row but (possibly) its own left-out row. The candidates of LP ``i`` contain every vertex
+        of its polytope (bounded by the box) and are feasible points of it, so the maximum over
+        them is the LP optimum. It agrees with DAQP to ~1e-12 relative (rows are checked with
+        a tolerance of ~1e-9 relative to their terms); the maximiser may differ where the
+        optimum is not unique. An LP without an admissible candidate (infeasible, or too
+        degenerate for the tolerance), and the whole batch if the data or the bounds are not
+        finite, go through the ``"solver"`` method, so statuses and fallbacks are exactly those
+        of :func:`solve_lp_max`.
+    ``"auto"`` (default)
+        ``"vertices"`` with the DAQP backend when ``n <= 2`` and there are at most
+        ``_VERTEX_MAX_ROWS`` (64) rows including the 2n bounds (the candidates grow as the
+        square of the rows, DAQP calls linearly), else ``"solver"``; other backends (the cvxpy
+        reference) always use ``"solver"``.
 
     Parameters
     ----------
@@ -605,6 +633,8 @@ def solve_lp_max_many(
         Backend name (default ``"daqp"``).
     exclude : array_like of int, shape (p,), optional
         The row of ``A`` that LP ``i`` leaves out, in ``[0, r)``.
+    method : {"auto", "solver", "vertices"}, optional
+        How the batch is solved (see above).
 
     Returns
     -------
@@ -618,12 +648,17 @@ def solve_lp_max_many(
     Raises
     ------
     ProblemError
-        If a shape does not match, an ``exclude`` index is out of range or ``lb > ub``
-        somewhere (as :func:`solve_lp_max`).
+        If a shape does not match, an ``exclude`` index is out of range, ``lb > ub``
+        somewhere (as :func:`solve_lp_max`), ``method`` is unknown or ``method="vertices"``
+        with more than two inputs.
     SolverNotFoundError
         If ``solver`` is unknown or not installed.
     """
     fn = get_solver(solver)
+    if method not in LP_METHODS:
+        raise ProblemError(
+            f"method must be one of {', '.join(map(repr, LP_METHODS))}, got {method!r}"
+        )
     try:
         C = np.asarray(C, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -632,12 +667,14 @@ def solve_lp_max_many(
         raise ProblemError(f"C must have shape (p, n), got shape {C.shape}")
     C = _matrix(C, "C", None, C.shape[1])
     p, n = C.shape
+    if method == "vertices" and n > 2:
+        raise ProblemError(f"method='vertices' needs at most 2 inputs, got n = {n}")
     A = _matrix(A, "A", None, n)
     r = A.shape[0]
     b = _vector(b, "b", r)
     lb = _vector(lb, "lb", n, scalar_ok=True)
     ub = _vector(ub, "ub", n, scalar_ok=True)
-    idx = None  # rows of LP i: idx[i] (all rows but exclude[i], in order, as np.delete)
+    idx = ex = None  # rows of LP i: idx[i] (all rows but exclude[i], in order, as np.delete)
     if exclude is not None:
         ex = np.asarray(exclude)
         if ex.shape != (p,) or (p and ex.dtype.kind not in "iu"):
@@ -655,14 +692,126 @@ def solve_lp_max_many(
         J = np.arange(r - 1)
         idx = J + (J >= ex[:, None])  # idx[i, j] = j, or j + 1 from the left-out row on
     backend = sys.modules.get(_DAQP_BACKEND)
-    if p and backend is not None and fn is backend.solve and _sq_finite(C, A, b, lb, ub):
+    is_daqp = backend is not None and fn is backend.solve
+    if method == "auto":
+        small = n <= 2 and r + 2 * n <= _VERTEX_MAX_ROWS
+        method = "vertices" if is_daqp and small else "solver"
+    finite = p and _sq_finite(C, A, b, lb, ub)
+    todo: Any = range(p)
+    if finite and method == "vertices":
+        todo = _lp_many_vertices(C, A, b, lb, ub, ex, values, U)
+    if finite and is_daqp and len(todo) == p:
         todo = _lp_many_daqp(backend, C, A, b, lb, ub, idx, values, U, statuses)
-    else:
-        todo = range(p)
     for i in todo:
         A_i, b_i = (A, b) if idx is None else (A[idx[i]], b[idx[i]])
         values[i], U[i], statuses[i] = solve_lp_max(C[i], A_i, b_i, lb, ub, solver=solver)
     return values, U, statuses
+
+
+# -- Eq. (LP) by vertex enumeration (one or two inputs) --------------------------------------
+#: ``"auto"`` enumerates vertices up to this many rows (A and the 2n bounds): candidates and
+#: slack checks grow as rows^2 and rows^3, DAQP calls only linearly.
+_VERTEX_MAX_ROWS = 64
+# Candidates of nearly parallel rows, |det| <= _DET_RTOL (|a0 b1| + |a1 b0|), are skipped.
+_DET_RTOL = 1e-12
+# A row G_r u >= g_r counts as violated by more than
+# _FEAS_RTOL (1 + (|G_r|_1 + |g_r|)(2 + 2 max|bounds|)), relative to the size of its terms.
+_FEAS_RTOL = 1e-9
+_VERTEX_CACHE: dict[tuple[int, int], Any] = {}
+
+
+def _vertex_plan(k: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Cached index data for ``k`` rows ``L = [G | -g]`` of width ``n + 1`` (n = 1 or 2).
+
+    Returns the box rows ``[I | 0; -I | 0]`` (2n, n + 1) and, for n = 2, flat indices ``IDX``
+    (4, 3, P) into ``L.ravel()`` over all pairs ``a < b`` such that ``L[a] x L[b]`` (the
+    homogeneous intersection point of the two lines) is ``T[0] T[1] - T[2] T[3]`` with
+    ``T = L.ravel()[IDX]``.
+    """
+    plan = _VERTEX_CACHE.get((k, n))
+    if plan is None:
+        box = np.zeros((2 * n, n + 1))
+        box[:n, :n] = np.eye(n)
+        box[n:, :n] = -np.eye(n)
+        idx = np.zeros((4, 3, 0), dtype=np.intp)
+        if n == 2:
+            ia, ib = np.triu_indices(k, 1)
+            rot1, rot2 = np.array([1, 2, 0])[:, None], np.array([2, 0, 1])[:, None]
+            idx = np.stack((3 * ia + rot1, 3 * ib + rot2, 3 * ia + rot2, 3 * ib + rot1))
+        plan = (box, idx)
+        if len(_VERTEX_CACHE) < 512:
+            _VERTEX_CACHE[(k, n)] = plan
+    return plan
+
+
+def _lp_many_vertices(C, A, b, lb, ub, ex, values, U) -> list[int]:
+    """Vertex enumeration of :func:`solve_lp_max_many` (``n <= 2``, finite data and bounds).
+
+    Every row is written as ``L_r . (u, 1) >= 0`` with ``L = [A | -b; I | -lb; -I | ub]``. For
+    n = 2 the candidate of rows a, b is the cross product ``L_a x L_b = (X, Y, W)``, i.e.
+    ``u = (X, Y)/W`` by Cramer's rule (W = det); for n = 1 each row alone gives ``u = b_r/A_r``.
+    Skipped candidates (W ≈ 0) are put outside the box, where a bound row rejects them. One
+    matrix product gives all slacks ``L (u, 1)``.
+
+    Fills ``values`` and ``U`` of the LPs it solves and returns the others (no admissible
+    candidate: infeasible, or degenerate beyond the tolerance), which the caller hands to the
+    solver. ``ex`` (p,) is the row each LP leaves out, or None.
+    """
+    p, n = C.shape
+    lo, hi = lb.tolist(), ub.tolist()
+    if any(x > y for x, y in zip(lo, hi)):
+        return list(range(p))  # lb > ub: the solver path raises as solve_lp_max does
+    far = 2.0 * max(map(abs, lo + hi)) + 1.0  # a point outside the box
+    r = A.shape[0]
+    k = r + 2 * n
+    box, idx = _vertex_plan(k, n)
+    L = np.empty((k, n + 1))
+    L[:r, :n] = A
+    np.negative(b, out=L[:r, n])
+    L[r:] = box
+    np.negative(lb, out=L[r : r + n, n])
+    L[r + n :, n] = ub
+    if n == 1:  # an interval: u = g_r / G_r for every row with G_r != 0
+        Vh = np.empty((2, k))
+        Vh[0] = far
+        Vh[1] = 1.0
+        g = L[:, 1]
+        np.divide(g, L[:, 0], out=Vh[0], where=L[:, 0] != 0.0)
+        np.negative(Vh[0], out=Vh[0], where=L[:, 0] != 0.0)
+    else:
+        T = L.ravel()[idx]  # (4, 3, P)
+        P1 = T[0] * T[1]
+        P2 = T[2] * T[3]
+        XYW = P1 - P2  # (X, Y, W) per pair
+        W = XYW[2]
+        keep = np.abs(W) > _DET_RTOL * (np.abs(P1[2]) + np.abs(P2[2]))
+        Vh = np.empty((3, W.shape[0]))
+        Vh[:2] = far
+        Vh[2] = 1.0
+        np.divide(XYW[:2], W, out=Vh[:2], where=keep)
+    slack = L @ Vh  # (k, P): G v - g
+    tol = np.abs(L).sum(axis=1)
+    tol *= -_FEAS_RTOL * (1.0 + far)
+    tol -= _FEAS_RTOL
+    viol = np.less(slack, tol[:, None], out=slack)  # 1.0 where violated
+    n_viol = np.ones(k) @ viol
+    V = Vh[:n]
+    CV = C @ V  # (p, P)
+    if ex is None:  # the same candidates for every LP
+        ok = n_viol == 0.0
+    else:  # LP i ignores its own left-out row ex[i]
+        ok = (n_viol - viol[ex]) == 0.0
+    CV = np.where(ok, CV, -_INF)
+    best = CV.argmax(axis=1)
+    value = CV.max(axis=1)
+    done = value > -_INF
+    if done.all():
+        values[:] = value
+        U[:] = V.T[best]
+        return []
+    values[done] = value[done]
+    U[done] = V.T[best[done]]
+    return np.flatnonzero(~done).tolist()
 
 
 def _lp_many_daqp(backend, C, A, b, lb, ub, idx, values, U, statuses) -> list[int]:
