@@ -17,6 +17,7 @@ from trustcbf_highway.control.trust import (
     distance_margin,
     distance_score,
     paper_trust,
+    paper_trust_scores,
     projected_direction_score,
     trust_metric,
     unit_vector,
@@ -278,3 +279,65 @@ def test_smooth_trust_continuous_and_close_to_hard(rho_d, rho_theta, rbar, sharp
     # smooth form is monotone up to a bump ≤ 0.28/sharpness
     c = trust_metric(min(rho_d + 0.1, 1.0), rho_theta, rbar, sharpness=sharpness)
     assert c >= a - 0.28 / sharpness - 1e-12
+
+
+# -- the fused pass of PaperTrust = the reference chain -------------------------------------------
+def _reference_scores(A, a_j, b, n_hat, cfg):
+    """Eqs. (rho_d), (rho_theta), (trust) by the public functions, as PaperTrust used to."""
+    d = np.nan_to_num(
+        np.asarray(distance_margin(A, a_j, b, cfg.normalize_margin), float),
+        nan=0.0,
+        posinf=1e6,
+        neginf=-1e6,
+    )
+    rho_d = np.asarray(distance_score(d, cfg.beta), float)
+    rho_theta = np.asarray(direction_score(n_hat, a_j, A), float)
+    rho = np.asarray(trust_metric(rho_d, rho_theta, cfg.rho_d_bar, cfg.smooth, cfg.sharpness))
+    return d, rho_d, rho_theta, rho
+
+
+@given(st.data(), st.integers(1, 8), st.sampled_from([2, 4]))
+def test_fused_paper_trust_equals_reference_functions(data, m, k):
+    special = st.sampled_from([0.0, 1e-160, -1e-160, 1e155, 1.0, -1.0])
+    elements = st.one_of(special, finite)
+    A = data.draw(vecs(m, k, elements))
+    a_j = data.draw(vecs(m, k, elements))
+    if data.draw(st.booleans()):  # θ_a = 0: a_j parallel to A in some rows
+        rows = data.draw(hnp.arrays(bool, m))
+        a_j[rows] = A[rows] * data.draw(st.floats(1e-3, 1e3))
+    b = data.draw(hnp.arrays(np.float64, m, elements=st.one_of(finite, st.just(np.inf))))
+    given_n = data.draw(st.booleans())
+    n_hat = data.draw(vecs(m, k, elements)) if given_n else None
+    cfg = TrustConfig(
+        beta=data.draw(st.floats(0.01, 100.0)),
+        rho_d_bar=data.draw(rho_bar),
+        smooth=data.draw(st.booleans()),
+        sharpness=data.draw(st.floats(1.0, 100.0)),
+        normalize_margin=data.draw(st.booleans()),
+    )
+    worst_case = np.zeros_like(A)
+    worst_case[:, :2] = -A[:, :2]  # unknown target: j heads for i (paper)
+    want = _reference_scores(A, a_j, b, worst_case if n_hat is None else n_hat, cfg)
+    got = paper_trust_scores(A, a_j, b, n_hat, cfg)
+    for name, g, w in zip(("d", "rho_d", "rho_theta", "rho"), got, want):
+        assert g.shape == (m,), name
+        np.testing.assert_array_equal(g, w, err_msg=name)
+
+
+def test_fused_paper_trust_edge_cases_by_hand():
+    cfg = TrustConfig(rho_d_bar=0.5, smooth=False)
+    A = np.array([[1.0, 0.0], [0.0, 0.0], [2.0, 0.0]])
+    a_j = np.array([[1.5, 0.0], [1.0, 1.0], [0.0, 0.0]])  # θ_a = 0; A = 0; a_j = 0
+    b = np.array([1.0, 2.0, 1.0])
+    d, rho_d, rho_theta, rho = paper_trust_scores(A, a_j, b, np.array([[1.0, 0.0]] * 3), cfg)
+    np.testing.assert_allclose(d, [0.5, -2.0, -0.5])  # A = 0: d = -b
+    # θ_n = θ_a = 0: ratio 1; A = 0 or a_j = 0: orthogonal (π/2), ratio (π/2 + ε)/(π/2 + ε) or
+    # (0 + ε)/(π/2 + ε)
+    eps = 1e-9
+    np.testing.assert_allclose(
+        rho_theta, np.tanh(2.0 * np.array([1.0, 1.0, eps / (np.pi / 2 + eps)])), rtol=1e-12
+    )
+    np.testing.assert_allclose(rho_d, np.tanh(d))
+    np.testing.assert_allclose(
+        rho, (rho_d - 0.5) * np.where(rho_d >= 0.5, rho_theta, 1 - rho_theta)
+    )

@@ -22,10 +22,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from trustcbf_highway.control.trust import (
+    D_CLAMP,
     TrustConfig,
-    direction_score,
     distance_margin,
     distance_score,
+    paper_trust_scores,
     projected_direction_score,
     trust_metric,
 )
@@ -123,10 +124,12 @@ class PaperTrust(TrustEstimator):
 
     def evaluate(self, ctx: TrustContext) -> TrustOutput:
         cfg = self.config
-        d = np.asarray(distance_margin(ctx.A, ctx.a_j, ctx.b_half, cfg.normalize_margin), float)
-        d = np.nan_to_num(d, nan=0.0, posinf=1e6, neginf=-1e6)
-        rho_d = np.asarray(distance_score(d, cfg.beta), dtype=float)
-        if cfg.direction == "projection" and ctx.accel is not None:
+        if cfg.direction == "projection" and ctx.accel is not None:  # DESIGN §2
+            d = np.asarray(
+                distance_margin(ctx.A, ctx.a_j, ctx.b_half, cfg.normalize_margin), dtype=float
+            )
+            d = np.nan_to_num(d, nan=0.0, posinf=D_CLAMP, neginf=-D_CLAMP)
+            rho_d = np.asarray(distance_score(d, cfg.beta), dtype=float)
             nominal = (
                 ctx.accel_nominal if ctx.accel_nominal is not None else np.zeros_like(ctx.accel)
             )
@@ -134,14 +137,15 @@ class PaperTrust(TrustEstimator):
             rho_theta = np.asarray(
                 projected_direction_score(ctx.accel, nominal, s_a, cfg.direction_gain), dtype=float
             )
-        else:
-            n_hat = ctx.n_hat
-            if n_hat is None:
-                # paper: unknown target → assume j heads for i (worst case), n̂ ∝ −∂h/∂p_j
-                n_hat = np.zeros_like(ctx.A)
-                n_hat[:, :2] = -ctx.A[:, :2]
-            rho_theta = np.asarray(direction_score(n_hat, ctx.a_j, ctx.A), dtype=float)
-        rho = np.asarray(
-            trust_metric(rho_d, rho_theta, cfg.rho_d_bar, cfg.smooth, cfg.sharpness), dtype=float
+            rho = np.asarray(
+                trust_metric(rho_d, rho_theta, cfg.rho_d_bar, cfg.smooth, cfg.sharpness),
+                dtype=float,
+            )
+            return TrustOutput(rho=rho, rho_d=rho_d, rho_theta=rho_theta, d=d)
+        # Eqs. (rho_d), (rho_theta), (trust) in one fused pass; with n_hat None the paper's
+        # worst case (unknown target: j heads for i, n̂ ∝ −∂h/∂p_j)
+        A = np.asarray(ctx.A, dtype=float)
+        d, rho_d, rho_theta, rho = paper_trust_scores(
+            A, np.asarray(ctx.a_j, dtype=float), ctx.b_half, ctx.n_hat, cfg
         )
         return TrustOutput(rho=rho, rho_d=rho_d, rho_theta=rho_theta, d=d)

@@ -688,9 +688,6 @@ def solve_lp_max_many(
         for i in range(p):
             values[i], U[i], statuses[i] = _box_max(C[i], lb, ub)
         return values, U, statuses
-    if exclude is not None:
-        J = np.arange(r - 1)
-        idx = J + (J >= ex[:, None])  # idx[i, j] = j, or j + 1 from the left-out row on
     backend = sys.modules.get(_DAQP_BACKEND)
     is_daqp = backend is not None and fn is backend.solve
     if method == "auto":
@@ -700,6 +697,11 @@ def solve_lp_max_many(
     todo: Any = range(p)
     if finite and method == "vertices":
         todo = _lp_many_vertices(C, A, b, lb, ub, ex, values, U)
+        if not todo:
+            return values, U, statuses
+    if ex is not None:
+        J = np.arange(r - 1)
+        idx = J + (J >= ex[:, None])  # idx[i, j] = j, or j + 1 from the left-out row on
     if finite and is_daqp and len(todo) == p:
         todo = _lp_many_daqp(backend, C, A, b, lb, ub, idx, values, U, statuses)
     for i in todo:
@@ -717,6 +719,9 @@ _DET_RTOL = 1e-12
 # A row G_r u >= g_r counts as violated by more than
 # _FEAS_RTOL (1 + (|G_r|_1 + |g_r|)(2 + 2 max|bounds|)), relative to the size of its terms.
 _FEAS_RTOL = 1e-9
+# Penalty of a violated row in the objective of a candidate; objectives stay below _CV_MAX.
+_PENALTY = 1e200
+_CV_MAX = 1e150
 _VERTEX_CACHE: dict[tuple[int, int], Any] = {}
 
 
@@ -751,7 +756,9 @@ def _lp_many_vertices(C, A, b, lb, ub, ex, values, U) -> list[int]:
     n = 2 the candidate of rows a, b is the cross product ``L_a x L_b = (X, Y, W)``, i.e.
     ``u = (X, Y)/W`` by Cramer's rule (W = det); for n = 1 each row alone gives ``u = b_r/A_r``.
     Skipped candidates (W ≈ 0) are put outside the box, where a bound row rejects them. One
-    matrix product gives all slacks ``L (u, 1)``.
+    matrix product gives all slacks ``L (u, 1)``, and a second one both the objectives and a
+    penalty: ``[C | 0 | -BIG E] @ [V; 1; violated]`` with ``E[i, r] = 0`` for the row LP i
+    leaves out and 1 otherwise, so a candidate that violates a row of LP i loses ``BIG``.
 
     Fills ``values`` and ``U`` of the LPs it solves and returns the others (no admissible
     candidate: infeasible, or degenerate beyond the tolerance), which the caller hands to the
@@ -762,6 +769,8 @@ def _lp_many_vertices(C, A, b, lb, ub, ex, values, U) -> list[int]:
     if any(x > y for x, y in zip(lo, hi)):
         return list(range(p))  # lb > ub: the solver path raises as solve_lp_max does
     far = 2.0 * max(map(abs, lo + hi)) + 1.0  # a point outside the box
+    if far * float(np.abs(C).max()) * n > _CV_MAX:  # objectives could reach the penalty
+        return list(range(p))
     r = A.shape[0]
     k = r + 2 * n
     box, idx = _vertex_plan(k, n)
@@ -772,12 +781,12 @@ def _lp_many_vertices(C, A, b, lb, ub, ex, values, U) -> list[int]:
     np.negative(lb, out=L[r : r + n, n])
     L[r + n :, n] = ub
     if n == 1:  # an interval: u = g_r / G_r for every row with G_r != 0
-        Vh = np.empty((2, k))
-        Vh[0] = far
-        Vh[1] = 1.0
-        g = L[:, 1]
-        np.divide(g, L[:, 0], out=Vh[0], where=L[:, 0] != 0.0)
-        np.negative(Vh[0], out=Vh[0], where=L[:, 0] != 0.0)
+        P = k
+        VA = np.empty((2 + k, P))  # [V; 1; violated]
+        VA[0] = far
+        nz = L[:, 0] != 0.0
+        np.divide(L[:, 1], L[:, 0], out=VA[0], where=nz)
+        np.negative(VA[0], out=VA[0], where=nz)
     else:
         T = L.ravel()[idx]  # (4, 3, P)
         P1 = T[0] * T[1]
@@ -785,26 +794,27 @@ def _lp_many_vertices(C, A, b, lb, ub, ex, values, U) -> list[int]:
         XYW = P1 - P2  # (X, Y, W) per pair
         W = XYW[2]
         keep = np.abs(W) > _DET_RTOL * (np.abs(P1[2]) + np.abs(P2[2]))
-        Vh = np.empty((3, W.shape[0]))
-        Vh[:2] = far
-        Vh[2] = 1.0
-        np.divide(XYW[:2], W, out=Vh[:2], where=keep)
-    slack = L @ Vh  # (k, P): G v - g
+        P = W.shape[0]
+        VA = np.empty((3 + k, P))
+        VA[:2] = far
+        np.divide(XYW[:2], W, out=VA[:2], where=keep)
+    VA[n] = 1.0
     tol = np.abs(L).sum(axis=1)
     tol *= -_FEAS_RTOL * (1.0 + far)
     tol -= _FEAS_RTOL
-    viol = np.less(slack, tol[:, None], out=slack)  # 1.0 where violated
-    n_viol = np.ones(k) @ viol
-    V = Vh[:n]
-    CV = C @ V  # (p, P)
-    if ex is None:  # the same candidates for every LP
-        ok = n_viol == 0.0
-    else:  # LP i ignores its own left-out row ex[i]
-        ok = (n_viol - viol[ex]) == 0.0
-    CV = np.where(ok, CV, -_INF)
+    slack = L @ VA[: n + 1]  # (k, P): G v - g
+    np.less(slack, tol[:, None], out=VA[n + 1 :])  # 1.0 where violated
+    CA = np.empty((p, n + 1 + k))
+    CA[:, :n] = C
+    CA[:, n + 1 :] = -_PENALTY
+    CA[:, n] = 0.0
+    if ex is not None:
+        CA[np.arange(p), n + 1 + ex] = 0.0
+    CV = CA @ VA  # (p, P): C[i] . v, minus the penalty if v violates a row of LP i
     best = CV.argmax(axis=1)
     value = CV.max(axis=1)
-    done = value > -_INF
+    done = value > -0.5 * _PENALTY
+    V = VA[:n]
     if done.all():
         values[:] = value
         U[:] = V.T[best]

@@ -38,6 +38,7 @@ Conventions and choices (callers must know these)
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -58,6 +59,7 @@ __all__ = [
     "distance_margin",
     "distance_score",
     "paper_trust",
+    "paper_trust_scores",
     "projected_direction_score",
     "trust_metric",
     "unit_vector",
@@ -564,3 +566,104 @@ def paper_trust(
         rho_theta = projected_direction_score(accel, accel_nominal, s_hat_a, config.direction_gain)
     rho = trust_metric(rho_d, rho_theta, config.rho_d_bar, config.smooth, config.sharpness)
     return TrustResult(a_j=_ret(a_j), d=d, rho_d=rho_d, rho_theta=rho_theta, rho=rho)
+
+
+# -- the paper's metric in one fused pass (PaperTrust's hot path) ---------------------------------
+#: Clamp of :func:`paper_trust_scores` for a non-finite margin: NaN -> 0, ±inf -> ±D_CLAMP.
+D_CLAMP = 1e6
+
+
+def paper_trust_scores(
+    A: FloatArray,
+    a_j: FloatArray,
+    b: FloatArray,
+    n_hat: FloatArray | None,
+    config: TrustConfig,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """``(d, ρ_d, ρ_θ, ρ)`` of the paper's angle form for m neighbours, in one fused pass.
+
+    The same numbers, bit for bit, as the chain of the reference functions::
+
+        d = distance_margin(A, a_j, b, config.normalize_margin)       # Eq. (rho_d), DESIGN §1.4
+        d = nan_to_num(d, nan=0, posinf=D_CLAMP, neginf=-D_CLAMP)
+        rho_d = distance_score(d, config.beta)                         # Eq. (rho_d)
+        rho_theta = direction_score(n_hat, a_j, A)                     # Eq. (rho_theta)
+        rho = trust_metric(rho_d, rho_theta, config.rho_d_bar, config.smooth, config.sharpness)
+
+    with the default score maps, but with about a third of the numpy calls: the three vectors
+    ``A``, ``n̂_j``, ``a_j`` are normalised together, and both angles θ_n, θ_a come from one
+    stacked ``2 atan2(‖û − ŝ‖, ‖û + ŝ‖)``. Inputs with a squared norm outside
+    ``(1e-300, 1e300)`` (zero vectors, overflow), where the reference functions rescale and
+    treat zero vectors as orthogonal, go through those functions.
+
+    Parameters
+    ----------
+    A : ndarray, shape (m, k)
+        ``∂h_ij/∂x_j``, the half-space normal.
+    a_j : ndarray, shape (m, k)
+        Worst-case motion of j, Eq. (actual_motion).
+    b : ndarray, shape (m,)
+        Allowed-half-space offset (Eq. allowed_halfspace).
+    n_hat : ndarray, shape (m, k), or None
+        Nominal direction of j; None assumes the paper's worst case ``x_j^r = x_i``: n̂_j along
+        ``−∂h/∂p_j`` (the first two components of ``−A``, zero elsewhere).
+    config : TrustConfig
+        Validated parameters (``direction`` is ignored: this is the angle form).
+
+    Returns
+    -------
+    d, rho_d, rho_theta, rho : ndarray, shape (m,)
+    """
+    m, k = A.shape
+    Z = np.empty((3, m, k))  # A, n̂_j, a_j
+    Z[0] = A
+    if n_hat is None:
+        Z[1] = 0.0
+        np.negative(A[:, :2], out=Z[1, :, :2])
+    else:
+        Z[1] = n_hat
+    Z[2] = a_j
+    n2 = _dot(Z, Z)  # (3, m)
+    if not (n2.size and _N2_LO < n2.min() and n2.max() < _N2_HI):
+        return _paper_trust_reference(A, a_j, b, Z[1], config)
+    N = np.sqrt(n2)
+    U = Z / N[..., None]  # unit vectors ŝ, n̂/‖n̂‖, a_j/‖a_j‖
+    s_hat = U[0]
+    proj = _dot(s_hat, Z[2])
+    b = np.asarray(b, dtype=float)
+    d = proj - b / N[0] if config.normalize_margin else N[0] * proj - b
+    beta = config.beta
+    dd = float(d.dot(d))
+    if math.isfinite(dd) and dd * beta * beta < _N2_HI:  # β d cannot overflow
+        rho_d = np.tanh(beta * d)
+    else:
+        d = np.nan_to_num(d, nan=0.0, posinf=D_CLAMP, neginf=-D_CLAMP)
+        with np.errstate(over="ignore"):
+            rho_d = np.tanh(np.multiply(beta, d))
+    DS = np.empty((2, 2, m, k))  # û − ŝ and û + ŝ for û = n̂, a_j
+    np.subtract(U[1:], s_hat, out=DS[0])
+    np.add(U[1:], s_hat, out=DS[1])
+    q = np.sqrt(_dot(DS, DS))
+    theta = 2.0 * np.arctan2(q[0], q[1])  # (θ_n, θ_a), _angle_units
+    ratio = (theta[0] + ANGLE_EPS) / (theta[1] + ANGLE_EPS)
+    rho_theta = np.tanh(2.0 * ratio)  # in (0, 1]: trust_metric's clip changes nothing
+    e = rho_d - config.rho_d_bar
+    if config.smooth:
+        sigma = 0.5 * (1.0 + np.tanh((0.5 * config.sharpness) * e))
+        weight = (1.0 - rho_theta) + sigma * (2.0 * rho_theta - 1.0)
+    else:
+        weight = np.where(e >= 0.0, rho_theta, 1.0 - rho_theta)
+    rho = e * weight
+    return d, rho_d, rho_theta, np.minimum(np.maximum(rho, -1.0), 1.0)
+
+
+def _paper_trust_reference(
+    A: FloatArray, a_j: FloatArray, b: ArrayLike, n_hat: FloatArray, config: TrustConfig
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """:func:`paper_trust_scores` by the reference functions (its docstring's chain)."""
+    d = np.asarray(distance_margin(A, a_j, b, config.normalize_margin), dtype=float)
+    d = np.nan_to_num(d, nan=0.0, posinf=D_CLAMP, neginf=-D_CLAMP)
+    rho_d = np.asarray(distance_score(d, config.beta), dtype=float)
+    rho_theta = np.asarray(direction_score(n_hat, a_j, A), dtype=float)
+    rho = trust_metric(rho_d, rho_theta, config.rho_d_bar, config.smooth, config.sharpness)
+    return d, rho_d, rho_theta, np.asarray(rho, dtype=float)
