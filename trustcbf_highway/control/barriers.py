@@ -145,10 +145,16 @@ class EllipseBarrier(QuadraticBarrier):
     def compact(self, m: int) -> tuple[np.ndarray, float | np.ndarray]:
         if self.heading.ndim:  # one heading per neighbour
             return self.matrices(m)
+        cached = self.__dict__.get("_compact")
+        if cached is not None and cached[0] is self.heading:  # same (0-d) heading array
+            return cached[1], 1.0
         c, s = float(np.cos(self.heading)), float(np.sin(self.heading))
         ia, ib = 1.0 / self.semi_long**2, 1.0 / self.semi_lat**2
         m01 = (ia - ib) * c * s  # the same expressions as in matrices()
-        return np.array([[ia * c * c + ib * s * s, m01], [m01, ia * s * s + ib * c * c]]), 1.0
+        M = np.array([[ia * c * c + ib * s * s, m01], [m01, ia * s * s + ib * c * c]])
+        M.flags.writeable = False  # shared by every call with this heading
+        self._compact = (self.heading, M)
+        return M, 1.0
 
 
 def pairwise_barrier(
@@ -198,9 +204,11 @@ def pairwise_barrier(
             raise ConfigError(f"high-order barrier kappa must be > 0 1/s, got {kappa}")
     p_i = dynamics.position(x_i)
     J_p = dynamics.position_jacobian(x_i)
+    M, c = shape.compact(m)
+    if order == 2 and M.ndim == 2 and n_j == 4:
+        return _high_order_shared(M, c, kappa, dynamics, x_i, p_i, J_p, y_j)
     # M is (2, 2) (shared) or (m, 2, 2); M[..., k] is its column k. Products are written out
     # for 2-D vectors, in the order einsum would sum them (the values are identical).
-    M, c = shape.compact(m)
     M0, M1 = M[..., 0], M[..., 1]
     r = p_i - y_j[:, :2]  # r = p_i - p_j
     Mr = r[:, 0:1] * M0 + r[:, 1:2] * M1
@@ -218,6 +226,54 @@ def pairwise_barrier(
     dh_dyj = np.concatenate((d_dp, g0), axis=1)
     np.negative(dh_dyj, out=dh_dyj)  # ∂h/∂p_j = -∂h/∂p_i, ∂h/∂v_j = -∂h/∂v_i
     return BarrierEval(h=h, h0=h0, dh_dxi=dh_dxi, dh_dyj=_pad(dh_dyj, n_j))
+
+
+_vecdot = getattr(np, "vecdot", lambda a, b: np.einsum("...k,...k->...", a, b))
+_GRAD_CACHE: dict[tuple[bytes, float], np.ndarray] = {}
+
+
+def _gradient_matrix(M: np.ndarray, kappa: float) -> np.ndarray:
+    """Q (4, 4) with ``[r, v_rel] @ Q = ∂h/∂y_j = -[2 M v_rel + 2 κ M r, 2 M r]`` (cached)."""
+    key = (M.tobytes(), kappa)
+    Q = _GRAD_CACHE.get(key)
+    if Q is None:
+        Q = np.zeros((4, 4))
+        Q[:2, :2] = -2.0 * kappa * M.T  # r -> ∂h/∂p_j
+        Q[2:, :2] = -2.0 * M.T  # v_rel -> ∂h/∂p_j
+        Q[:2, 2:] = -2.0 * M.T  # r -> ∂h/∂v_j
+        Q.flags.writeable = False
+        if len(_GRAD_CACHE) < 256:
+            _GRAD_CACHE[key] = Q
+    return Q
+
+
+def _high_order_shared(
+    M: np.ndarray,
+    c: float | np.ndarray,
+    kappa: float,
+    dynamics: Dynamics,
+    x_i: np.ndarray,
+    p_i: np.ndarray,
+    J_p: np.ndarray,
+    y_j: np.ndarray,
+) -> BarrierEval:
+    """:func:`pairwise_barrier` for order 2 with one M for all neighbours, in a few products.
+
+    With ``D = [r, v_rel]`` (m, 4): ``∂h/∂y_j = D Q`` (:func:`_gradient_matrix`), whose last two
+    columns are ``-2 M r``, so ``h0 = rᵀ M r - c = -½ r·(∂h/∂v_j) - c`` and
+    ``ḣ0 = 2 (M r)·v_rel = -v_rel·(∂h/∂v_j)``; ``∂h/∂x_i = -(D Q) [J_p; J_v]``. The same values
+    as the explicit form up to rounding (a few ulps).
+    """
+    x4 = np.concatenate((p_i, dynamics.velocity(x_i)))
+    D = x4 - y_j  # [r, v_rel] = [p_i - p_j, v_i - v_j]
+    dh_dyj = D @ _gradient_matrix(M, float(kappa))
+    g_v = dh_dyj[:, 2:]  # ∂h/∂v_j = -2 M r
+    h0 = -0.5 * _vecdot(D[:, :2], g_v) - c  # h0 = rᵀ M r - c
+    h = kappa * h0 - _vecdot(D[:, 2:], g_v)  # h = ḣ0 + κ h0
+    J = np.concatenate((J_p, dynamics.velocity_jacobian(x_i)))  # (4, n_i)
+    dh_dxi = dh_dyj @ J
+    np.negative(dh_dxi, out=dh_dxi)  # ∂h/∂p_i = -∂h/∂p_j, ∂h/∂v_i = -∂h/∂v_j
+    return BarrierEval(h=h, h0=h0, dh_dxi=dh_dxi, dh_dyj=dh_dyj)
 
 
 def _pad(a: np.ndarray, n: int) -> np.ndarray:

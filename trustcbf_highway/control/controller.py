@@ -48,7 +48,7 @@ from trustcbf_highway.config import ConfigBase, param
 from trustcbf_highway.control.barriers import QuadraticBarrier, StaticEval, pairwise_barrier
 from trustcbf_highway.control.cbf import _row_norm, static_rows, worst_case_rows
 from trustcbf_highway.control.estimators import PaperTrust, TrustContext, TrustEstimator
-from trustcbf_highway.control.qp import LP_METHODS, QPProblem, solve_lp_max_many, solve_safe
+from trustcbf_highway.control.qp import LP_METHODS, QPProblem, _lp_batch, solve_safe
 from trustcbf_highway.control.rates import RateConfig, theorem2_lower_bound, update_alpha
 from trustcbf_highway.control.road_trust import RoadTrust, RoadTrustConfig
 from trustcbf_highway.control.solvers import get_solver
@@ -227,7 +227,7 @@ class TrustCBFController:
         self.dynamics = dynamics
         self.shape = shape
         self.order = dynamics.relative_degree if order is None else order
-        get_solver(config.solver)  # fail early on a missing backend
+        self._solve_fn = get_solver(config.solver)  # fail early on a missing backend
         if estimator is None:
             estimator = make_estimator(config)
         self.estimator = estimator
@@ -255,7 +255,7 @@ class TrustCBFController:
     def alpha_of(self, ids: np.ndarray) -> np.ndarray:
         """Current α_ij for the given neighbour ids (new neighbours start at ``config.alpha``)."""
         a0, get = self.config.alpha, self._alpha.get
-        return np.array([get(int(i), a0) for i in ids], dtype=float)
+        return np.array([get(i, a0) for i in np.asarray(ids).tolist()], dtype=float)
 
     # -- Algorithm 1 --------------------------------------------------------------------------
     def decide(
@@ -304,10 +304,10 @@ class TrustCBFController:
         else:
             bar = None
             h = h0 = np.zeros(0)
-        nan = np.full(m, np.nan)
         alpha = self.alpha_of(ids) if cfg.mode == "trust" else np.full(m, cfg.alpha)
 
         if cfg.mode == "none":
+            nan = np.full(m, np.nan)
             u = np.minimum(np.maximum(u_ref, lb), ub)  # np.clip, without its overhead
             self.t += dt
             return Decision(
@@ -317,14 +317,14 @@ class TrustCBFController:
             )  # fmt: skip
 
         f_x, g_x = dyn.f(x), dyn.g(x)
-        A_rows = np.zeros((0, dyn.input_dim))
-        b_rows = np.zeros(0)
         rows = None
         if m:
             rows = worst_case_rows(
                 bar, f_x, g_x, neighbours.y_hat, neighbours.radius, alpha, neighbours.uncertain
             )
             A_rows, b_rows = rows.A, rows.b
+        else:
+            A_rows, b_rows = np.zeros((0, dyn.input_dim)), np.zeros(0)
         if static:  # neighbour rows first, then the static rows
             parts = [static_rows(s, f_x, g_x, cfg.static_alpha) for s in static]
             A_rows = np.vstack([A_rows, *(p[0] for p in parts)])
@@ -333,19 +333,22 @@ class TrustCBFController:
 
         fq = self._f_of_uref @ u_ref
         t_qp = time.perf_counter()
+        # the arrays are float64 and shaped here (H is the validated 2W): no checks needed;
+        # solve_safe clips the fallback to [lb, ub] itself
         sol = solve_safe(
-            QPProblem(H=self._H, f=fq, A=A_all, b=b_all, lb=lb, ub=ub),
+            QPProblem._unchecked(self._H, fq, A_all, b_all, lb, ub),
             solver=cfg.solver,
             slack_weight=cfg.slack_weight,
-            fallback_u=np.minimum(np.maximum(dyn.safe_fallback(x), lb), ub),
+            fallback_u=dyn.safe_fallback(x),
         )
         qp_time = time.perf_counter() - t_qp
 
-        rho = rho_d = rho_theta = d = nan
         alpha_next = alpha
         lp_bad = 0
         evaluate_trust = m and (cfg.mode == "trust" or cfg.diagnose_fixed)
-        if evaluate_trust:
+        if not evaluate_trust:
+            rho = rho_d = rho_theta = d = np.full(m, np.nan)
+        else:
             lp_max, lp_bad = self._lp_max(rows, A_all, b_all, lb, ub)
             # allowed half-space A ẋ_j ≥ b (Eq. (allowed_halfspace))
             b_half = -alpha * h - lp_max
@@ -386,15 +389,11 @@ class TrustCBFController:
         ḣ; returns ``L_f h_ij + max_u L_g h_ij u`` and the number of non-optimal LPs.
         """
         m = len(rows.b)
-        value, _, status = solve_lp_max_many(
-            rows.A,
-            A_all,
-            b_all,
-            lb,
-            ub,
-            solver=self.config.solver,
-            exclude=np.arange(m),
-            method=self.config.lp_method,
+        cfg = self.config
+        # solve_lp_max_many(rows.A, A_all, b_all, lb, ub, cfg.solver, exclude=arange(m),
+        # method=cfg.lp_method) without its argument checks (the arrays are built here)
+        value, _, status = _lp_batch(
+            self._solve_fn, cfg.solver, rows.A, A_all, b_all, lb, ub, None, cfg.lp_method, True
         )
         return rows.Lf + value, m - status.count("optimal")
 

@@ -192,6 +192,32 @@ class QPProblem:
         setattr_(self, "lb", lb)
         setattr_(self, "ub", ub)
 
+    @classmethod
+    def _unchecked(
+        cls,
+        H: np.ndarray,
+        f: np.ndarray,
+        A: np.ndarray,
+        b: np.ndarray,
+        lb: np.ndarray,
+        ub: np.ndarray,
+    ) -> QPProblem:
+        """A problem from arrays that already are what ``__post_init__`` would make of them.
+
+        For callers that build every array themselves, per control step (the controller):
+        float64, C-contiguous, shapes ``(n, n)``, ``(n,)``, ``(m, n)``, ``(m,)``, ``(n,)``,
+        ``(n,)`` and a symmetric ``H``. Nothing is checked or converted.
+        """
+        self = object.__new__(cls)
+        setattr_ = object.__setattr__
+        setattr_(self, "H", H)
+        setattr_(self, "f", f)
+        setattr_(self, "A", A)
+        setattr_(self, "b", b)
+        setattr_(self, "lb", lb)
+        setattr_(self, "ub", ub)
+        return self
+
     @property
     def n(self) -> int:
         """Number of inputs."""
@@ -674,17 +700,39 @@ def solve_lp_max_many(
     b = _vector(b, "b", r)
     lb = _vector(lb, "lb", n, scalar_ok=True)
     ub = _vector(ub, "ub", n, scalar_ok=True)
-    idx = ex = None  # rows of LP i: idx[i] (all rows but exclude[i], in order, as np.delete)
+    ex = None
     if exclude is not None:
         ex = np.asarray(exclude)
         if ex.shape != (p,) or (p and ex.dtype.kind not in "iu"):
             raise ProblemError(f"exclude must hold {p} integer row indices, got {exclude!r}")
         if p and (ex.min() < 0 or ex.max() >= r):
             raise ProblemError(f"exclude must index rows of A in [0, {r}), got {ex.tolist()}")
+    return _lp_batch(fn, solver, C, A, b, lb, ub, ex, method)
+
+
+def _lp_batch(
+    fn: Any,
+    solver: str,
+    C: np.ndarray,
+    A: np.ndarray,
+    b: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    ex: np.ndarray | None,
+    method: str,
+    own: bool = False,
+) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """:func:`solve_lp_max_many` on validated data (float64, C-contiguous, shapes checked).
+
+    ``fn`` is the backend of ``solver``. ``own=True`` (the controller's Eq. (LP)) means
+    ``ex = arange(p)``, LP i leaves out row i; ``ex`` is then ignored.
+    """
+    p, n = C.shape
+    r = A.shape[0]
     values = np.empty(p)
     U = np.zeros((p, n))
     statuses = ["optimal"] * p
-    if r - (exclude is not None) <= 0:  # no rows left: closed form (as solve_lp_max)
+    if r - (ex is not None or own) <= 0:  # no rows left: closed form (as solve_lp_max)
         for i in range(p):
             values[i], U[i], statuses[i] = _box_max(C[i], lb, ub)
         return values, U, statuses
@@ -696,9 +744,12 @@ def solve_lp_max_many(
     finite = p and _sq_finite(C, A, b, lb, ub)
     todo: Any = range(p)
     if finite and method == "vertices":
-        todo = _lp_many_vertices(C, A, b, lb, ub, ex, values, U)
+        todo = _lp_many_vertices(C, A, b, lb, ub, ex, values, U, own)
         if not todo:
             return values, U, statuses
+    if own:
+        ex = np.arange(p)
+    idx = None  # rows of LP i: idx[i] (all rows but ex[i], in order, as np.delete)
     if ex is not None:
         J = np.arange(r - 1)
         idx = J + (J >= ex[:, None])  # idx[i, j] = j, or j + 1 from the left-out row on
@@ -719,10 +770,12 @@ _DET_RTOL = 1e-12
 # A row G_r u >= g_r counts as violated by more than
 # _FEAS_RTOL (1 + (|G_r|_1 + |g_r|)(2 + 2 max|bounds|)), relative to the size of its terms.
 _FEAS_RTOL = 1e-9
-# Penalty of a violated row in the objective of a candidate; objectives stay below _CV_MAX.
+# Penalty of a violated row in the objective of a candidate. Finite data (_sq_finite) have
+# |C| < 1e154, so with candidates within _FAR_MAX every |C . v| < 1e196 stays far below it.
 _PENALTY = 1e200
-_CV_MAX = 1e150
+_FAR_MAX = 1e40
 _VERTEX_CACHE: dict[tuple[int, int], Any] = {}
+_PENALTY_CACHE: dict[tuple[int, int, int, bool], np.ndarray] = {}
 
 
 def _vertex_plan(k: int, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -749,7 +802,7 @@ def _vertex_plan(k: int, n: int) -> tuple[np.ndarray, np.ndarray]:
     return plan
 
 
-def _lp_many_vertices(C, A, b, lb, ub, ex, values, U) -> list[int]:
+def _lp_many_vertices(C, A, b, lb, ub, ex, values, U, own=False) -> list[int]:
     """Vertex enumeration of :func:`solve_lp_max_many` (``n <= 2``, finite data and bounds).
 
     Every row is written as ``L_r . (u, 1) >= 0`` with ``L = [A | -b; I | -lb; -I | ub]``. For
@@ -762,14 +815,14 @@ def _lp_many_vertices(C, A, b, lb, ub, ex, values, U) -> list[int]:
 
     Fills ``values`` and ``U`` of the LPs it solves and returns the others (no admissible
     candidate: infeasible, or degenerate beyond the tolerance), which the caller hands to the
-    solver. ``ex`` (p,) is the row each LP leaves out, or None.
+    solver. ``ex`` (p,) is the row each LP leaves out, or None; ``own`` means ``ex = arange(p)``.
     """
     p, n = C.shape
     lo, hi = lb.tolist(), ub.tolist()
     if any(x > y for x, y in zip(lo, hi)):
         return list(range(p))  # lb > ub: the solver path raises as solve_lp_max does
     far = 2.0 * max(map(abs, lo + hi)) + 1.0  # a point outside the box
-    if far * float(np.abs(C).max()) * n > _CV_MAX:  # objectives could reach the penalty
+    if far > _FAR_MAX:  # |C . v| < 1e154 far (finite data) must stay far below the penalty
         return list(range(p))
     r = A.shape[0]
     k = r + 2 * n
@@ -804,11 +857,9 @@ def _lp_many_vertices(C, A, b, lb, ub, ex, values, U) -> list[int]:
     tol -= _FEAS_RTOL
     slack = L @ VA[: n + 1]  # (k, P): G v - g
     np.less(slack, tol[:, None], out=VA[n + 1 :])  # 1.0 where violated
-    CA = np.empty((p, n + 1 + k))
+    CA = _penalty_rows(p, n, k, own)  # [0 | 0 | -BIG E], a fresh copy
     CA[:, :n] = C
-    CA[:, n + 1 :] = -_PENALTY
-    CA[:, n] = 0.0
-    if ex is not None:
+    if ex is not None and not own:
         CA[np.arange(p), n + 1 + ex] = 0.0
     CV = CA @ VA  # (p, P): C[i] . v, minus the penalty if v violates a row of LP i
     best = CV.argmax(axis=1)
@@ -822,6 +873,20 @@ def _lp_many_vertices(C, A, b, lb, ub, ex, values, U) -> list[int]:
     values[done] = value[done]
     U[done] = V.T[best[done]]
     return np.flatnonzero(~done).tolist()
+
+
+def _penalty_rows(p: int, n: int, k: int, own: bool) -> np.ndarray:
+    """A copy of ``[0 (p, n) | 0 | -BIG (p, k)]``, with ``[i, n + 1 + i] = 0`` if ``own``."""
+    key = (p, n, k, own)
+    template = _PENALTY_CACHE.get(key)
+    if template is None:
+        template = np.zeros((p, n + 1 + k))
+        template[:, n + 1 :] = -_PENALTY
+        if own:
+            template[np.arange(p), n + 1 + np.arange(p)] = 0.0
+        if len(_PENALTY_CACHE) < 512:
+            _PENALTY_CACHE[key] = template
+    return template.copy()
 
 
 def _lp_many_daqp(backend, C, A, b, lb, ub, idx, values, U, statuses) -> list[int]:
