@@ -765,8 +765,6 @@ def _lp_batch(
 #: ``"auto"`` enumerates vertices up to this many rows (A and the 2n bounds): candidates and
 #: slack checks grow as rows^2 and rows^3, DAQP calls only linearly.
 _VERTEX_MAX_ROWS = 64
-# Candidates of nearly parallel rows, |det| <= _DET_RTOL (|a0 b1| + |a1 b0|), are skipped.
-_DET_RTOL = 1e-12
 # A row G_r u >= g_r counts as violated by more than
 # _FEAS_RTOL (1 + (|G_r|_1 + |g_r|)(2 + 2 max|bounds|)), relative to the size of its terms.
 _FEAS_RTOL = 1e-9
@@ -779,24 +777,24 @@ _PENALTY_CACHE: dict[tuple[int, int, int, bool], np.ndarray] = {}
 
 
 def _vertex_plan(k: int, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Cached index data for ``k`` rows ``L = [G | -g]`` of width ``n + 1`` (n = 1 or 2).
+    """Cached data for ``k`` rows ``L = [G | -g]`` of width ``n + 1`` (n = 1 or 2).
 
-    Returns the box rows ``[I | 0; -I | 0]`` (2n, n + 1) and, for n = 2, flat indices ``IDX``
-    (4, 3, P) into ``L.ravel()`` over all pairs ``a < b`` such that ``L[a] x L[b]`` (the
-    homogeneous intersection point of the two lines) is ``T[0] T[1] - T[2] T[3]`` with
-    ``T = L.ravel()[IDX]``.
+    Returns a (k, n + 1) template whose last 2n rows are the box rows ``[I | 0; -I | 0]`` and,
+    for n = 2, flat indices ``IDX`` (4, 3, P) into ``L.ravel()`` over all pairs ``a < b`` such
+    that ``L[a] x L[b]`` (the homogeneous intersection point of the two lines) is
+    ``T[0] T[1] - T[2] T[3]`` with ``T = L.ravel()[IDX]``.
     """
     plan = _VERTEX_CACHE.get((k, n))
     if plan is None:
-        box = np.zeros((2 * n, n + 1))
-        box[:n, :n] = np.eye(n)
-        box[n:, :n] = -np.eye(n)
+        template = np.zeros((k, n + 1))
+        template[k - 2 * n : k - n, :n] = np.eye(n)
+        template[k - n :, :n] = -np.eye(n)
         idx = np.zeros((4, 3, 0), dtype=np.intp)
         if n == 2:
             ia, ib = np.triu_indices(k, 1)
             rot1, rot2 = np.array([1, 2, 0])[:, None], np.array([2, 0, 1])[:, None]
             idx = np.stack((3 * ia + rot1, 3 * ib + rot2, 3 * ia + rot2, 3 * ib + rot1))
-        plan = (box, idx)
+        plan = (template, idx)
         if len(_VERTEX_CACHE) < 512:
             _VERTEX_CACHE[(k, n)] = plan
     return plan
@@ -808,7 +806,9 @@ def _lp_many_vertices(C, A, b, lb, ub, ex, values, U, own=False) -> list[int]:
     Every row is written as ``L_r . (u, 1) >= 0`` with ``L = [A | -b; I | -lb; -I | ub]``. For
     n = 2 the candidate of rows a, b is the cross product ``L_a x L_b = (X, Y, W)``, i.e.
     ``u = (X, Y)/W`` by Cramer's rule (W = det); for n = 1 each row alone gives ``u = b_r/A_r``.
-    Skipped candidates (W ≈ 0) are put outside the box, where a bound row rejects them. One
+    Candidates of parallel rows (W = 0) are put outside the box, where a bound row rejects them
+    (nearly parallel rows give far-away or inexact points, which the slack check judges like
+    any other: a candidate only counts if it satisfies the rows within the tolerance). One
     matrix product gives all slacks ``L (u, 1)``, and a second one both the objectives and a
     penalty: ``[C | 0 | -BIG E] @ [V; 1; violated]`` with ``E[i, r] = 0`` for the row LP i
     leaves out and 1 otherwise, so a candidate that violates a row of LP i loses ``BIG``.
@@ -826,42 +826,41 @@ def _lp_many_vertices(C, A, b, lb, ub, ex, values, U, own=False) -> list[int]:
         return list(range(p))
     r = A.shape[0]
     k = r + 2 * n
-    box, idx = _vertex_plan(k, n)
-    L = np.empty((k, n + 1))
+    template, idx = _vertex_plan(k, n)
+    L = template.copy()  # box rows [I | 0; -I | 0] at the bottom
     L[:r, :n] = A
     np.negative(b, out=L[:r, n])
-    L[r:] = box
-    np.negative(lb, out=L[r : r + n, n])
-    L[r + n :, n] = ub
-    if n == 1:  # an interval: u = g_r / G_r for every row with G_r != 0
-        P = k
-        VA = np.empty((2 + k, P))  # [V; 1; violated]
-        VA[0] = far
-        nz = L[:, 0] != 0.0
-        np.divide(L[:, 1], L[:, 0], out=VA[0], where=nz)
-        np.negative(VA[0], out=VA[0], where=nz)
-    else:
-        T = L.ravel()[idx]  # (4, 3, P)
-        P1 = T[0] * T[1]
-        P2 = T[2] * T[3]
-        XYW = P1 - P2  # (X, Y, W) per pair
-        W = XYW[2]
-        keep = np.abs(W) > _DET_RTOL * (np.abs(P1[2]) + np.abs(P2[2]))
-        P = W.shape[0]
-        VA = np.empty((3 + k, P))
-        VA[:2] = far
-        np.divide(XYW[:2], W, out=VA[:2], where=keep)
-    VA[n] = 1.0
-    tol = np.abs(L).sum(axis=1)
-    tol *= -_FEAS_RTOL * (1.0 + far)
-    tol -= _FEAS_RTOL
-    slack = L @ VA[: n + 1]  # (k, P): G v - g
-    np.less(slack, tol[:, None], out=VA[n + 1 :])  # 1.0 where violated
-    CA = _penalty_rows(p, n, k, own)  # [0 | 0 | -BIG E], a fresh copy
-    CA[:, :n] = C
-    if ex is not None and not own:
-        CA[np.arange(p), n + 1 + ex] = 0.0
-    CV = CA @ VA  # (p, P): C[i] . v, minus the penalty if v violates a row of LP i
+    for j in range(n):  # I u >= lb, -I u >= -ub
+        L[r + j, n] = -lo[j]
+        L[r + n + j, n] = hi[j]
+    with np.errstate(all="ignore"):  # (X, Y)/W may overflow for |W| ~ 1e-300: far away
+        if n == 1:  # an interval: u = g_r / G_r for every row with G_r != 0
+            P = k
+            VA = np.empty((2 + k, P))  # [V; 1; violated]
+            VA[0] = far
+            nz = L[:, 0] != 0.0
+            np.divide(L[:, 1], L[:, 0], out=VA[0], where=nz)
+            np.negative(VA[0], out=VA[0], where=nz)
+        else:
+            T = L.ravel()[idx]  # (4, 3, P)
+            XYW = T[0] * T[1]
+            XYW -= T[2] * T[3]  # (X, Y, W) = L_a x L_b per pair
+            W = XYW[2]
+            P = W.shape[0]
+            VA = np.empty((3 + k, P))
+            VA[:2] = far  # parallel rows (W = 0): outside the box
+            np.divide(XYW[:2], W, out=VA[:2], where=W != 0.0)
+        VA[n] = 1.0
+        tol = np.abs(L).sum(axis=1)
+        tol *= -_FEAS_RTOL * (1.0 + far)
+        tol -= _FEAS_RTOL
+        slack = L @ VA[: n + 1]  # (k, P): G v - g
+        np.less(slack, tol[:, None], out=VA[n + 1 :])  # 1.0 where violated
+        CA = _penalty_rows(p, n, k, own)  # [0 | 0 | -BIG E], a fresh copy
+        CA[:, :n] = C
+        if ex is not None and not own:
+            CA[np.arange(p), n + 1 + ex] = 0.0
+        CV = CA @ VA  # (p, P): C[i] . v, minus the penalty if v violates a row of LP i
     best = CV.argmax(axis=1)
     value = CV.max(axis=1)
     done = value > -0.5 * _PENALTY
