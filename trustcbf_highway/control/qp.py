@@ -741,12 +741,15 @@ def _lp_batch(
     if method == "auto":
         small = n <= 2 and r + 2 * n <= _VERTEX_MAX_ROWS
         method = "vertices" if is_daqp and small else "solver"
-    finite = p and _sq_finite(C, A, b, lb, ub)
     todo: Any = range(p)
-    if finite and method == "vertices":
-        todo = _lp_many_vertices(C, A, b, lb, ub, ex, values, U, own)
-        if not todo:
+    if p and method == "vertices":  # checks finiteness itself (None: not finite)
+        left = _lp_many_vertices(C, A, b, lb, ub, ex, values, U, own)
+        if left == []:
             return values, U, statuses
+        finite = left is not None
+        todo = range(p) if left is None else left
+    else:
+        finite = p and _sq_finite(C, A, b, lb, ub)
     if own:
         ex = np.arange(p)
     idx = None  # rows of LP i: idx[i] (all rows but ex[i], in order, as np.delete)
@@ -800,7 +803,7 @@ def _vertex_plan(k: int, n: int) -> tuple[np.ndarray, np.ndarray]:
     return plan
 
 
-def _lp_many_vertices(C, A, b, lb, ub, ex, values, U, own=False) -> list[int]:
+def _lp_many_vertices(C, A, b, lb, ub, ex, values, U, own=False) -> list[int] | None:
     """Vertex enumeration of :func:`solve_lp_max_many` (``n <= 2``, finite data and bounds).
 
     Every row is written as ``L_r . (u, 1) >= 0`` with ``L = [A | -b; I | -lb; -I | ub]``. For
@@ -815,15 +818,12 @@ def _lp_many_vertices(C, A, b, lb, ub, ex, values, U, own=False) -> list[int]:
 
     Fills ``values`` and ``U`` of the LPs it solves and returns the others (no admissible
     candidate: infeasible, or degenerate beyond the tolerance), which the caller hands to the
-    solver. ``ex`` (p,) is the row each LP leaves out, or None; ``own`` means ``ex = arange(p)``.
+    solver; None (and nothing filled) if the data are not finite in the sense of
+    :func:`_sq_finite`. ``ex`` (p,) is the row each LP leaves out, or None; ``own`` means
+    ``ex = arange(p)``.
     """
     p, n = C.shape
     lo, hi = lb.tolist(), ub.tolist()
-    if any(x > y for x, y in zip(lo, hi)):
-        return list(range(p))  # lb > ub: the solver path raises as solve_lp_max does
-    far = 2.0 * max(map(abs, lo + hi)) + 1.0  # a point outside the box
-    if far > _FAR_MAX:  # |C . v| < 1e154 far (finite data) must stay far below the penalty
-        return list(range(p))
     r = A.shape[0]
     k = r + 2 * n
     template, idx = _vertex_plan(k, n)
@@ -833,6 +833,14 @@ def _lp_many_vertices(C, A, b, lb, ub, ex, values, U, own=False) -> list[int]:
     for j in range(n):  # I u >= lb, -I u >= -ub
         L[r + j, n] = -lo[j]
         L[r + n + j, n] = hi[j]
+    flat, c_flat = L.ravel(), C.ravel()
+    if not math.isfinite(flat.dot(flat) + c_flat.dot(c_flat)):  # = _sq_finite(C, A, b, lb, ub)
+        return None
+    if any(x > y for x, y in zip(lo, hi)):
+        return list(range(p))  # lb > ub: the solver path raises as solve_lp_max does
+    far = 2.0 * max(map(abs, lo + hi)) + 1.0  # a point outside the box
+    if far > _FAR_MAX:  # |C . v| < 1e154 far (finite data) must stay far below the penalty
+        return list(range(p))
     with np.errstate(all="ignore"):  # (X, Y)/W may overflow for |W| ~ 1e-300: far away
         if n == 1:  # an interval: u = g_r / G_r for every row with G_r != 0
             P = k

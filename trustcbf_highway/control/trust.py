@@ -645,7 +645,8 @@ def paper_trust_scores(
     np.add(U[1:], s_hat, out=DS[1])
     q = np.sqrt(_dot(DS, DS))
     theta = 2.0 * np.arctan2(q[0], q[1])  # (θ_n, θ_a), _angle_units
-    ratio = (theta[0] + ANGLE_EPS) / (theta[1] + ANGLE_EPS)
+    theta += ANGLE_EPS
+    ratio = theta[0] / theta[1]  # (θ_n + ε)/(θ_a + ε)
     rho_theta = np.tanh(2.0 * ratio)  # in (0, 1]: trust_metric's clip changes nothing
     e = rho_d - config.rho_d_bar
     if config.smooth:
