@@ -76,7 +76,8 @@ def actual_motion(
     # A_u: A with the components outside the ball zeroed (a float mask: no casting per row)
     A_u = dh_dyj if uncertain is None else dh_dyj * np.asarray(uncertain, dtype=float)[None, :]
     norm = _row_norm(A_u)
-    scale = np.where(norm > _EPS, np.asarray(radius) / np.maximum(norm, _EPS), 0.0)
+    scale = np.zeros(norm.shape)  # b_j/‖A_u‖, 0 where ‖A_u‖ ≤ ε
+    np.divide(radius, norm, out=scale, where=norm > _EPS)
     return y_hat - scale[:, None] * A_u
 
 

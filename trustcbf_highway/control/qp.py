@@ -729,6 +729,26 @@ def _lp_batch(
     """
     p, n = C.shape
     r = A.shape[0]
+    statuses = ["optimal"] * p
+    if p and r - (ex is not None or own) > 0 and method != "solver":
+        backend = sys.modules.get(_DAQP_BACKEND)
+        if method == "vertices" or (
+            backend is not None and fn is backend.solve and n <= 2 and r + 2 * n <= _VERTEX_MAX_ROWS
+        ):  # "auto" as documented
+            got = _lp_many_vertices(C, A, b, lb, ub, ex, own)
+            if got is not None and not got[2]:
+                return got[0], got[1], statuses
+            return _lp_rest(fn, solver, C, A, b, lb, ub, ex, own, got)
+    return _lp_rest(fn, solver, C, A, b, lb, ub, ex, own, None)
+
+
+def _lp_rest(fn, solver, C, A, b, lb, ub, ex, own, got) -> tuple[np.ndarray, np.ndarray, list]:
+    """The solver path of :func:`_lp_batch` for the LPs vertex enumeration left (or all).
+
+    ``got`` is what :func:`_lp_many_vertices` returned (None: not run, or data not finite).
+    """
+    p, n = C.shape
+    r = A.shape[0]
     values = np.empty(p)
     U = np.zeros((p, n))
     statuses = ["optimal"] * p
@@ -738,16 +758,12 @@ def _lp_batch(
         return values, U, statuses
     backend = sys.modules.get(_DAQP_BACKEND)
     is_daqp = backend is not None and fn is backend.solve
-    if method == "auto":
-        small = n <= 2 and r + 2 * n <= _VERTEX_MAX_ROWS
-        method = "vertices" if is_daqp and small else "solver"
     todo: Any = range(p)
-    if p and method == "vertices":  # checks finiteness itself (None: not finite)
-        left = _lp_many_vertices(C, A, b, lb, ub, ex, values, U, own)
-        if left == []:
-            return values, U, statuses
-        finite = left is not None
-        todo = range(p) if left is None else left
+    if got is not None:  # finite data; the LPs in got[2] are left
+        value, U_v, todo = got
+        values[:] = value
+        U[:] = U_v
+        finite = True
     else:
         finite = p and _sq_finite(C, A, b, lb, ub)
     if own:
@@ -803,7 +819,15 @@ def _vertex_plan(k: int, n: int) -> tuple[np.ndarray, np.ndarray]:
     return plan
 
 
-def _lp_many_vertices(C, A, b, lb, ub, ex, values, U, own=False) -> list[int] | None:
+def _lp_many_vertices(
+    C: np.ndarray,
+    A: np.ndarray,
+    b: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    ex: np.ndarray | None,
+    own: bool = False,
+) -> tuple[np.ndarray, np.ndarray, list[int]] | None:
     """Vertex enumeration of :func:`solve_lp_max_many` (``n <= 2``, finite data and bounds).
 
     Every row is written as ``L_r . (u, 1) >= 0`` with ``L = [A | -b; I | -lb; -I | ub]``. For
@@ -816,9 +840,9 @@ def _lp_many_vertices(C, A, b, lb, ub, ex, values, U, own=False) -> list[int] | 
     penalty: ``[C | 0 | -BIG E] @ [V; 1; violated]`` with ``E[i, r] = 0`` for the row LP i
     leaves out and 1 otherwise, so a candidate that violates a row of LP i loses ``BIG``.
 
-    Fills ``values`` and ``U`` of the LPs it solves and returns the others (no admissible
-    candidate: infeasible, or degenerate beyond the tolerance), which the caller hands to the
-    solver; None (and nothing filled) if the data are not finite in the sense of
+    Returns the values (p,) and maximisers (p, n) and the LPs it left (no admissible candidate:
+    infeasible, or degenerate beyond the tolerance; their entries are meaningless), which the
+    caller hands to the solver; None if the data are not finite in the sense of
     :func:`_sq_finite`. ``ex`` (p,) is the row each LP leaves out, or None; ``own`` means
     ``ex = arange(p)``.
     """
@@ -836,11 +860,11 @@ def _lp_many_vertices(C, A, b, lb, ub, ex, values, U, own=False) -> list[int] | 
     flat, c_flat = L.ravel(), C.ravel()
     if not math.isfinite(flat.dot(flat) + c_flat.dot(c_flat)):  # = _sq_finite(C, A, b, lb, ub)
         return None
-    if any(x > y for x, y in zip(lo, hi)):
-        return list(range(p))  # lb > ub: the solver path raises as solve_lp_max does
     far = 2.0 * max(map(abs, lo + hi)) + 1.0  # a point outside the box
-    if far > _FAR_MAX:  # |C . v| < 1e154 far (finite data) must stay far below the penalty
-        return list(range(p))
+    if far > _FAR_MAX or any(x > y for x, y in zip(lo, hi)):
+        # |C . v| < 1e154 far (finite data) must stay far below the penalty; with lb > ub the
+        # solver path raises as solve_lp_max does
+        return np.zeros(p), np.zeros((p, n)), list(range(p))
     with np.errstate(all="ignore"):  # (X, Y)/W may overflow for |W| ~ 1e-300: far away
         if n == 1:  # an interval: u = g_r / G_r for every row with G_r != 0
             P = k
@@ -871,15 +895,10 @@ def _lp_many_vertices(C, A, b, lb, ub, ex, values, U, own=False) -> list[int] | 
         CV = CA @ VA  # (p, P): C[i] . v, minus the penalty if v violates a row of LP i
     best = CV.argmax(axis=1)
     value = CV.max(axis=1)
-    done = value > -0.5 * _PENALTY
-    V = VA[:n]
-    if done.all():
-        values[:] = value
-        U[:] = V.T[best]
-        return []
-    values[done] = value[done]
-    U[done] = V.T[best[done]]
-    return np.flatnonzero(~done).tolist()
+    U = VA[:n].T[best]
+    if value.min() > -0.5 * _PENALTY:
+        return value, U, []
+    return value, U, np.flatnonzero(value <= -0.5 * _PENALTY).tolist()
 
 
 def _penalty_rows(p: int, n: int, k: int, own: bool) -> np.ndarray:
