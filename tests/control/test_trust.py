@@ -319,9 +319,11 @@ def test_fused_paper_trust_equals_reference_functions(data, m, k):
     worst_case[:, :2] = -A[:, :2]  # unknown target: j heads for i (paper)
     want = _reference_scores(A, a_j, b, worst_case if n_hat is None else n_hat, cfg)
     got = paper_trust_scores(A, a_j, b, n_hat, cfg)
-    for name, g, w in zip(("d", "rho_d", "rho_theta", "rho"), got, want):
+    for name, g, w in zip(("d", "rho_d", "rho_theta"), got, want):
         assert g.shape == (m,), name
-        np.testing.assert_array_equal(g, w, err_msg=name)
+        np.testing.assert_array_equal(g, w, err_msg=name)  # the same operations
+    # ρ: the smooth blend is written as ½ + t (ρ_θ − ½), |ρ| ≤ 2
+    np.testing.assert_allclose(got[3], want[3], rtol=0, atol=1e-15, err_msg="rho")
 
 
 def test_fused_paper_trust_edge_cases_by_hand():

@@ -854,9 +854,7 @@ def _lp_many_vertices(
     L = template.copy()  # box rows [I | 0; -I | 0] at the bottom
     L[:r, :n] = A
     np.negative(b, out=L[:r, n])
-    for j in range(n):  # I u >= lb, -I u >= -ub
-        L[r + j, n] = -lo[j]
-        L[r + n + j, n] = hi[j]
+    L[r:, n] = (-lo[0], -lo[1], hi[0], hi[1]) if n == 2 else (-lo[0], hi[0])  # I u >= lb, ...
     flat, c_flat = L.ravel(), C.ravel()
     if not math.isfinite(flat.dot(flat) + c_flat.dot(c_flat)):  # = _sq_finite(C, A, b, lb, ub)
         return None

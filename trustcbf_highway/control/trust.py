@@ -582,7 +582,8 @@ def paper_trust_scores(
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """``(d, ρ_d, ρ_θ, ρ)`` of the paper's angle form for m neighbours, in one fused pass.
 
-    The same numbers, bit for bit, as the chain of the reference functions::
+    The same numbers as the chain of the reference functions (d, ρ_d and ρ_θ bit for bit; the
+    smooth ρ to a few ulps, from the blend written as ``½ + tanh(sharpness e/2)(ρ_θ − ½)``)::
 
         d = distance_margin(A, a_j, b, config.normalize_margin)       # Eq. (rho_d), DESIGN §1.4
         d = nan_to_num(d, nan=0, posinf=D_CLAMP, neginf=-D_CLAMP)
@@ -617,14 +618,16 @@ def paper_trust_scores(
     m, k = A.shape
     Z = np.empty((3, m, k))  # A, n̂_j, a_j
     Z[0] = A
-    if n_hat is None:
-        Z[1] = 0.0
-        np.negative(A[:, :2], out=Z[1, :, :2])
+    if n_hat is None:  # -A on the position components, 0 elsewhere (-0.0 is as good as 0.0)
+        np.multiply(A, _worst_case_mask(k), out=Z[1])
     else:
         Z[1] = n_hat
     Z[2] = a_j
     n2 = _dot(Z, Z)  # (3, m)
     if not (n2.size and _N2_LO < n2.min() and n2.max() < _N2_HI):
+        if n_hat is None:  # exact zeros (0 * inf would be NaN)
+            Z[1] = 0.0
+            np.negative(A[:, :2], out=Z[1, :, :2])
         return _paper_trust_reference(A, a_j, b, Z[1], config)
     N = np.sqrt(n2)
     U = Z / N[..., None]  # unit vectors ŝ, n̂/‖n̂‖, a_j/‖a_j‖
@@ -649,13 +652,28 @@ def paper_trust_scores(
     ratio = theta[0] / theta[1]  # (θ_n + ε)/(θ_a + ε)
     rho_theta = np.tanh(2.0 * ratio)  # in (0, 1]: trust_metric's clip changes nothing
     e = rho_d - config.rho_d_bar
-    if config.smooth:
-        sigma = 0.5 * (1.0 + np.tanh((0.5 * config.sharpness) * e))
-        weight = (1.0 - rho_theta) + sigma * (2.0 * rho_theta - 1.0)
+    if config.smooth:  # σ ρ_θ + (1 − σ)(1 − ρ_θ) with σ = (1 + t)/2 is ½ + t (ρ_θ − ½)
+        weight = np.tanh((0.5 * config.sharpness) * e)
+        weight *= rho_theta - 0.5
+        weight += 0.5
     else:
         weight = np.where(e >= 0.0, rho_theta, 1.0 - rho_theta)
     rho = e * weight
     return d, rho_d, rho_theta, np.minimum(np.maximum(rho, -1.0), 1.0)
+
+
+_MASKS: dict[int, np.ndarray] = {}
+
+
+def _worst_case_mask(k: int) -> np.ndarray:
+    """``(-1, -1, 0, ..., 0)`` of length k: n̂_j = mask * ∂h/∂x_j for an unknown target."""
+    mask = _MASKS.get(k)
+    if mask is None:
+        mask = np.zeros(k)
+        mask[:2] = -1.0
+        mask.flags.writeable = False
+        _MASKS[k] = mask
+    return mask
 
 
 def _paper_trust_reference(
