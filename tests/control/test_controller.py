@@ -307,3 +307,24 @@ def test_explicit_barrier_arithmetic_equals_einsum_reference(heading):
             ev.dh_dxi, d_dp @ dyn.position_jacobian(x) + g0 @ dyn.velocity_jacobian(x), **close
         )
         np.testing.assert_allclose(ev.dh_dyj, -np.hstack([d_dp, g0]), **close)
+
+
+@given(
+    st.lists(st.floats(-2.0, 2.0), min_size=1, max_size=12),
+    st.floats(0.0, 1.0),
+    st.sampled_from(["linear", "tanh"]),
+    st.sampled_from([None, 0.3, 4.0]),
+)
+def test_euler_step_equals_update_alpha(rho, dt, f_alpha, k_minus):
+    """The controller's inlined α step = rates.update_alpha (Eq. (alpha_dot)), bit for bit."""
+    from trustcbf_highway.control.controller import _euler_step
+    from trustcbf_highway.control.rates import RateConfig, update_alpha
+
+    rates = RateConfig(f_alpha=f_alpha, k_alpha=1.5, k_alpha_minus=k_minus, alpha_max=5.0)
+    rho = np.asarray(rho)
+    alpha = np.linspace(0.01, 6.0, len(rho))
+    np.testing.assert_array_equal(
+        _euler_step(alpha, rho, dt, rates), update_alpha(alpha, rho, dt, rates)
+    )
+    with pytest.raises(ConfigError, match="dt must be a finite number"):
+        _euler_step(alpha, rho, -dt - 1e-3, rates)

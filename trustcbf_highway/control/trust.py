@@ -658,8 +658,8 @@ def paper_trust_scores(
         weight += 0.5
     else:
         weight = np.where(e >= 0.0, rho_theta, 1.0 - rho_theta)
-    rho = e * weight
-    return d, rho_d, rho_theta, np.minimum(np.maximum(rho, -1.0), 1.0)
+    rho = e * weight  # |weight| ≤ 1 and e < 1 − ρ̄_d < 1: only the lower clip can act
+    return d, rho_d, rho_theta, np.maximum(rho, -1.0, out=rho)
 
 
 _MASKS: dict[int, np.ndarray] = {}
