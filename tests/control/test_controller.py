@@ -328,3 +328,27 @@ def test_euler_step_equals_update_alpha(rho, dt, f_alpha, k_minus):
     )
     with pytest.raises(ConfigError, match="dt must be a finite number"):
         _euler_step(alpha, rho, -dt - 1e-3, rates)
+
+
+def test_decision_and_context_carry_every_field():
+    """decide builds Decision / TrustContext without __init__: every field must be set."""
+    from dataclasses import fields
+
+    from trustcbf_highway.control.controller import Decision
+    from trustcbf_highway.control.estimators import PaperTrust, TrustContext
+
+    seen = []
+
+    class Spy(PaperTrust):
+        def evaluate(self, ctx):
+            seen.append(ctx)
+            return super().evaluate(ctx)
+
+    ctrl = TrustCBFController(KinematicBicycle(), EllipseBarrier(10, 3), estimator=Spy())
+    x, nb = _highway_state(np.random.default_rng(5), 3)
+    dec = ctrl.decide(x, np.zeros(2), nb, 1 / 15)
+    assert isinstance(dec, Decision) and set(vars(dec)) == {f.name for f in fields(Decision)}
+    (ctx,) = seen
+    assert set(vars(ctx)) == {f.name for f in fields(TrustContext)}
+    with pytest.raises(AttributeError):  # still frozen
+        dec.u = np.zeros(2)

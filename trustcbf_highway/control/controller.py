@@ -40,7 +40,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -352,7 +352,8 @@ class TrustCBFController:
             lp_max, lp_bad = self._lp_max(rows, A_all, b_all, lb, ub)
             # allowed half-space A ẋ_j ≥ b (Eq. (allowed_halfspace))
             b_half = -alpha * h - lp_max
-            ctx = TrustContext(
+            ctx = _build(
+                TrustContext,
                 ids=ids, dt=dt, t=self.t, h=h, A=bar.dh_dyj, b_half=b_half, a_j=rows.a_j,
                 y=np.asarray(neighbours.y, float), y_hat=np.asarray(neighbours.y_hat, float),
                 n_hat=neighbours.n_hat, accel=neighbours.accel,
@@ -375,7 +376,8 @@ class TrustCBFController:
                     )
                 self._alpha.update(zip(ids.tolist(), alpha_next.tolist()))
         self.t += dt
-        return Decision(
+        return _build(
+            Decision,
             u=sol.u, u_ref=u_ref, mode=cfg.mode, status=sol.status, slack=float(sol.slack),
             solve_time_s=time.perf_counter() - t_start, qp_time_s=qp_time, ids=ids, h=h, h0=h0,
             alpha=alpha, alpha_next=np.asarray(alpha_next, float), rho=np.asarray(rho, float),
@@ -419,8 +421,19 @@ def _euler_step(alpha: np.ndarray, rho: np.ndarray, dt: float, rates: RateConfig
     return np.minimum(np.maximum(new, rates.alpha_min), rates.alpha_max)
 
 
+def _build(cls: type, **fields: object) -> Any:
+    """``cls(**fields)`` for a frozen dataclass given *every* field, without its ``__init__``
+    (which sets each field through ``object.__setattr__``); for the per-step results."""
+    obj = object.__new__(cls)
+    obj.__dict__.update(fields)
+    return obj
+
+
 def _finite(*arrays: np.ndarray) -> bool:
-    """True if every entry is finite (one dot product per array; exact check only if needed)."""
+    """True if every entry is finite (exact: plain floats for small vectors, else one dot product
+    per array and the elementwise check only if that is not finite)."""
+    if all(a.ndim == 1 and a.shape[0] <= 16 for a in arrays):
+        return all(map(math.isfinite, [v for a in arrays for v in a.tolist()]))
     total = 0.0
     for a in arrays:
         flat = a.ravel()
@@ -433,7 +446,7 @@ def _normalise_rows(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarra
 
     Rows with A ≈ 0 (the input cannot change ḣ) are left as ``0 ≥ b``: satisfied or not
     whatever u is, so an honest infeasibility reaches the slack-relaxed QP."""
-    norm = _row_norm(A)
+    norm = np.hypot(A[:, 0], A[:, 1]) if A.shape[1] == 2 else _row_norm(A)
     scale = np.where(norm > _TINY, norm, 1.0)
     return A / scale[:, None], b / scale
 

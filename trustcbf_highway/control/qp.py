@@ -865,8 +865,7 @@ def _lp_many_vertices(
         return np.zeros(p), np.zeros((p, n)), list(range(p))
     with np.errstate(all="ignore"):  # (X, Y)/W may overflow for |W| ~ 1e-300: far away
         if n == 1:  # an interval: u = g_r / G_r for every row with G_r != 0
-            P = k
-            VA = np.empty((2 + k, P))  # [V; 1; violated]
+            VA = np.empty((2 + k, k))  # [V; 1; violated]
             VA[0] = far
             nz = L[:, 0] != 0.0
             np.divide(L[:, 1], L[:, 0], out=VA[0], where=nz)
@@ -876,8 +875,7 @@ def _lp_many_vertices(
             XYW = T[0] * T[1]
             XYW -= T[2] * T[3]  # (X, Y, W) = L_a x L_b per pair
             W = XYW[2]
-            P = W.shape[0]
-            VA = np.empty((3 + k, P))
+            VA = np.empty((3 + k, W.shape[0]))
             VA[:2] = far  # parallel rows (W = 0): outside the box
             np.divide(XYW[:2], W, out=VA[:2], where=W != 0.0)
         VA[n] = 1.0
