@@ -643,14 +643,14 @@ def paper_trust_scores(
         d = np.nan_to_num(d, nan=0.0, posinf=D_CLAMP, neginf=-D_CLAMP)
         with np.errstate(over="ignore"):
             rho_d = np.tanh(np.multiply(beta, d))
-    DS = np.empty((2, 2, m, k))  # û − ŝ and û + ŝ for û = n̂, a_j
-    np.subtract(U[1:], s_hat, out=DS[0])
-    np.add(U[1:], s_hat, out=DS[1])
+    DS = U[1:] + _SIGNS * s_hat  # û − ŝ and û + ŝ for û = n̂, a_j: (2, 2, m, k)
     q = np.sqrt(_dot(DS, DS))
-    theta = 2.0 * np.arctan2(q[0], q[1])  # (θ_n, θ_a), _angle_units
-    theta += ANGLE_EPS
-    ratio = theta[0] / theta[1]  # (θ_n + ε)/(θ_a + ε)
-    rho_theta = np.tanh(2.0 * ratio)  # in (0, 1]: trust_metric's clip changes nothing
+    # θ = 2 atan2(‖û − ŝ‖, ‖û + ŝ‖) (_angle_units); the rows hold 2(θ_n + ε) and θ_a + ε
+    # (scalings by powers of 2 are exact), so their quotient is exactly 2 (θ_n + ε)/(θ_a + ε)
+    theta = np.arctan2(q[0], q[1])
+    theta *= _ANGLE_SCALE
+    theta += _ANGLE_SHIFT
+    rho_theta = np.tanh(theta[0] / theta[1])  # in (0, 1]: trust_metric's clip changes nothing
     e = rho_d - config.rho_d_bar
     if config.smooth:  # σ ρ_θ + (1 − σ)(1 − ρ_θ) with σ = (1 + t)/2 is ½ + t (ρ_θ − ½)
         weight = np.tanh((0.5 * config.sharpness) * e)
@@ -663,6 +663,9 @@ def paper_trust_scores(
 
 
 _MASKS: dict[int, np.ndarray] = {}
+_SIGNS = np.array([-1.0, 1.0]).reshape(2, 1, 1, 1)
+_ANGLE_SCALE = np.array([[4.0], [2.0]])
+_ANGLE_SHIFT = np.array([[2.0 * ANGLE_EPS], [ANGLE_EPS]])
 
 
 def _worst_case_mask(k: int) -> np.ndarray:
