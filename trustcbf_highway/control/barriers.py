@@ -268,8 +268,9 @@ def _high_order_shared(
     D = x4 - y_j  # [r, v_rel] = [p_i - p_j, v_i - v_j]
     dh_dyj = D @ _gradient_matrix(M, float(kappa))
     g_v = dh_dyj[:, 2:]  # ∂h/∂v_j = -2 M r
-    h0 = -0.5 * _vecdot(D[:, :2], g_v) - c  # h0 = rᵀ M r - c
-    h = kappa * h0 - _vecdot(D[:, 2:], g_v)  # h = ḣ0 + κ h0
+    rg, vg = _vecdot(D.reshape(-1, 2, 2), g_v[:, None, :]).T  # r·∂h/∂v_j, v_rel·∂h/∂v_j
+    h0 = -0.5 * rg - c  # h0 = rᵀ M r - c
+    h = kappa * h0 - vg  # h = ḣ0 + κ h0
     J = np.concatenate((J_p, dynamics.velocity_jacobian(x_i)))  # (4, n_i)
     dh_dxi = dh_dyj @ J
     np.negative(dh_dxi, out=dh_dxi)  # ∂h/∂p_i = -∂h/∂p_j, ∂h/∂v_i = -∂h/∂v_j

@@ -73,12 +73,16 @@ def actual_motion(
         Components the ball covers (default all). ``A_u`` is A with the others zeroed.
         Where ‖A_u‖ = 0 the worst case equals ŷ_j.
     """
-    # A_u: A with the components outside the ball zeroed (a float mask: no casting per row)
-    A_u = dh_dyj if uncertain is None else dh_dyj * np.asarray(uncertain, dtype=float)[None, :]
+    # A_u: A with the components outside the ball zeroed
+    A_u = dh_dyj if uncertain is None else dh_dyj * np.asarray(uncertain)  # x·True = x·1.0
     norm = _row_norm(A_u)
     scale = np.zeros(norm.shape)  # b_j/‖A_u‖, 0 where ‖A_u‖ ≤ ε
     np.divide(radius, norm, out=scale, where=norm > _EPS)
     return y_hat - scale[:, None] * A_u
+
+
+#: ``[X[i].dot(Y[i]) for i]``: ``np.vecdot`` (numpy >= 2), else einsum.
+_rowdot = getattr(np, "vecdot", lambda X, Y: np.einsum("mj,mj->m", X, Y))
 
 
 def _row_norm(A: np.ndarray) -> np.ndarray:
@@ -111,7 +115,7 @@ def worst_case_rows(
         α_ij > 0.
     """
     a_j = actual_motion(bar.dh_dyj, y_hat, radius, uncertain)
-    worst = np.einsum("mj,mj->m", bar.dh_dyj, a_j)
+    worst = _rowdot(bar.dh_dyj, a_j)
     Lf = bar.dh_dxi @ f_x
     A = bar.dh_dxi @ g_x
     b = -np.asarray(alpha) * bar.h - Lf - worst
