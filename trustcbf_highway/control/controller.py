@@ -241,7 +241,7 @@ class TrustCBFController:
         self._W = np.diag(w)
         # QP cost of Eq. (CBF), ‖u - u_r‖²_W = ½ uᵀ H u + fᵀ u + const: H = 2W, f = -2W u_r
         self._H = 2.0 * self._W
-        self._f_of_uref = -2.0 * self._W
+        self._f_of_uref = -2.0 * w  # f = -2 W u_r for the diagonal W, elementwise
         self._alpha: dict[int, float] = {}
         self.t = 0.0
 
@@ -331,7 +331,7 @@ class TrustCBFController:
             b_rows = np.concatenate([b_rows, *(p[1] for p in parts)])
         A_all, b_all = _normalise_rows(A_rows, b_rows)
 
-        fq = self._f_of_uref @ u_ref
+        fq = self._f_of_uref * u_ref
         t_qp = time.perf_counter()
         # the arrays are float64 and shaped here (H is the validated 2W): no checks needed;
         # solve_safe clips the fallback to [lb, ub] itself

@@ -641,7 +641,7 @@ def solve_lp_max_many(
         of :func:`solve_lp_max`.
     ``"auto"`` (default)
         ``"vertices"`` with the DAQP backend when ``n <= 2`` and there are at most
-        ``_VERTEX_MAX_ROWS`` (64) rows including the 2n bounds (the candidates grow as the
+        ``_VERTEX_MAX_ROWS`` (28) rows including the 2n bounds (the candidates grow as the
         square of the rows, DAQP calls linearly), else ``"solver"``; other backends (the cvxpy
         reference) always use ``"solver"``.
 
@@ -782,8 +782,10 @@ def _lp_rest(fn, solver, C, A, b, lb, ub, ex, own, got) -> tuple[np.ndarray, np.
 
 # -- Eq. (LP) by vertex enumeration (one or two inputs) --------------------------------------
 #: ``"auto"`` enumerates vertices up to this many rows (A and the 2n bounds): candidates and
-#: slack checks grow as rows^2 and rows^3, DAQP calls only linearly.
-_VERTEX_MAX_ROWS = 64
+#: slack checks grow as rows^2 and rows^3, DAQP calls only linearly. Measured for Eq. (LP) with
+#: two inputs (one LP per row): 62 vs 157 µs at 28 rows, 190 vs 200 µs at 34 rows, and beyond
+#: that multi-threaded BLAS products can make the enumeration much slower.
+_VERTEX_MAX_ROWS = 28
 # A row G_r u >= g_r counts as violated by more than
 # _FEAS_RTOL (1 + (|G_r|_1 + |g_r|)(2 + 2 max|bounds|)), relative to the size of its terms.
 _FEAS_RTOL = 1e-9
