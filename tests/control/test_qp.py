@@ -474,3 +474,18 @@ def test_lp_method_errors():
         solve_lp_max_many([[1.0, 0.0, 0.0]], [[1.0, 1.0, 1.0]], [0.0], 0.0, 1.0, method="vertices")
     with pytest.raises(ProblemError, match=r"lb must be <= ub elementwise"):
         solve_lp_max_many(*args[:3], [2.0, 0.0], [1.0, 1.0], method="vertices")
+
+
+def test_lp_auto_method_choice():
+    """auto = vertices for few rows and two inputs with DAQP, the solver otherwise."""
+    for r, n, chosen in ((10, 2, "vertices"), (40, 2, "solver"), (8, 3, "solver")):
+        C, A, b, lb, ub, _ = _random_lp_batch(r, n, r, r, infeasible=False)
+        ex = np.arange(r)
+        auto = solve_lp_max_many(C, A, b, lb, ub, exclude=ex)
+        want = solve_lp_max_many(C, A, b, lb, ub, exclude=ex, method=chosen)
+        np.testing.assert_array_equal(auto[0], want[0])
+        np.testing.assert_array_equal(auto[1], want[1])
+        assert auto[2] == want[2]
+    cvx = solve_lp_max_many(C, A, b, lb, ub, solver="cvxpy", exclude=ex)  # never enumerates
+    ref = solve_lp_max_many(C, A, b, lb, ub, solver="cvxpy", exclude=ex, method="solver")
+    np.testing.assert_array_equal(cvx[0], ref[0])
