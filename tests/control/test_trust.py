@@ -319,11 +319,22 @@ def test_fused_paper_trust_equals_reference_functions(data, m, k):
     worst_case[:, :2] = -A[:, :2]  # unknown target: j heads for i (paper)
     want = _reference_scores(A, a_j, b, worst_case if n_hat is None else n_hat, cfg)
     got = paper_trust_scores(A, a_j, b, n_hat, cfg)
-    for name, g, w in zip(("d", "rho_d", "rho_theta"), got, want):
-        assert g.shape == (m,), name
-        np.testing.assert_array_equal(g, w, err_msg=name)  # the same operations
-    # ρ: the smooth blend is written as ½ + t (ρ_θ − ½), |ρ| ≤ 2
-    np.testing.assert_allclose(got[3], want[3], rtol=0, atol=1e-15, err_msg="rho")
+    for g in got:
+        assert g.shape == (m,)
+    # d = ŝ·a_j − b/‖A‖ (or ‖A‖ ŝ·a_j − b) up to rounding of its terms (dot products summed
+    # in another order)
+    with np.errstate(all="ignore"):
+        norm_A = np.linalg.norm(A, axis=1)
+        if cfg.normalize_margin:
+            terms = np.abs(a_j).sum(axis=1) + np.abs(b) / norm_A
+        else:
+            terms = norm_A * np.abs(a_j).sum(axis=1) + np.abs(b)
+    d_tol = 1e-14 * (1.0 + np.where(np.isfinite(terms), terms, 0.0))
+    assert np.all(np.abs(got[0] - want[0]) <= d_tol), "d"
+    assert np.all(np.abs(got[1] - want[1]) <= cfg.beta * d_tol + 1e-15), "rho_d"
+    np.testing.assert_allclose(got[2], want[2], rtol=0, atol=1e-12, err_msg="rho_theta")
+    rho_tol = cfg.beta * d_tol * (1.0 + cfg.sharpness) + 1e-12
+    assert np.all(np.abs(got[3] - want[3]) <= rho_tol), "rho"
 
 
 def test_fused_paper_trust_edge_cases_by_hand():

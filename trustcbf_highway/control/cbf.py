@@ -75,7 +75,7 @@ def actual_motion(
     """
     # A_u: A with the components outside the ball zeroed
     A_u = dh_dyj if uncertain is None else dh_dyj * np.asarray(uncertain)  # x·True = x·1.0
-    norm = _row_norm(A_u)
+    norm = np.sqrt(_rowdot(A_u, A_u))
     scale = np.zeros(norm.shape)  # b_j/‖A_u‖, 0 where ‖A_u‖ ≤ ε
     np.divide(radius, norm, out=scale, where=norm > _EPS)
     return y_hat - scale[:, None] * A_u

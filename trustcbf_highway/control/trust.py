@@ -582,8 +582,9 @@ def paper_trust_scores(
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """``(d, ρ_d, ρ_θ, ρ)`` of the paper's angle form for m neighbours, in one fused pass.
 
-    The same numbers as the chain of the reference functions (d, ρ_d and ρ_θ bit for bit; the
-    smooth ρ to a few ulps, from the blend written as ``½ + tanh(sharpness e/2)(ρ_θ − ½)``)::
+    The same numbers as the chain of the reference functions up to rounding (the dot products
+    of unit vectors are summed by ``np.vecdot``, in another order than einsum, and the smooth
+    blend is written as ``½ + tanh(sharpness e/2)(ρ_θ − ½)``)::
 
         d = distance_margin(A, a_j, b, config.normalize_margin)       # Eq. (rho_d), DESIGN §1.4
         d = nan_to_num(d, nan=0, posinf=D_CLAMP, neginf=-D_CLAMP)
@@ -623,7 +624,7 @@ def paper_trust_scores(
     else:
         Z[1] = n_hat
     Z[2] = a_j
-    n2 = _dot(Z, Z)  # (3, m)
+    n2 = _dot(Z, Z)  # (3, m); einsum: no overflow warning for huge vectors
     if not (n2.size and _N2_LO < n2.min() and n2.max() < _N2_HI):
         if n_hat is None:  # exact zeros (0 * inf would be NaN)
             Z[1] = 0.0
@@ -632,7 +633,7 @@ def paper_trust_scores(
     N = np.sqrt(n2)
     U = Z / N[..., None]  # unit vectors ŝ, n̂/‖n̂‖, a_j/‖a_j‖
     s_hat = U[0]
-    proj = _dot(s_hat, Z[2])
+    proj = _vdot(s_hat, Z[2])
     b = np.asarray(b, dtype=float)
     d = proj - b / N[0] if config.normalize_margin else N[0] * proj - b
     beta = config.beta
@@ -644,7 +645,7 @@ def paper_trust_scores(
         with np.errstate(over="ignore"):
             rho_d = np.tanh(np.multiply(beta, d))
     DS = U[1:] + _SIGNS * s_hat  # û − ŝ and û + ŝ for û = n̂, a_j: (2, 2, m, k)
-    q = np.sqrt(_dot(DS, DS))
+    q = np.sqrt(_vdot(DS, DS))
     # θ = 2 atan2(‖û − ŝ‖, ‖û + ŝ‖) (_angle_units); the rows hold 2(θ_n + ε) and θ_a + ε
     # (scalings by powers of 2 are exact), so their quotient is exactly 2 (θ_n + ε)/(θ_a + ε)
     theta = np.arctan2(q[0], q[1])
@@ -663,6 +664,8 @@ def paper_trust_scores(
 
 
 _MASKS: dict[int, np.ndarray] = {}
+#: Batched dot product over the last axis for the fused pass (``np.vecdot`` on numpy >= 2).
+_vdot = getattr(np, "vecdot", _dot)
 _SIGNS = np.array([-1.0, 1.0]).reshape(2, 1, 1, 1)
 _ANGLE_SCALE = np.array([[4.0], [2.0]])
 _ANGLE_SHIFT = np.array([[2.0 * ANGLE_EPS], [ANGLE_EPS]])
