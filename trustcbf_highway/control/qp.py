@@ -896,7 +896,8 @@ def _lp_many_vertices(
     U = VA[:n].T[best]
     if value.min() > -0.5 * _PENALTY:
         return value, U, []
-    return value, U, np.flatnonzero(value <= -0.5 * _PENALTY).tolist()
+    # no admissible candidate, or NaN from overflowing products of huge (finite) data
+    return value, U, np.flatnonzero(~(value > -0.5 * _PENALTY)).tolist()
 
 
 def _penalty_rows(p: int, n: int, k: int, own: bool) -> np.ndarray:
