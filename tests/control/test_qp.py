@@ -489,3 +489,15 @@ def test_lp_auto_method_choice():
     cvx = solve_lp_max_many(C, A, b, lb, ub, solver="cvxpy", exclude=ex)  # never enumerates
     ref = solve_lp_max_many(C, A, b, lb, ub, solver="cvxpy", exclude=ex, method="solver")
     np.testing.assert_array_equal(cvx[0], ref[0])
+
+
+def test_unchecked_problem_is_the_validated_one():
+    """QPProblem._unchecked (the controller's arrays) = QPProblem on the same float arrays."""
+    p = _random_problem(7, 2, 6, infeasible=False)
+    q = QPProblem._unchecked(p.H, p.f, p.A, p.b, p.lb, p.ub)
+    assert (q.n, q.m) == (p.n, p.m) and q.is_finite()
+    a, b = solve_safe(p), solve_safe(q)
+    assert a.status == b.status == "optimal"
+    np.testing.assert_array_equal(a.u, b.u)
+    with pytest.raises(AttributeError):  # still frozen
+        q.H = np.eye(2)

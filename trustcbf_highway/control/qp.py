@@ -209,13 +209,7 @@ class QPProblem:
         ``(n,)`` and a symmetric ``H``. Nothing is checked or converted.
         """
         self = object.__new__(cls)
-        setattr_ = object.__setattr__
-        setattr_(self, "H", H)
-        setattr_(self, "f", f)
-        setattr_(self, "A", A)
-        setattr_(self, "b", b)
-        setattr_(self, "lb", lb)
-        setattr_(self, "ub", ub)
+        self.__dict__.update(H=H, f=f, A=A, b=b, lb=lb, ub=ub)  # frozen: no __setattr__
         return self
 
     @property
