@@ -1,35 +1,40 @@
 """Time one full :meth:`TrustCBFController.decide` (Algorithm 1) with the daqp and cvxpy backends.
 
-Before → after the hot-path optimisation (daqp path, µs per decision; split = QP / LPs / trust
-estimator / rest of a trust-mode decision; cvxpy columns: after):
+Before → after the second hot-path optimisation (issue #3; daqp path, µs per decision; split =
+QP / LPs / trust estimator / rest of a trust-mode decision; cvxpy columns: after):
 
 | mode | m | median before | median after | p99 before | p99 after | speed-up | cvxpy median | cvxpy/daqp | QP / LPs / trust / rest before | ... after |
 |---|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|
-| trust | 1 | 227 | **199** | 426 | 4442 | 1.1× | 10837 | 54× | 28 / 11 / 72 / 115 | 24 / 15 / 69 / 84 |
-| fixed | 1 | 107 | **80** | 210 | 386 | 1.3× | 10624 | 133× | - | - |
-| none | 1 | 47 | **31** | 93 | 110 | 1.5× | 32 | 1× | - | - |
-| trust | 5 | 322 | **267** | 463 | 4635 | 1.2× | 45755 | 171× | 29 / 84 / 77 / 126 | 27 / 65 / 77 / 98 |
-| fixed | 5 | 116 | **88** | 234 | 2232 | 1.3× | 9162 | 104× | - | - |
-| none | 5 | 50 | **35** | 158 | 133 | 1.4× | 36 | 1× | - | - |
-| trust | 10 | 440 | **320** | 774 | 4706 | 1.4× | 94864 | 297× | 30 / 172 / 82 / 135 | 29 / 96 / 82 / 111 |
-| fixed | 10 | 119 | **91** | 242 | 2524 | 1.3× | 10967 | 120× | - | - |
-| none | 10 | 52 | **35** | 150 | 130 | 1.5× | 37 | 1× | - | - |
-| trust | 20 | 636 | **451** | 912 | 4870 | 1.4× | 170693 | 378× | 42 / 355 / 100 / 189 | 33 / 169 / 85 / 138 |
-| fixed | 20 | 127 | **96** | 279 | 3172 | 1.3× | 11608 | 121× | - | - |
-| none | 20 | 52 | **36** | 98 | 122 | 1.4× | 37 | 1× | - | - |
+| trust | 1 | 186 | **104** | 346 | 206 | 1.8× | 5732 | 55× | 24 / 13 / 69 / 85 | 15 / 6 / 27 / 60 |
+| fixed | 1 | 78 | **55** | 156 | 144 | 1.4× | 5611 | 101× | - | - |
+| none | 1 | 31 | **24** | 61 | 51 | 1.3× | 25 | 1× | - | - |
+| trust | 5 | 248 | **138** | 420 | 360 | 1.8× | 28105 | 204× | 25 / 61 / 72 / 90 | 16 / 33 / 28 / 64 |
+| fixed | 5 | 84 | **61** | 173 | 147 | 1.4× | 5667 | 94× | - | - |
+| none | 5 | 34 | **26** | 48 | 44 | 1.3× | 28 | 1× | - | - |
+| trust | 10 | 283 | **146** | 461 | 450 | 1.9× | 50208 | 344× | 27 / 93 / 79 / 114 | 17 / 38 / 29 / 68 |
+| fixed | 10 | 87 | **63** | 184 | 136 | 1.4× | 5661 | 89× | - | - |
+| none | 10 | 34 | **26** | 70 | 64 | 1.3× | 29 | 1× | - | - |
+| trust | 20 | 382 | **177** | 578 | 668 | 2.2× | 95246 | 539× | 28 / 160 / 80 / 112 | 18 / 55 / 32 / 80 |
+| fixed | 20 | 91 | **67** | 187 | 161 | 1.4× | 5841 | 87× | - | - |
+| none | 20 | 35 | **26** | 69 | 55 | 1.3× | 29 | 1× | - | - |
 
-Measured on a shared 2-CPU machine while other jobs ran (load average 3–8): every number is the
-best of 9 (before) and 6 (after) runs of this script with the default arguments, and the p99
-values mostly show those jobs preempting the benchmark. A first measurement of the old code at
-load 1.6 gave 409 µs (QP 30 / LPs 168 / trust 79 / rest 135) with 10 neighbours. The new code
-decides bit for bit as the old one (every ``Decision`` field, 1 800 random decisions with
-bicycle, unicycle and single-integrator egos, static rows, all modes).
+Measured on a shared 2-CPU machine with ``--states 60 --repeat 5``, alternating four runs of the
+old code (commit 188a661) and four of the new one, load average 0.7–1.1 (other jobs running):
+every median and p99 is the best of the four runs, the split is that of the run with the best
+trust-mode median, so the p99 values mostly show those jobs preempting the benchmark. What
+changed: the m LPs of Eq. (LP) are solved by one vectorised vertex enumeration
+(``lp_method="auto"``: two inputs, DAQP, at most 28 rows) instead of m ``daqp.solve`` calls;
+``PaperTrust`` evaluates Eqs. (rho_d), (rho_theta), (trust) in one fused pass
+(``trust.paper_trust_scores``); the order-2 barrier with a shared ellipse is two matrix
+products; the controller skips re-validating the arrays it builds itself (QP, LPs, Decision).
 
-Targets: the daqp path is 54–378× faster than the cvxpy path (target ≥ 20×). The 150 µs median
-with 10 neighbours is **not** reached. What is left is mostly outside the code changed here: the
-paper's trust estimator (``PaperTrust``, about 100 small numpy calls, ≈ 80 µs) and the ten
-``daqp.solve`` calls (≈ 3.7 µs each on an idle core, wrapper-bound: DAQP itself reports < 1 µs),
-which with the QP already add up to about 150 µs on this machine.
+Targets: with 10 neighbours the median is **146 µs ≤ 150 µs** (met, with little margin: on this
+machine single runs gave 146–172 µs); the daqp path is 55–539× faster than the cvxpy path
+(target ≥ 20×). Decisions agree with the old code to rounding: over 200 benchmark states per
+m, max |Δu| ≤ 1.3e-12, max |Δρ| ≤ 5.8e-13, max |Δα_next| ≤ 3.9e-14, identical statuses and
+LP-infeasibility counts; against ``lp_method="solver"`` (one DAQP LP per neighbour) u is
+identical and |Δρ| ≤ 5.8e-13. (An earlier pass, up to commit 188a661, had taken the m = 10
+median from 440 to 320 µs, best of several runs at load 3–8.)
 
 One decision is one pass of Algorithm 1: the high-order ellipse barrier for every neighbour, the
 worst-case CBF rows (Eq. (actual_motion), Eq. (CBF)), the CBF-QP, one LP per neighbour
