@@ -300,7 +300,7 @@ def test_explicit_barrier_arithmetic_equals_einsum_reference(heading):
         h0 = np.einsum("mi,mi->m", r, Mr) - c
         g0 = 2.0 * Mr
         d_dp = 2.0 * np.einsum("mij,mj->mi", M, v_rel) + kappa * g0
-        close = {"rtol": 1e-12, "atol": 1e-12}  # the same sums in the same order: equal
+        close = {"rtol": 1e-12, "atol": 1e-12}  # the same sums, up to their order (matmul)
         np.testing.assert_allclose(ev.h0, h0, **close)
         np.testing.assert_allclose(ev.h, np.einsum("mi,mi->m", g0, v_rel) + kappa * h0, **close)
         np.testing.assert_allclose(

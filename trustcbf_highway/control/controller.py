@@ -410,7 +410,7 @@ def _euler_step(alpha: np.ndarray, rho: np.ndarray, dt: float, rates: RateConfig
     Euler step and the clip to ``[α_min, α_max]``, without update_alpha's conversions and
     overflow guard (the rate is bounded here). Anything unusual goes to update_alpha.
     """
-    if not (0.0 <= dt < math.inf) or type(rho) is not np.ndarray:
+    if not (0.0 <= dt < math.inf) or type(rho) is not np.ndarray or rho.dtype != np.float64:
         return np.asarray(update_alpha(alpha, rho, dt, rates), dtype=float)
     r = np.minimum(np.maximum(rho, -1.0), 1.0)
     if rates.f_alpha == "tanh":

@@ -659,7 +659,7 @@ def paper_trust_scores(
         weight += 0.5
     else:
         weight = np.where(e >= 0.0, rho_theta, 1.0 - rho_theta)
-    rho = e * weight  # |weight| ≤ 1 and e < 1 − ρ̄_d < 1: only the lower clip can act
+    rho = e * weight  # 0 ≤ weight ≤ 1 and e ≤ 1 − ρ̄_d < 1: only the lower clip can act
     return d, rho_d, rho_theta, np.maximum(rho, -1.0, out=rho)
 
 
