@@ -270,7 +270,8 @@ def _high_order_shared(
     g_v = dh_dyj[:, 2:]  # ∂h/∂v_j = -2 M r
     rg, vg = _vecdot(D.reshape(-1, 2, 2), g_v[:, None, :]).T  # r·∂h/∂v_j, v_rel·∂h/∂v_j
     h0 = -0.5 * rg - c  # h0 = rᵀ M r - c
-    h = kappa * h0 - vg  # h = ḣ0 + κ h0
+    h = kappa * h0
+    h -= vg  # h = ḣ0 + κ h0
     J = np.concatenate((J_p, dynamics.velocity_jacobian(x_i)))  # (4, n_i)
     dh_dxi = dh_dyj @ J
     np.negative(dh_dxi, out=dh_dxi)  # ∂h/∂p_i = -∂h/∂p_j, ∂h/∂v_i = -∂h/∂v_j

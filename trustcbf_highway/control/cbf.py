@@ -118,7 +118,9 @@ def worst_case_rows(
     worst = _rowdot(bar.dh_dyj, a_j)
     Lf = bar.dh_dxi @ f_x
     A = bar.dh_dxi @ g_x
-    b = -np.asarray(alpha) * bar.h - Lf - worst
+    b = -np.asarray(alpha) * bar.h
+    b -= Lf
+    b -= worst  # -α h - L_f h - min A y
     return CBFRows(A=A, b=b, Lf=Lf, worst=worst, a_j=a_j)
 
 

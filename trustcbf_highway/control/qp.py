@@ -784,20 +784,23 @@ _VERTEX_MAX_ROWS = 28
 # _FEAS_RTOL (1 + (|G_r|_1 + |g_r|)(2 + 2 max|bounds|)), relative to the size of its terms.
 _FEAS_RTOL = 1e-9
 # Penalty of a violated row in the objective of a candidate. Finite data (_sq_finite) have
-# |C| < 1e154, so with candidates within _FAR_MAX every |C . v| < 1e196 stays far below it.
+# |C| < 1e154, so with candidates within _FAR_POINT every |C . v| < 1e190 stays far below it.
+# Skipped candidates sit at _FAR_POINT, outside every box up to _FAR_MAX.
 _PENALTY = 1e200
-_FAR_MAX = 1e40
+_FAR_POINT = 1e35
+_FAR_MAX = 1e30
 _VERTEX_CACHE: dict[tuple[int, int], Any] = {}
 _PENALTY_CACHE: dict[tuple[int, int, int, bool], np.ndarray] = {}
 
 
-def _vertex_plan(k: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+def _vertex_plan(k: int, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Cached data for ``k`` rows ``L = [G | -g]`` of width ``n + 1`` (n = 1 or 2).
 
-    Returns a (k, n + 1) template whose last 2n rows are the box rows ``[I | 0; -I | 0]`` and,
+    Returns a (k, n + 1) template whose last 2n rows are the box rows ``[I | 0; -I | 0]``;
     for n = 2, flat indices ``IDX`` (4, 3, P) into ``L.ravel()`` over all pairs ``a < b`` such
     that ``L[a] x L[b]`` (the homogeneous intersection point of the two lines) is
-    ``T[0] T[1] - T[2] T[3]`` with ``T = L.ravel()[IDX]``.
+    ``T[0] T[1] - T[2] T[3]`` with ``T = L.ravel()[IDX]``; and the (n + 1, P) start of the
+    candidates ``(v, 1)`` with ``v = _FAR_POINT`` (outside any box the enumeration accepts).
     """
     plan = _VERTEX_CACHE.get((k, n))
     if plan is None:
@@ -809,7 +812,9 @@ def _vertex_plan(k: int, n: int) -> tuple[np.ndarray, np.ndarray]:
             ia, ib = np.triu_indices(k, 1)
             rot1, rot2 = np.array([1, 2, 0])[:, None], np.array([2, 0, 1])[:, None]
             idx = np.stack((3 * ia + rot1, 3 * ib + rot2, 3 * ia + rot2, 3 * ib + rot1))
-        plan = (template, idx)
+        top = np.full((n + 1, k if n == 1 else k * (k - 1) // 2), _FAR_POINT)
+        top[n] = 1.0  # candidates (v, 1), v outside the box until computed
+        plan = (template, idx, top)
         if len(_VERTEX_CACHE) < 512:
             _VERTEX_CACHE[(k, n)] = plan
     return plan
@@ -846,7 +851,7 @@ def _lp_many_vertices(
     lo, hi = lb.tolist(), ub.tolist()
     r = A.shape[0]
     k = r + 2 * n
-    template, idx = _vertex_plan(k, n)
+    template, idx, top = _vertex_plan(k, n)
     L = template.copy()  # box rows [I | 0; -I | 0] at the bottom
     L[:r, :n] = A
     np.negative(b, out=L[:r, n])
@@ -854,15 +859,15 @@ def _lp_many_vertices(
     flat, c_flat = L.ravel(), C.ravel()
     if not math.isfinite(flat.dot(flat) + c_flat.dot(c_flat)):  # = _sq_finite(C, A, b, lb, ub)
         return None
-    far = 2.0 * max(map(abs, lo + hi)) + 1.0  # a point outside the box
+    far = 2.0 * max(map(abs, lo + hi)) + 1.0  # scale of the box (for the tolerance)
     if far > _FAR_MAX or any(x > y for x, y in zip(lo, hi)):
-        # |C . v| < 1e154 far (finite data) must stay far below the penalty; with lb > ub the
-        # solver path raises as solve_lp_max does
+        # the far point must lie well outside the box; with lb > ub the solver path raises as
+        # solve_lp_max does
         return np.zeros(p), np.zeros((p, n)), list(range(p))
     with np.errstate(all="ignore"):  # (X, Y)/W may overflow for |W| ~ 1e-300: far away
+        VA = np.empty((n + 1 + k, top.shape[1]))  # [V; 1; violated]
+        VA[: n + 1] = top  # rows G_r = 0 (n = 1), parallel rows (n = 2): outside the box
         if n == 1:  # an interval: u = g_r / G_r for every row with G_r != 0
-            VA = np.empty((2 + k, k))  # [V; 1; violated]
-            VA[0] = far
             nz = L[:, 0] != 0.0
             np.divide(L[:, 1], L[:, 0], out=VA[0], where=nz)
             np.negative(VA[0], out=VA[0], where=nz)
@@ -871,10 +876,7 @@ def _lp_many_vertices(
             XYW = T[0] * T[1]
             XYW -= T[2] * T[3]  # (X, Y, W) = L_a x L_b per pair
             W = XYW[2]
-            VA = np.empty((3 + k, W.shape[0]))
-            VA[:2] = far  # parallel rows (W = 0): outside the box
             np.divide(XYW[:2], W, out=VA[:2], where=W != 0.0)
-        VA[n] = 1.0
         tol = np.abs(L).sum(axis=1)
         tol *= -_FEAS_RTOL * (1.0 + far)
         tol -= _FEAS_RTOL

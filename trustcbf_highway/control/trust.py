@@ -636,14 +636,6 @@ def paper_trust_scores(
     proj = _vdot(s_hat, Z[2])
     b = np.asarray(b, dtype=float)
     d = proj - b / N[0] if config.normalize_margin else N[0] * proj - b
-    beta = config.beta
-    dd = float(d.dot(d))
-    if math.isfinite(dd) and dd * beta * beta < _N2_HI:  # β d cannot overflow
-        rho_d = np.tanh(beta * d)
-    else:
-        d = np.nan_to_num(d, nan=0.0, posinf=D_CLAMP, neginf=-D_CLAMP)
-        with np.errstate(over="ignore"):
-            rho_d = np.tanh(np.multiply(beta, d))
     DS = U[1:] + _SIGNS * s_hat  # û − ŝ and û + ŝ for û = n̂, a_j: (2, 2, m, k)
     q = np.sqrt(_vdot(DS, DS))
     # θ = 2 atan2(‖û − ŝ‖, ‖û + ŝ‖) (_angle_units); the rows hold 2(θ_n + ε) and θ_a + ε
@@ -651,7 +643,18 @@ def paper_trust_scores(
     theta = np.arctan2(q[0], q[1])
     theta *= _ANGLE_SCALE
     theta += _ANGLE_SHIFT
-    rho_theta = np.tanh(theta[0] / theta[1])  # in (0, 1]: trust_metric's clip changes nothing
+    # one tanh for ρ_d = tanh(β d) (row 0) and ρ_θ = tanh(2 θ_n/θ_a) (row 1, in (0, 1]:
+    # trust_metric's clip changes nothing)
+    np.divide(theta[0], theta[1], out=theta[1])
+    beta = config.beta
+    dd = float(d.dot(d))
+    if math.isfinite(dd) and dd * beta * beta < _N2_HI:  # β d cannot overflow
+        np.multiply(beta, d, out=theta[0])
+    else:
+        d = np.nan_to_num(d, nan=0.0, posinf=D_CLAMP, neginf=-D_CLAMP)
+        with np.errstate(over="ignore"):
+            np.multiply(beta, d, out=theta[0])
+    rho_d, rho_theta = np.tanh(theta, out=theta)
     e = rho_d - config.rho_d_bar
     if config.smooth:  # σ ρ_θ + (1 − σ)(1 − ρ_θ) with σ = (1 + t)/2 is ½ + t (ρ_θ − ½)
         weight = np.tanh((0.5 * config.sharpness) * e)
