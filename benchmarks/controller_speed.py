@@ -5,34 +5,38 @@ QP / LPs / trust estimator / rest of a trust-mode decision; cvxpy columns: after
 
 | mode | m | median before | median after | p99 before | p99 after | speed-up | cvxpy median | cvxpy/daqp | QP / LPs / trust / rest before | ... after |
 |---|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|
-| trust | 1 | 186 | **104** | 346 | 206 | 1.8× | 5732 | 55× | 24 / 13 / 69 / 85 | 15 / 6 / 27 / 60 |
-| fixed | 1 | 78 | **55** | 156 | 144 | 1.4× | 5611 | 101× | - | - |
-| none | 1 | 31 | **24** | 61 | 51 | 1.3× | 25 | 1× | - | - |
-| trust | 5 | 248 | **138** | 420 | 360 | 1.8× | 28105 | 204× | 25 / 61 / 72 / 90 | 16 / 33 / 28 / 64 |
-| fixed | 5 | 84 | **61** | 173 | 147 | 1.4× | 5667 | 94× | - | - |
-| none | 5 | 34 | **26** | 48 | 44 | 1.3× | 28 | 1× | - | - |
-| trust | 10 | 283 | **146** | 461 | 450 | 1.9× | 50208 | 344× | 27 / 93 / 79 / 114 | 17 / 38 / 29 / 68 |
-| fixed | 10 | 87 | **63** | 184 | 136 | 1.4× | 5661 | 89× | - | - |
-| none | 10 | 34 | **26** | 70 | 64 | 1.3× | 29 | 1× | - | - |
-| trust | 20 | 382 | **177** | 578 | 668 | 2.2× | 95246 | 539× | 28 / 160 / 80 / 112 | 18 / 55 / 32 / 80 |
-| fixed | 20 | 91 | **67** | 187 | 161 | 1.4× | 5841 | 87× | - | - |
-| none | 20 | 35 | **26** | 69 | 55 | 1.3× | 29 | 1× | - | - |
+| trust | 1 | 183 | **108** | 292 | 193 | 1.7× | 5739 | 53× | 24 / 12 / 68 / 84 | 15 / 6 / 28 / 61 |
+| fixed | 1 | 78 | **57** | 152 | 131 | 1.4× | 5628 | 98× | - | - |
+| none | 1 | 31 | **24** | 60 | 41 | 1.3× | 24 | 1× | - | - |
+| trust | 5 | 248 | **140** | 391 | 342 | 1.8× | 27982 | 200× | 26 / 63 / 74 / 93 | 16 / 33 / 29 / 64 |
+| fixed | 5 | 84 | **62** | 164 | 135 | 1.4× | 5650 | 92× | - | - |
+| none | 5 | 33 | **25** | 65 | 64 | 1.3× | 28 | 1× | - | - |
+| trust | 10 | 281 | **149** | 426 | 453 | 1.9× | 50632 | 341× | 26 / 89 / 76 / 95 | 17 / 36 / 31 / 67 |
+| fixed | 10 | 87 | **64** | 189 | 147 | 1.4× | 5690 | 90× | - | - |
+| none | 10 | 34 | **26** | 67 | 56 | 1.3× | 29 | 1× | - | - |
+| trust | 20 | 374 | **184** | 524 | 688 | 2.0× | 96278 | 524× | 29 / 162 / 81 / 124 | 22 / 59 / 35 / 86 |
+| fixed | 20 | 91 | **68** | 180 | 158 | 1.3× | 5869 | 86× | - | - |
+| none | 20 | 35 | **27** | 69 | 62 | 1.3× | 29 | 1× | - | - |
 
 Measured on a shared 2-CPU machine with ``--states 60 --repeat 5``, alternating four runs of the
-old code (commit 188a661) and four of the new one, load average 0.7–1.1 (other jobs running):
+old code (commit 188a661) and four of the new one, load average 0.6–1.0 (other jobs running):
 every median and p99 is the best of the four runs, the split is that of the run with the best
 trust-mode median, so the p99 values mostly show those jobs preempting the benchmark. What
 changed: the m LPs of Eq. (LP) are solved by one vectorised vertex enumeration
 (``lp_method="auto"``: two inputs, DAQP, at most 28 rows) instead of m ``daqp.solve`` calls;
 ``PaperTrust`` evaluates Eqs. (rho_d), (rho_theta), (trust) in one fused pass
 (``trust.paper_trust_scores``); the order-2 barrier with a shared ellipse is two matrix
-products; the controller skips re-validating the arrays it builds itself (QP, LPs, Decision).
+products; the controller skips re-validating the arrays it builds itself (QP, LPs, Decision)
+and steps α (Eq. (alpha_dot)) without ``update_alpha``'s conversions.
 
-Targets: with 10 neighbours the median is **146 µs ≤ 150 µs** (met, with little margin: on this
-machine single runs gave 146–172 µs); the daqp path is 55–539× faster than the cvxpy path
-(target ≥ 20×). Decisions agree with the old code to rounding: over 200 benchmark states per
-m, max |Δu| ≤ 1.3e-12, max |Δρ| ≤ 5.8e-13, max |Δα_next| ≤ 3.9e-14, identical statuses and
-LP-infeasibility counts; against ``lp_method="solver"`` (one DAQP LP per neighbour) u is
+Targets: with 10 neighbours the median is **149 µs ≤ 150 µs**, met only just: three such
+rounds (this one and two on the two commits before it, whose hot path was the same up to
+micro-changes) gave best-of-four medians of 146, 149 and 149 µs, and single runs 146–179 µs
+(one of 235 µs during a burst of other jobs), so on a busier machine a single run can exceed
+150 µs. The daqp path is 53–524× faster than the cvxpy
+path (target ≥ 20×). Decisions agree with the old code to rounding: over 200 benchmark states
+per m, max |Δu| ≤ 1.3e-12, max |Δρ| ≤ 5.8e-13, max |Δα_next| ≤ 3.9e-14, identical statuses
+and LP-infeasibility counts; against ``lp_method="solver"`` (one DAQP LP per neighbour) u is
 identical and |Δρ| ≤ 5.8e-13. (An earlier pass, up to commit 188a661, had taken the m = 10
 median from 440 to 320 µs, best of several runs at load 3–8.)
 
