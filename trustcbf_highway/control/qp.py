@@ -768,6 +768,15 @@ def _lp_rest(fn, solver, C, A, b, lb, ub, ex, own, got) -> tuple[np.ndarray, np.
         idx = J + (J >= ex[:, None])  # idx[i, j] = j, or j + 1 from the left-out row on
     if finite and is_daqp and len(todo) == p:
         todo = _lp_many_daqp(backend, C, A, b, lb, ub, idx, values, U, statuses)
+    elif finite and is_daqp and todo:  # the LPs vertex enumeration left, as one batch
+        sub = np.asarray(todo)
+        v_s, U_s, s_s = np.empty(len(sub)), np.zeros((len(sub), n)), ["optimal"] * len(sub)
+        idx_s = None if idx is None else idx[sub]
+        rest = _lp_many_daqp(backend, C[sub], A, b, lb, ub, idx_s, v_s, U_s, s_s)
+        values[sub], U[sub] = v_s, U_s
+        for i, status in zip(todo, s_s):
+            statuses[i] = status
+        todo = [todo[j] for j in rest]
     for i in todo:
         A_i, b_i = (A, b) if idx is None else (A[idx[i]], b[idx[i]])
         values[i], U[i], statuses[i] = solve_lp_max(C[i], A_i, b_i, lb, ub, solver=solver)
