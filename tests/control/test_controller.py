@@ -124,6 +124,8 @@ def test_config_errors():
         TrustCBFController(SingleIntegrator(), DiscBarrier(1.0), {"input_weight": (1.0,)})
     with pytest.raises(ConfigError, match="solver must be one of"):
         ControllerConfig(solver="gurobi")
+    with pytest.raises(ConfigError, match="lp_method must be one of .*did you mean 'vertices'"):
+        ControllerConfig(lp_method="vertex")
 
 
 def test_empty_neighbourhood():
@@ -237,6 +239,28 @@ def test_batched_lps_equal_per_lp_reference(seed, solver):
             assert statuses == ["infeasible"] * 3
 
 
+@pytest.mark.parametrize("mode", ["trust", "fixed"])
+@pytest.mark.parametrize("seed", range(3))
+def test_vertex_lps_decide_as_the_solver_path(seed, mode):
+    """lp_method "auto" (vertex enumeration for the bicycle's 2 inputs) = "solver" (DAQP LPs)."""
+    rng = np.random.default_rng(seed)
+    edges = [HalfPlaneBarrier((0.0, 1.0), -6.0), HalfPlaneBarrier((0.0, -1.0), -6.0)]
+    cfg = {"mode": mode, "alpha": 1.0, "diagnose_fixed": True}
+    fast = TrustCBFController(KinematicBicycle(), EllipseBarrier(10, 3), cfg)
+    ref = TrustCBFController(
+        KinematicBicycle(), EllipseBarrier(10, 3), {**cfg, "lp_method": "solver"}
+    )
+    for step in range(40):
+        m = int(rng.integers(1, 16))
+        x, nb = _highway_state(rng, m)
+        u_ref = rng.normal(0.0, 1.0, 2)
+        static = [e.evaluate(fast.dynamics, x) for e in edges] if step % 2 else None
+        a, b = (c.decide(x, u_ref, nb, 1 / 15, static=static) for c in (fast, ref))
+        assert a.status == b.status and a.lp_infeasible == b.lp_infeasible
+        for name in ("u", "alpha", "alpha_next", "rho", "rho_d", "rho_theta", "d", "h"):
+            np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-9, atol=1e-9)
+
+
 def test_batched_lps_edge_cases():
     from trustcbf_highway.control.qp import ProblemError, solve_lp_max, solve_lp_max_many
 
@@ -276,10 +300,55 @@ def test_explicit_barrier_arithmetic_equals_einsum_reference(heading):
         h0 = np.einsum("mi,mi->m", r, Mr) - c
         g0 = 2.0 * Mr
         d_dp = 2.0 * np.einsum("mij,mj->mi", M, v_rel) + kappa * g0
-        close = {"rtol": 1e-12, "atol": 1e-12}  # the same sums in the same order: equal
+        close = {"rtol": 1e-12, "atol": 1e-12}  # the same sums, up to their order (matmul)
         np.testing.assert_allclose(ev.h0, h0, **close)
         np.testing.assert_allclose(ev.h, np.einsum("mi,mi->m", g0, v_rel) + kappa * h0, **close)
         np.testing.assert_allclose(
             ev.dh_dxi, d_dp @ dyn.position_jacobian(x) + g0 @ dyn.velocity_jacobian(x), **close
         )
         np.testing.assert_allclose(ev.dh_dyj, -np.hstack([d_dp, g0]), **close)
+
+
+@given(
+    st.lists(st.floats(-2.0, 2.0), min_size=1, max_size=12),
+    st.floats(0.0, 1.0),
+    st.sampled_from(["linear", "tanh"]),
+    st.sampled_from([None, 0.3, 4.0]),
+)
+def test_euler_step_equals_update_alpha(rho, dt, f_alpha, k_minus):
+    """The controller's inlined α step = rates.update_alpha (Eq. (alpha_dot)), bit for bit."""
+    from trustcbf_highway.control.controller import _euler_step
+    from trustcbf_highway.control.rates import RateConfig, update_alpha
+
+    rates = RateConfig(f_alpha=f_alpha, k_alpha=1.5, k_alpha_minus=k_minus, alpha_max=5.0)
+    rho = np.asarray(rho)
+    alpha = np.linspace(0.01, 6.0, len(rho))
+    np.testing.assert_array_equal(
+        _euler_step(alpha, rho, dt, rates), update_alpha(alpha, rho, dt, rates)
+    )
+    with pytest.raises(ConfigError, match="dt must be a finite number"):
+        _euler_step(alpha, rho, -dt - 1e-3, rates)
+
+
+def test_decision_and_context_carry_every_field():
+    """decide builds Decision / TrustContext without __init__: every field must be set."""
+    from dataclasses import fields
+
+    from trustcbf_highway.control.controller import Decision
+    from trustcbf_highway.control.estimators import PaperTrust, TrustContext
+
+    seen = []
+
+    class Spy(PaperTrust):
+        def evaluate(self, ctx):
+            seen.append(ctx)
+            return super().evaluate(ctx)
+
+    ctrl = TrustCBFController(KinematicBicycle(), EllipseBarrier(10, 3), estimator=Spy())
+    x, nb = _highway_state(np.random.default_rng(5), 3)
+    dec = ctrl.decide(x, np.zeros(2), nb, 1 / 15)
+    assert isinstance(dec, Decision) and set(vars(dec)) == {f.name for f in fields(Decision)}
+    (ctx,) = seen
+    assert set(vars(ctx)) == {f.name for f in fields(TrustContext)}
+    with pytest.raises(AttributeError):  # still frozen
+        dec.u = np.zeros(2)

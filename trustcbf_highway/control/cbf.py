@@ -73,11 +73,16 @@ def actual_motion(
         Components the ball covers (default all). ``A_u`` is A with the others zeroed.
         Where ‖A_u‖ = 0 the worst case equals ŷ_j.
     """
-    # A_u: A with the components outside the ball zeroed (a float mask: no casting per row)
-    A_u = dh_dyj if uncertain is None else dh_dyj * np.asarray(uncertain, dtype=float)[None, :]
-    norm = _row_norm(A_u)
-    scale = np.where(norm > _EPS, np.asarray(radius) / np.maximum(norm, _EPS), 0.0)
+    # A_u: A with the components outside the ball zeroed
+    A_u = dh_dyj if uncertain is None else dh_dyj * np.asarray(uncertain)  # x·True = x·1.0
+    norm = np.sqrt(_rowdot(A_u, A_u))
+    scale = np.zeros(norm.shape)  # b_j/‖A_u‖, 0 where ‖A_u‖ ≤ ε
+    np.divide(radius, norm, out=scale, where=norm > _EPS)
     return y_hat - scale[:, None] * A_u
+
+
+#: ``[X[i].dot(Y[i]) for i]``: ``np.vecdot`` (numpy >= 2), else einsum.
+_rowdot = getattr(np, "vecdot", lambda X, Y: np.einsum("mj,mj->m", X, Y))
 
 
 def _row_norm(A: np.ndarray) -> np.ndarray:
@@ -110,10 +115,12 @@ def worst_case_rows(
         α_ij > 0.
     """
     a_j = actual_motion(bar.dh_dyj, y_hat, radius, uncertain)
-    worst = np.einsum("mj,mj->m", bar.dh_dyj, a_j)
+    worst = _rowdot(bar.dh_dyj, a_j)
     Lf = bar.dh_dxi @ f_x
     A = bar.dh_dxi @ g_x
-    b = -np.asarray(alpha) * bar.h - Lf - worst
+    b = -np.asarray(alpha) * bar.h
+    b -= Lf
+    b -= worst  # -α h - L_f h - min A y
     return CBFRows(A=A, b=b, Lf=Lf, worst=worst, a_j=a_j)
 
 

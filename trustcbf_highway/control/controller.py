@@ -29,7 +29,9 @@ Choices that depart from the paper's reference code (DESIGN §1):
 * every QP/LP row is normalised by its norm (same feasible set, better conditioning).
 
 Speed: the m LPs of Eq. (LP) share one stacked row matrix and are solved in one batch
-(:func:`~trustcbf_highway.control.qp.solve_lp_max_many`, LP j leaves out row j); the QP cost
+(:func:`~trustcbf_highway.control.qp.solve_lp_max_many`, LP j leaves out row j), for egos with
+one or two inputs by one vectorised vertex enumeration (``lp_method="auto"`` with DAQP;
+``"solver"`` calls DAQP once per LP, as the cvxpy reference path always does); the QP cost
 matrices are built once. ``benchmarks/controller_speed.py`` times one decision.
 """
 
@@ -38,7 +40,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -46,7 +48,7 @@ from trustcbf_highway.config import ConfigBase, param
 from trustcbf_highway.control.barriers import QuadraticBarrier, StaticEval, pairwise_barrier
 from trustcbf_highway.control.cbf import _row_norm, static_rows, worst_case_rows
 from trustcbf_highway.control.estimators import PaperTrust, TrustContext, TrustEstimator
-from trustcbf_highway.control.qp import QPProblem, solve_lp_max_many, solve_safe
+from trustcbf_highway.control.qp import LP_METHODS, QPProblem, _lp_batch, solve_safe
 from trustcbf_highway.control.rates import RateConfig, theorem2_lower_bound, update_alpha
 from trustcbf_highway.control.road_trust import RoadTrust, RoadTrustConfig
 from trustcbf_highway.control.solvers import get_solver
@@ -66,6 +68,11 @@ class ControllerConfig(ConfigBase):
     mode: Literal["trust", "fixed", "none"] = param("trust", doc="trust | fixed | none")
     alpha: float = param(0.8, gt=0.0, doc="initial (trust) or constant (fixed) α_ij [1/s]")
     solver: str = param("daqp", choices=("daqp", "cvxpy"), doc="QP/LP backend")
+    lp_method: str = param(
+        "auto",
+        choices=LP_METHODS,
+        doc="LPs of Eq. (LP): auto | solver | vertices (auto: vertices for ≤ 2 inputs with daqp)",
+    )
     kappa: float = param(1.0, gt=0.0, doc="κ of the high-order barrier h = ḣ0 + κ h0 [1/s]")
     input_weight: tuple[float, ...] = param((), doc="diagonal QP cost weights on u (empty: ones)")
     slack_weight: float = param(1e4, gt=0.0, doc="cost of the slack of the relaxed QP")
@@ -220,7 +227,7 @@ class TrustCBFController:
         self.dynamics = dynamics
         self.shape = shape
         self.order = dynamics.relative_degree if order is None else order
-        get_solver(config.solver)  # fail early on a missing backend
+        self._solve_fn = get_solver(config.solver)  # fail early on a missing backend
         if estimator is None:
             estimator = make_estimator(config)
         self.estimator = estimator
@@ -234,7 +241,7 @@ class TrustCBFController:
         self._W = np.diag(w)
         # QP cost of Eq. (CBF), ‖u - u_r‖²_W = ½ uᵀ H u + fᵀ u + const: H = 2W, f = -2W u_r
         self._H = 2.0 * self._W
-        self._f_of_uref = -2.0 * self._W
+        self._f_of_uref = -2.0 * w  # f = -2 W u_r for the diagonal W, elementwise
         self._alpha: dict[int, float] = {}
         self.t = 0.0
 
@@ -248,7 +255,7 @@ class TrustCBFController:
     def alpha_of(self, ids: np.ndarray) -> np.ndarray:
         """Current α_ij for the given neighbour ids (new neighbours start at ``config.alpha``)."""
         a0, get = self.config.alpha, self._alpha.get
-        return np.array([get(int(i), a0) for i in ids], dtype=float)
+        return np.array([get(i, a0) for i in np.asarray(ids).tolist()], dtype=float)
 
     # -- Algorithm 1 --------------------------------------------------------------------------
     def decide(
@@ -297,10 +304,10 @@ class TrustCBFController:
         else:
             bar = None
             h = h0 = np.zeros(0)
-        nan = np.full(m, np.nan)
         alpha = self.alpha_of(ids) if cfg.mode == "trust" else np.full(m, cfg.alpha)
 
         if cfg.mode == "none":
+            nan = np.full(m, np.nan)
             u = np.minimum(np.maximum(u_ref, lb), ub)  # np.clip, without its overhead
             self.t += dt
             return Decision(
@@ -310,39 +317,43 @@ class TrustCBFController:
             )  # fmt: skip
 
         f_x, g_x = dyn.f(x), dyn.g(x)
-        A_rows = np.zeros((0, dyn.input_dim))
-        b_rows = np.zeros(0)
         rows = None
         if m:
             rows = worst_case_rows(
                 bar, f_x, g_x, neighbours.y_hat, neighbours.radius, alpha, neighbours.uncertain
             )
             A_rows, b_rows = rows.A, rows.b
+        else:
+            A_rows, b_rows = np.zeros((0, dyn.input_dim)), np.zeros(0)
         if static:  # neighbour rows first, then the static rows
             parts = [static_rows(s, f_x, g_x, cfg.static_alpha) for s in static]
             A_rows = np.vstack([A_rows, *(p[0] for p in parts)])
             b_rows = np.concatenate([b_rows, *(p[1] for p in parts)])
         A_all, b_all = _normalise_rows(A_rows, b_rows)
 
-        fq = self._f_of_uref @ u_ref
+        fq = self._f_of_uref * u_ref
         t_qp = time.perf_counter()
+        # the arrays are float64 and shaped here (H is the validated 2W): no checks needed;
+        # solve_safe clips the fallback to [lb, ub] itself
         sol = solve_safe(
-            QPProblem(H=self._H, f=fq, A=A_all, b=b_all, lb=lb, ub=ub),
+            QPProblem._unchecked(self._H, fq, A_all, b_all, lb, ub),
             solver=cfg.solver,
             slack_weight=cfg.slack_weight,
-            fallback_u=np.minimum(np.maximum(dyn.safe_fallback(x), lb), ub),
+            fallback_u=dyn.safe_fallback(x),
         )
         qp_time = time.perf_counter() - t_qp
 
-        rho = rho_d = rho_theta = d = nan
         alpha_next = alpha
         lp_bad = 0
         evaluate_trust = m and (cfg.mode == "trust" or cfg.diagnose_fixed)
-        if evaluate_trust:
+        if not evaluate_trust:
+            rho = rho_d = rho_theta = d = np.full(m, np.nan)
+        else:
             lp_max, lp_bad = self._lp_max(rows, A_all, b_all, lb, ub)
             # allowed half-space A ẋ_j ≥ b (Eq. (allowed_halfspace))
             b_half = -alpha * h - lp_max
-            ctx = TrustContext(
+            ctx = _build(
+                TrustContext,
                 ids=ids, dt=dt, t=self.t, h=h, A=bar.dh_dyj, b_half=b_half, a_j=rows.a_j,
                 y=np.asarray(neighbours.y, float), y_hat=np.asarray(neighbours.y_hat, float),
                 n_hat=neighbours.n_hat, accel=neighbours.accel,
@@ -357,12 +368,16 @@ class TrustCBFController:
                     B = np.linalg.norm(neighbours.y_hat, axis=1) + neighbours.radius
                     margin = rows.worst + alpha * h + lp_max  # d_j = ḣ_j + α_j h_j at best u
                     lower = theorem2_lower_bound(margin, h, alpha, L_hdot, L_F, B, L_h)
-                alpha_next = np.asarray(
-                    update_alpha(alpha, rho, dt, cfg.rates, lower_bound=lower), dtype=float
-                )
+                if lower is None:
+                    alpha_next = _euler_step(alpha, rho, dt, cfg.rates)
+                else:
+                    alpha_next = np.asarray(
+                        update_alpha(alpha, rho, dt, cfg.rates, lower_bound=lower), dtype=float
+                    )
                 self._alpha.update(zip(ids.tolist(), alpha_next.tolist()))
         self.t += dt
-        return Decision(
+        return _build(
+            Decision,
             u=sol.u, u_ref=u_ref, mode=cfg.mode, status=sol.status, slack=float(sol.slack),
             solve_time_s=time.perf_counter() - t_start, qp_time_s=qp_time, ids=ids, h=h, h0=h0,
             alpha=alpha, alpha_next=np.asarray(alpha_next, float), rho=np.asarray(rho, float),
@@ -379,14 +394,46 @@ class TrustCBFController:
         ḣ; returns ``L_f h_ij + max_u L_g h_ij u`` and the number of non-optimal LPs.
         """
         m = len(rows.b)
-        value, _, status = solve_lp_max_many(
-            rows.A, A_all, b_all, lb, ub, solver=self.config.solver, exclude=np.arange(m)
+        cfg = self.config
+        # solve_lp_max_many(rows.A, A_all, b_all, lb, ub, cfg.solver, exclude=arange(m),
+        # method=cfg.lp_method) without its argument checks (the arrays are built here)
+        value, _, status = _lp_batch(
+            self._solve_fn, cfg.solver, rows.A, A_all, b_all, lb, ub, None, cfg.lp_method, True
         )
         return rows.Lf + value, m - status.count("optimal")
 
 
+def _euler_step(alpha: np.ndarray, rho: np.ndarray, dt: float, rates: RateConfig) -> np.ndarray:
+    """``update_alpha(alpha, rho, dt, rates)`` (Eq. (alpha_dot), no Theorem 2 bound), bit for bit.
+
+    The same operations on the controller's float arrays: ``f_α(clip(ρ, −1, 1))``, one explicit
+    Euler step and the clip to ``[α_min, α_max]``, without update_alpha's conversions and
+    overflow guard (the rate is bounded here). Anything unusual goes to update_alpha.
+    """
+    if not (0.0 <= dt < math.inf) or type(rho) is not np.ndarray or rho.dtype != np.float64:
+        return np.asarray(update_alpha(alpha, rho, dt, rates), dtype=float)
+    r = np.minimum(np.maximum(rho, -1.0), 1.0)
+    if rates.f_alpha == "tanh":
+        r = np.tanh(r)
+    k_plus, k_minus = rates.k_alpha, rates.gain_minus
+    rate = k_plus * r if k_plus == k_minus else np.where(r >= 0.0, k_plus, k_minus) * r
+    new = alpha + dt * rate
+    return np.minimum(np.maximum(new, rates.alpha_min), rates.alpha_max)
+
+
+def _build(cls: type, **fields: object) -> Any:
+    """``cls(**fields)`` for a frozen dataclass given *every* field, without its ``__init__``
+    (which sets each field through ``object.__setattr__``); for the per-step results."""
+    obj = object.__new__(cls)
+    obj.__dict__.update(fields)
+    return obj
+
+
 def _finite(*arrays: np.ndarray) -> bool:
-    """True if every entry is finite (one dot product per array; exact check only if needed)."""
+    """True if every entry is finite (exact: plain floats for small vectors, else one dot product
+    per array and the elementwise check only if that is not finite)."""
+    if all(a.ndim == 1 and a.shape[0] <= 16 for a in arrays):
+        return all(map(math.isfinite, [v for a in arrays for v in a.tolist()]))
     total = 0.0
     for a in arrays:
         flat = a.ravel()
@@ -399,7 +446,7 @@ def _normalise_rows(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarra
 
     Rows with A ≈ 0 (the input cannot change ḣ) are left as ``0 ≥ b``: satisfied or not
     whatever u is, so an honest infeasibility reaches the slack-relaxed QP."""
-    norm = _row_norm(A)
+    norm = np.hypot(A[:, 0], A[:, 1]) if A.shape[1] == 2 else _row_norm(A)
     scale = np.where(norm > _TINY, norm, 1.0)
     return A / scale[:, None], b / scale
 

@@ -10,8 +10,10 @@ Every program here uses the CBF convention of one-sided rows ``A u >= b`` plus s
   that bounds what a neighbour can achieve); it is called once per neighbour per control step and
   is tuned for speed.
 * :func:`solve_lp_max_many` solves a batch of such LPs that share their rows, each with one row
-  left out (Eq. (LP) for all neighbours at once: LP j uses the barrier rows k != j); with the
-  DAQP backend the batch is prepared with a few array operations and DAQP is called directly.
+  left out (Eq. (LP) for all neighbours at once: LP j uses the barrier rows k != j). For one or
+  two inputs the whole batch is solved by one vectorised vertex enumeration (``method=
+  "vertices"``, the default with DAQP); otherwise, with the DAQP backend, the batch is prepared
+  with a few array operations and DAQP is called directly.
 
 Backends are looked up by name in :mod:`trustcbf_highway.control.solvers` (``"daqp"`` by default,
 ``"cvxpy"`` as a slow reference).
@@ -49,7 +51,11 @@ __all__ = [
     "solve_safe",
     "solve_lp_max",
     "solve_lp_max_many",
+    "LP_METHODS",
 ]
+
+#: Values of the ``method`` argument of :func:`solve_lp_max_many`.
+LP_METHODS = ("auto", "solver", "vertices")
 
 #: Possible values of :attr:`QPSolution.status`.
 STATUSES = ("optimal", "relaxed", "infeasible", "unbounded", "error", "fallback")
@@ -185,6 +191,26 @@ class QPProblem:
         setattr_(self, "b", b)
         setattr_(self, "lb", lb)
         setattr_(self, "ub", ub)
+
+    @classmethod
+    def _unchecked(
+        cls,
+        H: np.ndarray,
+        f: np.ndarray,
+        A: np.ndarray,
+        b: np.ndarray,
+        lb: np.ndarray,
+        ub: np.ndarray,
+    ) -> QPProblem:
+        """A problem from arrays that already are what ``__post_init__`` would make of them.
+
+        For callers that build every array themselves, per control step (the controller):
+        float64, C-contiguous, shapes ``(n, n)``, ``(n,)``, ``(m, n)``, ``(m,)``, ``(n,)``,
+        ``(n,)`` and a symmetric ``H``. Nothing is checked or converted.
+        """
+        self = object.__new__(cls)
+        self.__dict__.update(H=H, f=f, A=A, b=b, lb=lb, ub=ub)  # frozen: no __setattr__
+        return self
 
     @property
     def n(self) -> int:
@@ -577,6 +603,7 @@ def solve_lp_max_many(
     ub: Any,
     solver: str = "daqp",
     exclude: Any = None,
+    method: str = "auto",
 ) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Solve ``p`` LPs ``max C[i] . u  s.t.  A_i u >= b_i, lb <= u <= ub`` that share rows.
 
@@ -584,12 +611,33 @@ def solve_lp_max_many(
     Eq. (LP) of the paper, LP j maximises ``∂h_j/∂x_i ẋ_i`` over the barrier rows of the other
     neighbours (``exclude = arange(m)``) and the static rows stacked after them.
 
-    Each result is what ``solve_lp_max(C[i], A_i, b_i, lb, ub, solver)`` returns, to the last
-    bit (statuses and fallbacks as there). With the built-in DAQP backend and finite data the
-    whole batch is prepared with a few array operations and ``daqp.solve`` is called directly
-    on views of it, with the backend's arrays, options and cost normalisation; an LP that is
-    not solved to optimality there, and every LP with another backend, goes through
-    :func:`solve_lp_max`.
+    Two methods (``method``):
+
+    ``"solver"``
+        Each result is what ``solve_lp_max(C[i], A_i, b_i, lb, ub, solver)`` returns, to the
+        last bit (statuses and fallbacks as there). With the built-in DAQP backend and finite
+        data the whole batch is prepared with a few array operations and ``daqp.solve`` is
+        called directly on views of it, with the backend's arrays, options and cost
+        normalisation; an LP that is not solved to optimality there, and every LP with another
+        backend, goes through :func:`solve_lp_max`.
+    ``"vertices"`` (one or two inputs, ``n <= 2``)
+        One vectorised vertex enumeration for the whole batch: the rows ``G u >= g`` of
+        ``[A; I; -I] u >= [b; lb; -ub]`` are intersected pairwise (n = 2; each row alone for
+        n = 1), and each candidate vertex ``v`` is checked against every row at once (slack
+        ``G v - g``). LP ``i`` takes the best ``C[i] . v`` over the candidates that violate no
+        row but (possibly) its own left-out row. The candidates of LP ``i`` contain every vertex
+        of its polytope (bounded by the box) and are feasible points of it, so the maximum over
+        them is the LP optimum. It agrees with DAQP to ~1e-12 relative (rows are checked with
+        a tolerance of ~1e-9 relative to their terms); the maximiser may differ where the
+        optimum is not unique. An LP without an admissible candidate (infeasible, or too
+        degenerate for the tolerance), and the whole batch if the data or the bounds are not
+        finite, go through the ``"solver"`` method, so statuses and fallbacks are exactly those
+        of :func:`solve_lp_max`.
+    ``"auto"`` (default)
+        ``"vertices"`` with the DAQP backend when ``n <= 2`` and there are at most
+        ``_VERTEX_MAX_ROWS`` (28) rows including the 2n bounds (the candidates grow as the
+        square of the rows, DAQP calls linearly), else ``"solver"``; other backends (the cvxpy
+        reference) always use ``"solver"``.
 
     Parameters
     ----------
@@ -605,6 +653,8 @@ def solve_lp_max_many(
         Backend name (default ``"daqp"``).
     exclude : array_like of int, shape (p,), optional
         The row of ``A`` that LP ``i`` leaves out, in ``[0, r)``.
+    method : {"auto", "solver", "vertices"}, optional
+        How the batch is solved (see above).
 
     Returns
     -------
@@ -618,12 +668,17 @@ def solve_lp_max_many(
     Raises
     ------
     ProblemError
-        If a shape does not match, an ``exclude`` index is out of range or ``lb > ub``
-        somewhere (as :func:`solve_lp_max`).
+        If a shape does not match, an ``exclude`` index is out of range, ``lb > ub``
+        somewhere (as :func:`solve_lp_max`), ``method`` is unknown or ``method="vertices"``
+        with more than two inputs.
     SolverNotFoundError
         If ``solver`` is unknown or not installed.
     """
     fn = get_solver(solver)
+    if method not in LP_METHODS:
+        raise ProblemError(
+            f"method must be one of {', '.join(map(repr, LP_METHODS))}, got {method!r}"
+        )
     try:
         C = np.asarray(C, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -632,37 +687,236 @@ def solve_lp_max_many(
         raise ProblemError(f"C must have shape (p, n), got shape {C.shape}")
     C = _matrix(C, "C", None, C.shape[1])
     p, n = C.shape
+    if method == "vertices" and n > 2:
+        raise ProblemError(f"method='vertices' needs at most 2 inputs, got n = {n}")
     A = _matrix(A, "A", None, n)
     r = A.shape[0]
     b = _vector(b, "b", r)
     lb = _vector(lb, "lb", n, scalar_ok=True)
     ub = _vector(ub, "ub", n, scalar_ok=True)
-    idx = None  # rows of LP i: idx[i] (all rows but exclude[i], in order, as np.delete)
+    ex = None
     if exclude is not None:
         ex = np.asarray(exclude)
         if ex.shape != (p,) or (p and ex.dtype.kind not in "iu"):
             raise ProblemError(f"exclude must hold {p} integer row indices, got {exclude!r}")
         if p and (ex.min() < 0 or ex.max() >= r):
             raise ProblemError(f"exclude must index rows of A in [0, {r}), got {ex.tolist()}")
+    return _lp_batch(fn, solver, C, A, b, lb, ub, ex, method)
+
+
+def _lp_batch(
+    fn: Any,
+    solver: str,
+    C: np.ndarray,
+    A: np.ndarray,
+    b: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    ex: np.ndarray | None,
+    method: str,
+    own: bool = False,
+) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """:func:`solve_lp_max_many` on validated data (float64, C-contiguous, shapes checked).
+
+    ``fn`` is the backend of ``solver``. ``own=True`` (the controller's Eq. (LP)) means
+    ``ex = arange(p)``, LP i leaves out row i; ``ex`` is then ignored.
+    """
+    p, n = C.shape
+    r = A.shape[0]
+    statuses = ["optimal"] * p
+    if p and r - (ex is not None or own) > 0 and method != "solver":
+        backend = sys.modules.get(_DAQP_BACKEND)
+        if method == "vertices" or (
+            backend is not None and fn is backend.solve and n <= 2 and r + 2 * n <= _VERTEX_MAX_ROWS
+        ):  # "auto" as documented
+            got = _lp_many_vertices(C, A, b, lb, ub, ex, own)
+            if got is not None and not got[2]:
+                return got[0], got[1], statuses
+            return _lp_rest(fn, solver, C, A, b, lb, ub, ex, own, got)
+    return _lp_rest(fn, solver, C, A, b, lb, ub, ex, own, None)
+
+
+def _lp_rest(fn, solver, C, A, b, lb, ub, ex, own, got) -> tuple[np.ndarray, np.ndarray, list]:
+    """The solver path of :func:`_lp_batch` for the LPs vertex enumeration left (or all).
+
+    ``got`` is what :func:`_lp_many_vertices` returned (None: not run, or data not finite).
+    """
+    p, n = C.shape
+    r = A.shape[0]
     values = np.empty(p)
     U = np.zeros((p, n))
     statuses = ["optimal"] * p
-    if r - (exclude is not None) <= 0:  # no rows left: closed form (as solve_lp_max)
+    if r - (ex is not None or own) <= 0:  # no rows left: closed form (as solve_lp_max)
         for i in range(p):
             values[i], U[i], statuses[i] = _box_max(C[i], lb, ub)
         return values, U, statuses
-    if exclude is not None:
+    backend = sys.modules.get(_DAQP_BACKEND)
+    is_daqp = backend is not None and fn is backend.solve
+    todo: Any = range(p)
+    if got is not None:  # finite data; the LPs in got[2] are left
+        value, U_v, todo = got
+        values[:] = value
+        U[:] = U_v
+        finite = True
+    else:
+        finite = p and _sq_finite(C, A, b, lb, ub)
+    if own:
+        ex = np.arange(p)
+    idx = None  # rows of LP i: idx[i] (all rows but ex[i], in order, as np.delete)
+    if ex is not None:
         J = np.arange(r - 1)
         idx = J + (J >= ex[:, None])  # idx[i, j] = j, or j + 1 from the left-out row on
-    backend = sys.modules.get(_DAQP_BACKEND)
-    if p and backend is not None and fn is backend.solve and _sq_finite(C, A, b, lb, ub):
+    if finite and is_daqp and len(todo) == p:
         todo = _lp_many_daqp(backend, C, A, b, lb, ub, idx, values, U, statuses)
-    else:
-        todo = range(p)
+    elif finite and is_daqp and todo:  # the LPs vertex enumeration left, as one batch
+        sub = np.asarray(todo)
+        v_s, U_s, s_s = np.empty(len(sub)), np.zeros((len(sub), n)), ["optimal"] * len(sub)
+        idx_s = None if idx is None else idx[sub]
+        rest = _lp_many_daqp(backend, C[sub], A, b, lb, ub, idx_s, v_s, U_s, s_s)
+        values[sub], U[sub] = v_s, U_s
+        for i, status in zip(todo, s_s):
+            statuses[i] = status
+        todo = [todo[j] for j in rest]
     for i in todo:
         A_i, b_i = (A, b) if idx is None else (A[idx[i]], b[idx[i]])
         values[i], U[i], statuses[i] = solve_lp_max(C[i], A_i, b_i, lb, ub, solver=solver)
     return values, U, statuses
+
+
+# -- Eq. (LP) by vertex enumeration (one or two inputs) --------------------------------------
+#: ``"auto"`` enumerates vertices up to this many rows (A and the 2n bounds): candidates and
+#: slack checks grow as rows^2 and rows^3, DAQP calls only linearly. Measured for Eq. (LP) with
+#: two inputs (one LP per row): 62 vs 157 µs at 28 rows, 190 vs 200 µs at 34 rows, and beyond
+#: that multi-threaded BLAS products can make the enumeration much slower.
+_VERTEX_MAX_ROWS = 28
+# A row G_r u >= g_r counts as violated by more than
+# _FEAS_RTOL (1 + (|G_r|_1 + |g_r|)(2 + 2 max|bounds|)), relative to the size of its terms.
+_FEAS_RTOL = 1e-9
+# Penalty of a violated row in the objective of a candidate. Finite data (_sq_finite) have
+# |C| < 1e154, so with candidates within _FAR_POINT every |C . v| < 1e190 stays far below it.
+# Skipped candidates sit at _FAR_POINT, outside every box up to _FAR_MAX.
+_PENALTY = 1e200
+_FAR_POINT = 1e35
+_FAR_MAX = 1e30
+_VERTEX_CACHE: dict[tuple[int, int], Any] = {}
+_PENALTY_CACHE: dict[tuple[int, int, int, bool], np.ndarray] = {}
+
+
+def _vertex_plan(k: int, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cached data for ``k`` rows ``L = [G | -g]`` of width ``n + 1`` (n = 1 or 2).
+
+    Returns a (k, n + 1) template whose last 2n rows are the box rows ``[I | 0; -I | 0]``;
+    for n = 2, flat indices ``IDX`` (4, 3, P) into ``L.ravel()`` over all pairs ``a < b`` such
+    that ``L[a] x L[b]`` (the homogeneous intersection point of the two lines) is
+    ``T[0] T[1] - T[2] T[3]`` with ``T = L.ravel()[IDX]``; and the (n + 1, P) start of the
+    candidates ``(v, 1)`` with ``v = _FAR_POINT`` (outside any box the enumeration accepts).
+    """
+    plan = _VERTEX_CACHE.get((k, n))
+    if plan is None:
+        template = np.zeros((k, n + 1))
+        template[k - 2 * n : k - n, :n] = np.eye(n)
+        template[k - n :, :n] = -np.eye(n)
+        idx = np.zeros((4, 3, 0), dtype=np.intp)
+        if n == 2:
+            ia, ib = np.triu_indices(k, 1)
+            rot1, rot2 = np.array([1, 2, 0])[:, None], np.array([2, 0, 1])[:, None]
+            idx = np.stack((3 * ia + rot1, 3 * ib + rot2, 3 * ia + rot2, 3 * ib + rot1))
+        top = np.full((n + 1, k if n == 1 else k * (k - 1) // 2), _FAR_POINT)
+        top[n] = 1.0  # candidates (v, 1), v outside the box until computed
+        plan = (template, idx, top)
+        if len(_VERTEX_CACHE) < 512:
+            _VERTEX_CACHE[(k, n)] = plan
+    return plan
+
+
+def _lp_many_vertices(
+    C: np.ndarray,
+    A: np.ndarray,
+    b: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    ex: np.ndarray | None,
+    own: bool = False,
+) -> tuple[np.ndarray, np.ndarray, list[int]] | None:
+    """Vertex enumeration of :func:`solve_lp_max_many` (``n <= 2``, finite data and bounds).
+
+    Every row is written as ``L_r . (u, 1) >= 0`` with ``L = [A | -b; I | -lb; -I | ub]``. For
+    n = 2 the candidate of rows a, b is the cross product ``L_a x L_b = (X, Y, W)``, i.e.
+    ``u = (X, Y)/W`` by Cramer's rule (W = det); for n = 1 each row alone gives ``u = b_r/A_r``.
+    Candidates of parallel rows (W = 0) are put outside the box, where a bound row rejects them
+    (nearly parallel rows give far-away or inexact points, which the slack check judges like
+    any other: a candidate only counts if it satisfies the rows within the tolerance). One
+    matrix product gives all slacks ``L (u, 1)``, and a second one both the objectives and a
+    penalty: ``[C | 0 | -BIG E] @ [V; 1; violated]`` with ``E[i, r] = 0`` for the row LP i
+    leaves out and 1 otherwise, so a candidate that violates a row of LP i loses ``BIG``.
+
+    Returns the values (p,) and maximisers (p, n) and the LPs it left (no admissible candidate:
+    infeasible, or degenerate beyond the tolerance; their entries are meaningless), which the
+    caller hands to the solver; None if the data are not finite in the sense of
+    :func:`_sq_finite`. ``ex`` (p,) is the row each LP leaves out, or None; ``own`` means
+    ``ex = arange(p)``.
+    """
+    p, n = C.shape
+    lo, hi = lb.tolist(), ub.tolist()
+    r = A.shape[0]
+    k = r + 2 * n
+    template, idx, top = _vertex_plan(k, n)
+    L = template.copy()  # box rows [I | 0; -I | 0] at the bottom
+    L[:r, :n] = A
+    np.negative(b, out=L[:r, n])
+    L[r:, n] = (-lo[0], -lo[1], hi[0], hi[1]) if n == 2 else (-lo[0], hi[0])  # I u >= lb, ...
+    flat, c_flat = L.ravel(), C.ravel()
+    if not math.isfinite(flat.dot(flat) + c_flat.dot(c_flat)):  # = _sq_finite(C, A, b, lb, ub)
+        return None
+    far = 2.0 * max(map(abs, lo + hi)) + 1.0  # scale of the box (for the tolerance)
+    if far > _FAR_MAX or any(x > y for x, y in zip(lo, hi)):
+        # the far point must lie well outside the box; with lb > ub the solver path raises as
+        # solve_lp_max does
+        return np.zeros(p), np.zeros((p, n)), list(range(p))
+    with np.errstate(all="ignore"):  # (X, Y)/W may overflow for |W| ~ 1e-300: far away
+        VA = np.empty((n + 1 + k, top.shape[1]))  # [V; 1; violated]
+        VA[: n + 1] = top  # rows G_r = 0 (n = 1), parallel rows (n = 2): outside the box
+        if n == 1:  # an interval: u = g_r / G_r for every row with G_r != 0
+            nz = L[:, 0] != 0.0
+            np.divide(L[:, 1], L[:, 0], out=VA[0], where=nz)
+            np.negative(VA[0], out=VA[0], where=nz)
+        else:
+            T = L.ravel()[idx]  # (4, 3, P)
+            XYW = T[0] * T[1]
+            XYW -= T[2] * T[3]  # (X, Y, W) = L_a x L_b per pair
+            W = XYW[2]
+            np.divide(XYW[:2], W, out=VA[:2], where=W != 0.0)
+        tol = np.abs(L).sum(axis=1)
+        tol *= -_FEAS_RTOL * (1.0 + far)
+        tol -= _FEAS_RTOL
+        slack = L @ VA[: n + 1]  # (k, P): G v - g
+        np.less(slack, tol[:, None], out=VA[n + 1 :])  # 1.0 where violated
+        CA = _penalty_rows(p, n, k, own)  # [0 | 0 | -BIG E], a fresh copy
+        CA[:, :n] = C
+        if ex is not None and not own:
+            CA[np.arange(p), n + 1 + ex] = 0.0
+        CV = CA @ VA  # (p, P): C[i] . v, minus the penalty if v violates a row of LP i
+    best = CV.argmax(axis=1)
+    value = CV.max(axis=1)
+    U = VA[:n].T[best]
+    if value.min() > -0.5 * _PENALTY:
+        return value, U, []
+    # no admissible candidate, or NaN from overflowing products of huge (finite) data
+    return value, U, np.flatnonzero(~(value > -0.5 * _PENALTY)).tolist()
+
+
+def _penalty_rows(p: int, n: int, k: int, own: bool) -> np.ndarray:
+    """A copy of ``[0 (p, n) | 0 | -BIG (p, k)]``, with ``[i, n + 1 + i] = 0`` if ``own``."""
+    key = (p, n, k, own)
+    template = _PENALTY_CACHE.get(key)
+    if template is None:
+        template = np.zeros((p, n + 1 + k))
+        template[:, n + 1 :] = -_PENALTY
+        if own:
+            template[np.arange(p), n + 1 + np.arange(p)] = 0.0
+        if len(_PENALTY_CACHE) < 512:
+            _PENALTY_CACHE[key] = template
+    return template.copy()
 
 
 def _lp_many_daqp(backend, C, A, b, lb, ub, idx, values, U, statuses) -> list[int]:

@@ -38,6 +38,7 @@ Conventions and choices (callers must know these)
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -58,6 +59,7 @@ __all__ = [
     "distance_margin",
     "distance_score",
     "paper_trust",
+    "paper_trust_scores",
     "projected_direction_score",
     "trust_metric",
     "unit_vector",
@@ -564,3 +566,132 @@ def paper_trust(
         rho_theta = projected_direction_score(accel, accel_nominal, s_hat_a, config.direction_gain)
     rho = trust_metric(rho_d, rho_theta, config.rho_d_bar, config.smooth, config.sharpness)
     return TrustResult(a_j=_ret(a_j), d=d, rho_d=rho_d, rho_theta=rho_theta, rho=rho)
+
+
+# -- the paper's metric in one fused pass (PaperTrust's hot path) ---------------------------------
+#: Clamp of :func:`paper_trust_scores` for a non-finite margin: NaN -> 0, ±inf -> ±D_CLAMP.
+D_CLAMP = 1e6
+
+
+def paper_trust_scores(
+    A: FloatArray,
+    a_j: FloatArray,
+    b: FloatArray,
+    n_hat: FloatArray | None,
+    config: TrustConfig,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """``(d, ρ_d, ρ_θ, ρ)`` of the paper's angle form for m neighbours, in one fused pass.
+
+    The same numbers as the chain of the reference functions up to rounding (the dot products
+    of unit vectors are summed by ``np.vecdot``, in another order than einsum, and the smooth
+    blend is written as ``½ + tanh(sharpness e/2)(ρ_θ − ½)``)::
+
+        d = distance_margin(A, a_j, b, config.normalize_margin)       # Eq. (rho_d), DESIGN §1.4
+        d = nan_to_num(d, nan=0, posinf=D_CLAMP, neginf=-D_CLAMP)
+        rho_d = distance_score(d, config.beta)                         # Eq. (rho_d)
+        rho_theta = direction_score(n_hat, a_j, A)                     # Eq. (rho_theta)
+        rho = trust_metric(rho_d, rho_theta, config.rho_d_bar, config.smooth, config.sharpness)
+
+    with the default score maps, but with about a third of the numpy calls: the three vectors
+    ``A``, ``n̂_j``, ``a_j`` are normalised together, and both angles θ_n, θ_a come from one
+    stacked ``2 atan2(‖û − ŝ‖, ‖û + ŝ‖)``. Inputs with a squared norm outside
+    ``(1e-300, 1e300)`` (zero vectors, overflow), where the reference functions rescale and
+    treat zero vectors as orthogonal, go through those functions.
+
+    Parameters
+    ----------
+    A : ndarray, shape (m, k)
+        ``∂h_ij/∂x_j``, the half-space normal.
+    a_j : ndarray, shape (m, k)
+        Worst-case motion of j, Eq. (actual_motion).
+    b : ndarray, shape (m,)
+        Allowed-half-space offset (Eq. allowed_halfspace).
+    n_hat : ndarray, shape (m, k), or None
+        Nominal direction of j; None assumes the paper's worst case ``x_j^r = x_i``: n̂_j along
+        ``−∂h/∂p_j`` (the first two components of ``−A``, zero elsewhere).
+    config : TrustConfig
+        Validated parameters (``direction`` is ignored: this is the angle form).
+
+    Returns
+    -------
+    d, rho_d, rho_theta, rho : ndarray, shape (m,)
+    """
+    m, k = A.shape
+    Z = np.empty((3, m, k))  # A, n̂_j, a_j
+    Z[0] = A
+    if n_hat is None:  # -A on the position components, 0 elsewhere (-0.0 is as good as 0.0)
+        np.multiply(A, _worst_case_mask(k), out=Z[1])
+    else:
+        Z[1] = n_hat
+    Z[2] = a_j
+    n2 = _dot(Z, Z)  # (3, m); einsum: no overflow warning for huge vectors
+    if not (n2.size and _N2_LO < n2.min() and n2.max() < _N2_HI):
+        if n_hat is None:  # exact zeros (0 * inf would be NaN)
+            Z[1] = 0.0
+            np.negative(A[:, :2], out=Z[1, :, :2])
+        return _paper_trust_reference(A, a_j, b, Z[1], config)
+    N = np.sqrt(n2)
+    U = Z / N[..., None]  # unit vectors ŝ, n̂/‖n̂‖, a_j/‖a_j‖
+    s_hat = U[0]
+    proj = _vdot(s_hat, Z[2])
+    b = np.asarray(b, dtype=float)
+    d = proj - b / N[0] if config.normalize_margin else N[0] * proj - b
+    DS = U[1:] + _SIGNS * s_hat  # û − ŝ and û + ŝ for û = n̂, a_j: (2, 2, m, k)
+    q = np.sqrt(_vdot(DS, DS))
+    # θ = 2 atan2(‖û − ŝ‖, ‖û + ŝ‖) (_angle_units); the rows hold 2(θ_n + ε) and θ_a + ε
+    # (scalings by powers of 2 are exact), so their quotient is exactly 2 (θ_n + ε)/(θ_a + ε)
+    theta = np.arctan2(q[0], q[1])
+    theta *= _ANGLE_SCALE
+    theta += _ANGLE_SHIFT
+    # one tanh for ρ_d = tanh(β d) (row 0) and ρ_θ = tanh(2 θ_n/θ_a) (row 1, in (0, 1]:
+    # trust_metric's clip changes nothing)
+    np.divide(theta[0], theta[1], out=theta[1])
+    beta = config.beta
+    dd = float(d.dot(d))
+    if math.isfinite(dd) and dd * beta * beta < _N2_HI:  # β d cannot overflow
+        np.multiply(beta, d, out=theta[0])
+    else:
+        d = np.nan_to_num(d, nan=0.0, posinf=D_CLAMP, neginf=-D_CLAMP)
+        with np.errstate(over="ignore"):
+            np.multiply(beta, d, out=theta[0])
+    rho_d, rho_theta = np.tanh(theta, out=theta)
+    e = rho_d - config.rho_d_bar
+    if config.smooth:  # σ ρ_θ + (1 − σ)(1 − ρ_θ) with σ = (1 + t)/2 is ½ + t (ρ_θ − ½)
+        weight = np.tanh((0.5 * config.sharpness) * e)
+        weight *= rho_theta - 0.5
+        weight += 0.5
+    else:
+        weight = np.where(e >= 0.0, rho_theta, 1.0 - rho_theta)
+    rho = e * weight  # 0 ≤ weight ≤ 1 and e ≤ 1 − ρ̄_d < 1: only the lower clip can act
+    return d, rho_d, rho_theta, np.maximum(rho, -1.0, out=rho)
+
+
+_MASKS: dict[int, np.ndarray] = {}
+#: Batched dot product over the last axis for the fused pass (``np.vecdot`` on numpy >= 2).
+_vdot = getattr(np, "vecdot", _dot)
+_SIGNS = np.array([-1.0, 1.0]).reshape(2, 1, 1, 1)
+_ANGLE_SCALE = np.array([[4.0], [2.0]])
+_ANGLE_SHIFT = np.array([[2.0 * ANGLE_EPS], [ANGLE_EPS]])
+
+
+def _worst_case_mask(k: int) -> np.ndarray:
+    """``(-1, -1, 0, ..., 0)`` of length k: n̂_j = mask * ∂h/∂x_j for an unknown target."""
+    mask = _MASKS.get(k)
+    if mask is None:
+        mask = np.zeros(k)
+        mask[:2] = -1.0
+        mask.flags.writeable = False
+        _MASKS[k] = mask
+    return mask
+
+
+def _paper_trust_reference(
+    A: FloatArray, a_j: FloatArray, b: ArrayLike, n_hat: FloatArray, config: TrustConfig
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """:func:`paper_trust_scores` by the reference functions (its docstring's chain)."""
+    d = np.asarray(distance_margin(A, a_j, b, config.normalize_margin), dtype=float)
+    d = np.nan_to_num(d, nan=0.0, posinf=D_CLAMP, neginf=-D_CLAMP)
+    rho_d = np.asarray(distance_score(d, config.beta), dtype=float)
+    rho_theta = np.asarray(direction_score(n_hat, a_j, A), dtype=float)
+    rho = trust_metric(rho_d, rho_theta, config.rho_d_bar, config.smooth, config.sharpness)
+    return d, rho_d, rho_theta, np.asarray(rho, dtype=float)
