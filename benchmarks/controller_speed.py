@@ -5,21 +5,21 @@ QP / LPs / trust estimator / rest of a trust-mode decision; cvxpy columns: after
 
 | mode | m | median before | median after | p99 before | p99 after | speed-up | cvxpy median | cvxpy/daqp | QP / LPs / trust / rest before | ... after |
 |---|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|
-| trust | 1 | 183 | **108** | 292 | 193 | 1.7× | 5739 | 53× | 24 / 12 / 68 / 84 | 15 / 6 / 28 / 61 |
-| fixed | 1 | 78 | **57** | 152 | 131 | 1.4× | 5628 | 98× | - | - |
-| none | 1 | 31 | **24** | 60 | 41 | 1.3× | 24 | 1× | - | - |
-| trust | 5 | 248 | **140** | 391 | 342 | 1.8× | 27982 | 200× | 26 / 63 / 74 / 93 | 16 / 33 / 29 / 64 |
-| fixed | 5 | 84 | **62** | 164 | 135 | 1.4× | 5650 | 92× | - | - |
-| none | 5 | 33 | **25** | 65 | 64 | 1.3× | 28 | 1× | - | - |
-| trust | 10 | 281 | **149** | 426 | 453 | 1.9× | 50632 | 341× | 26 / 89 / 76 / 95 | 17 / 36 / 31 / 67 |
-| fixed | 10 | 87 | **64** | 189 | 147 | 1.4× | 5690 | 90× | - | - |
-| none | 10 | 34 | **26** | 67 | 56 | 1.3× | 29 | 1× | - | - |
-| trust | 20 | 374 | **184** | 524 | 688 | 2.0× | 96278 | 524× | 29 / 162 / 81 / 124 | 22 / 59 / 35 / 86 |
-| fixed | 20 | 91 | **68** | 180 | 158 | 1.3× | 5869 | 86× | - | - |
-| none | 20 | 35 | **27** | 69 | 62 | 1.3× | 29 | 1× | - | - |
+| trust | 1 | 182 | **108** | 290 | 189 | 1.7× | 5779 | 54× | 23 / 12 / 68 / 82 | 15 / 6 / 28 / 61 |
+| fixed | 1 | 76 | **57** | 153 | 125 | 1.3× | 5631 | 99× | - | - |
+| none | 1 | 31 | **24** | 64 | 47 | 1.3× | 25 | 1× | - | - |
+| trust | 5 | 248 | **140** | 372 | 355 | 1.8× | 28051 | 201× | 25 / 62 / 73 / 91 | 19 / 35 / 32 / 80 |
+| fixed | 5 | 84 | **61** | 161 | 132 | 1.4× | 5635 | 92× | - | - |
+| none | 5 | 34 | **26** | 63 | 47 | 1.3× | 28 | 1× | - | - |
+| trust | 10 | 281 | **148** | 437 | 416 | 1.9× | 50726 | 343× | 25 / 88 / 74 / 94 | 17 / 36 / 31 / 68 |
+| fixed | 10 | 87 | **63** | 162 | 138 | 1.4× | 5728 | 91× | - | - |
+| none | 10 | 34 | **26** | 67 | 55 | 1.3× | 28 | 1× | - | - |
+| trust | 20 | 373 | **186** | 548 | 553 | 2.0× | 96021 | 516× | 34 / 173 / 83 / 131 | 19 / 56 / 34 / 83 |
+| fixed | 20 | 91 | **68** | 194 | 161 | 1.3× | 5773 | 84× | - | - |
+| none | 20 | 35 | **26** | 68 | 46 | 1.3× | 29 | 1× | - | - |
 
 Measured on a shared 2-CPU machine with ``--states 60 --repeat 5``, alternating four runs of the
-old code (commit 188a661) and four of the new one, load average 0.6–1.0 (other jobs running):
+old code (commit 188a661) and four of the new one, load average 0.9–1.0 (other jobs running):
 every median and p99 is the best of the four runs, the split is that of the run with the best
 trust-mode median, so the p99 values mostly show those jobs preempting the benchmark. What
 changed: the m LPs of Eq. (LP) are solved by one vectorised vertex enumeration
@@ -29,14 +29,14 @@ changed: the m LPs of Eq. (LP) are solved by one vectorised vertex enumeration
 products; the controller skips re-validating the arrays it builds itself (QP, LPs, Decision)
 and steps α (Eq. (alpha_dot)) without ``update_alpha``'s conversions.
 
-Targets: with 10 neighbours the median is **149 µs ≤ 150 µs**, met only just: three such
-rounds (this one and two on the two commits before it, whose hot path was the same up to
-micro-changes) gave best-of-four medians of 146, 149 and 149 µs, and single runs 146–179 µs
-(one of 235 µs during a burst of other jobs), so on a busier machine a single run can exceed
-150 µs. The daqp path is 53–524× faster than the cvxpy
-path (target ≥ 20×). Decisions agree with the old code to rounding: over 200 benchmark states
-per m, max |Δu| ≤ 1.3e-12, max |Δρ| ≤ 5.8e-13, max |Δα_next| ≤ 3.9e-14, identical statuses
-and LP-infeasibility counts; against ``lp_method="solver"`` (one DAQP LP per neighbour) u is
+Targets: with 10 neighbours the median is **148 µs ≤ 150 µs**, met only just: four such
+rounds on the final code and the commits just before it (the same hot path up to
+micro-changes) gave best-of-four medians of 146, 149, 149 and 148 µs, and single runs
+146–183 µs (one of 235 µs during a burst of other jobs), so on a busier machine a single run
+can exceed 150 µs. The daqp path is 54–516× faster than the cvxpy path (target ≥ 20×).
+Decisions agree with the old code to rounding: over 200 benchmark states per m, max |Δu| ≤
+1.3e-12, max |Δρ| ≤ 5.8e-13, max |Δα_next| ≤ 3.9e-14, identical statuses and
+LP-infeasibility counts; against ``lp_method="solver"`` (one DAQP LP per neighbour) u is
 identical and |Δρ| ≤ 5.8e-13. (An earlier pass, up to commit 188a661, had taken the m = 10
 median from 440 to 320 µs, best of several runs at load 3–8.)
 
