@@ -6,6 +6,7 @@ controllers:
 - trust-road
 - fixed:1
 - fixed:2
+- fixed:3
 - fixed:5
 mixes:
   mostly_aggressive:
