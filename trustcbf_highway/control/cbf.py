@@ -72,6 +72,11 @@ def actual_motion(
     uncertain : (n_j,) bool ndarray, optional
         Components the ball covers (default all). ``A_u`` is A with the others zeroed.
         Where ‖A_u‖ = 0 the worst case equals ŷ_j.
+
+    See also
+    --------
+    trustcbf_highway.control.trust.actual_motion : the paper-facing form (any shape, no mask,
+        overflow-safe norm).
     """
     # A_u: A with the components outside the ball zeroed
     A_u = dh_dyj if uncertain is None else dh_dyj * np.asarray(uncertain)  # x·True = x·1.0

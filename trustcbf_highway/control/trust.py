@@ -180,6 +180,12 @@ def actual_motion(A: ArrayLike, y_hat: ArrayLike, b_j: ArrayLike) -> FloatArray:
     -------
     a_j : ndarray, shape (m, k) or (k,)
         Worst-case motion; equals ``ŷ_j`` where ``A = 0`` (no direction to be worst in).
+
+    See also
+    --------
+    trustcbf_highway.control.cbf.actual_motion : the same equation for the controller's (m, n_j)
+        batch with a mask of uncertain components; this one accepts any shape and keeps the
+        direction of tiny and huge ``A`` (rescaled norm), the controller's trades that for speed.
     """
     s_hat, _, _ = _unit(np.asarray(A, dtype=float))
     return _shift(y_hat, b_j, s_hat)
