@@ -14,6 +14,7 @@ from trustcbf_highway.analysis.metrics import (
     METRIC_DOCS,
     METRIC_DTYPES,
     PAIR_STEP_DTYPES,
+    cast_frame,
     classify_interactions,
     confusion_matrix,
     episode_metrics,
@@ -373,6 +374,24 @@ def test_decisive_phase_onset_is_scored_separately():
     old = classify_interactions(frame.drop(columns="attacking")).set_index("neighbour")
     assert old.loc[1, "attack_onset_s"] == 1.0
     assert old.loc[1, "correct_within_2s_of_attack"] == False  # noqa: E712
+
+
+def test_records_without_attacking_take_acting_when_mixed_with_new_ones():
+    """A resumed run concatenates pair records written before ``attacking`` existed (NaN after
+    the concat) with new ones: the old rows must take ``acting``, never cast NaN to True."""
+    old = pairs_frame([(0, 1, "indifferent", t, 0.0, False) for t in (1, 2)]).drop(
+        columns="attacking"
+    )
+    new = pairs_frame([(0, 2, "aggressive", t, -0.5, True) for t in (1, 2)])
+    new["attacking"] = [False, True]
+    mixed = cast_frame(pd.concat([old, new], ignore_index=True), PAIR_STEP_DTYPES)
+    assert mixed["attacking"].dtype == bool
+    assert mixed["attacking"].tolist() == [False, False, False, True]
+    table = classify_interactions(mixed).set_index("neighbour")
+    assert not table.loc[1, "attacked"] and math.isnan(table.loc[1, "attack_onset_s"])
+    assert table.loc[2, "attack_onset_s"] == 2.0
+    alone = cast_frame(old, PAIR_STEP_DTYPES)  # an old file read back on its own
+    assert alone["attacking"].tolist() == [False, False]
 
 
 def test_confusion_matrix_counts_labels_by_prediction():

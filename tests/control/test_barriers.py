@@ -129,3 +129,16 @@ def test_static_barriers():
     np.testing.assert_allclose(ev.dh_dxi, num, atol=1e-5)
     with pytest.raises(ConfigError, match="velocity state"):
         sd.evaluate(SingleIntegrator(), np.zeros(2))
+
+
+def test_ellipse_compact_matrix_follows_reassigned_axes_and_heading():
+    """The cached 2×2 matrix of a scalar-heading ellipse equals matrices() after every change."""
+    e = EllipseBarrier(10.0, 3.0, 0.3)
+    for change in (None, ("semi_long", 6.0), ("semi_lat", 2.0), ("heading", np.asarray(1.1))):
+        if change is not None:
+            setattr(e, *change)
+        M, c = e.compact(3)
+        np.testing.assert_allclose(M, e.matrices(1)[0][0], rtol=1e-15)
+        assert c == 1.0
+    e.heading[...] = 0.0  # in place, same array object
+    np.testing.assert_allclose(e.compact(1)[0], e.matrices(1)[0][0], rtol=1e-15)

@@ -128,6 +128,14 @@ def test_config_errors():
         ControllerConfig(lp_method="vertex")
 
 
+@pytest.mark.parametrize("u_ref", [[1.0], 1.0, [1.0, 0.0, 0.0]])
+def test_wrong_shaped_reference_input_is_rejected(u_ref):
+    ctrl = TrustCBFController(SingleIntegrator(), DiscBarrier(1.0))
+    nb = Neighbours(np.array([1]), np.array([[3.0, 0.0]]), np.zeros((1, 2)), np.zeros(1))
+    with pytest.raises(ConfigError, match=r"u_ref must have shape \(2,\) for SingleIntegrator"):
+        ctrl.decide(np.zeros(2), np.asarray(u_ref), nb, 0.1)
+
+
 def test_empty_neighbourhood():
     ctrl = TrustCBFController(KinematicBicycle(), EllipseBarrier(10, 3))
     dec = ctrl.decide(np.array([0, 0, 0, 10.0]), np.array([1.0, 0.1]), Neighbours.empty(), 1 / 15)

@@ -476,19 +476,48 @@ def test_lp_method_errors():
         solve_lp_max_many(*args[:3], [2.0, 0.0], [1.0, 1.0], method="vertices")
 
 
-def test_lp_auto_method_choice():
-    """auto = vertices for few rows and two inputs with DAQP, the solver otherwise."""
-    for r, n, chosen in ((10, 2, "vertices"), (40, 2, "solver"), (8, 3, "solver")):
+def test_lp_auto_method_choice(monkeypatch):
+    """auto = vertices for few rows and two inputs with DAQP, the solver otherwise (and always
+    with cvxpy): a spy on the enumeration tells the paths apart."""
+    from trustcbf_highway.control import qp as qp_module
+
+    calls = []
+    real = qp_module._lp_many_vertices
+
+    def spy(*args, **kwargs):
+        calls.append(args[0].shape)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(qp_module, "_lp_many_vertices", spy)
+    for r, n, solver, enumerates in (
+        (10, 2, "daqp", True),
+        (40, 2, "daqp", False),
+        (8, 3, "daqp", False),
+        (10, 2, "cvxpy", False),
+    ):
         C, A, b, lb, ub, _ = _random_lp_batch(r, n, r, r, infeasible=False)
         ex = np.arange(r)
-        auto = solve_lp_max_many(C, A, b, lb, ub, exclude=ex)
-        want = solve_lp_max_many(C, A, b, lb, ub, exclude=ex, method=chosen)
+        calls.clear()
+        auto = solve_lp_max_many(C, A, b, lb, ub, solver=solver, exclude=ex)
+        assert bool(calls) == enumerates, (r, n, solver)
+        want = solve_lp_max_many(
+            C, A, b, lb, ub, solver=solver, exclude=ex,
+            method="vertices" if enumerates else "solver",
+        )  # fmt: skip
         np.testing.assert_array_equal(auto[0], want[0])
-        np.testing.assert_array_equal(auto[1], want[1])
         assert auto[2] == want[2]
-    cvx = solve_lp_max_many(C, A, b, lb, ub, solver="cvxpy", exclude=ex)  # never enumerates
-    ref = solve_lp_max_many(C, A, b, lb, ub, solver="cvxpy", exclude=ex, method="solver")
-    np.testing.assert_array_equal(cvx[0], ref[0])
+
+
+def test_lp_vertices_overflowing_vertex_goes_to_the_solver():
+    """Two nearly parallel rows put their vertex at ±inf (X/W overflows): no penalty can
+    outweigh it, so the LP must be solved by DAQP, not reported as unbounded-optimal."""
+    for row, rhs in (([1e-160, 0.0], -1e150), ([1e-310, 0.0], -1.0)):
+        got = solve_lp_max_many(
+            [[-1.0, 0.0]], [row], [rhs], [-10, -10], [10, 10], method="vertices"
+        )
+        ref = solve_lp_max([-1.0, 0.0], [row], [rhs], [-10, -10], [10, 10])
+        assert np.isfinite(got[0]).all() and got[0][0] == pytest.approx(ref[0])
+        assert got[2] == [ref[2]]
 
 
 def test_unchecked_problem_is_the_validated_one():

@@ -140,9 +140,23 @@ PAIR_STEP_DTYPES: dict[str, str | None] = {
 }
 
 
+#: Columns added after records were first written, and the column whose value they take where
+#: older records (read back or concatenated on resume) lack them: a missing ``attacking`` is
+#: ``acting`` (the decisive-phase onset of an older record is its acting onset).
+_FILL_FROM = {"attacking": "acting"}
+
+
 def cast_frame(frame: pd.DataFrame, dtypes: Mapping[str, str | None]) -> pd.DataFrame:
     """Return ``frame`` with the columns of ``dtypes`` cast (those mapped to ``None`` untouched;
-    ``"object"`` columns hold Python objects with ``None`` for missing values)."""
+    ``"object"`` columns hold Python objects with ``None`` for missing values). Missing values of
+    a column of :data:`_FILL_FROM` are taken from its source column first (a NaN would otherwise
+    cast to ``True``)."""
+    for c, source in _FILL_FROM.items():
+        if c in dtypes and source in frame.columns:
+            if c not in frame.columns:
+                frame = frame.assign(**{c: frame[source]})
+            elif frame[c].isna().any():
+                frame = frame.assign(**{c: frame[c].where(frame[c].notna(), frame[source])})
     casts = {c: t for c, t in dtypes.items() if t not in (None, "object") and c in frame.columns}
     out = frame.astype(casts) if casts else frame.copy()
     for c, t in dtypes.items():

@@ -145,15 +145,16 @@ class EllipseBarrier(QuadraticBarrier):
     def compact(self, m: int) -> tuple[np.ndarray, float | np.ndarray]:
         if self.heading.ndim:  # one heading per neighbour
             return self.matrices(m)
+        key = (self.semi_long, self.semi_lat, float(self.heading))  # attributes may be reassigned
         cached = self.__dict__.get("_compact")
-        if cached is not None and cached[0] is self.heading:  # same (0-d) heading array
+        if cached is not None and cached[0] == key:
             return cached[1], 1.0
         c, s = float(np.cos(self.heading)), float(np.sin(self.heading))
         ia, ib = 1.0 / self.semi_long**2, 1.0 / self.semi_lat**2
         m01 = (ia - ib) * c * s  # the same expressions as in matrices()
         M = np.array([[ia * c * c + ib * s * s, m01], [m01, ia * s * s + ib * c * c]])
         M.flags.writeable = False  # shared by every call with this heading
-        self._compact = (self.heading, M)
+        self._compact = (key, M)
         return M, 1.0
 
 

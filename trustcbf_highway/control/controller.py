@@ -293,6 +293,11 @@ class TrustCBFController:
         lb = dyn.u_min if lb is None else np.maximum(np.asarray(lb, float), dyn.u_min)
         ub = dyn.u_max if ub is None else np.minimum(np.asarray(ub, float), dyn.u_max)
         ub = np.maximum(ub, lb)
+        if u_ref.shape != (dyn.input_dim,):
+            raise ConfigError(
+                f"TrustCBFController.decide: u_ref must have shape ({dyn.input_dim},) for "
+                f"{type(dyn).__name__}, got {u_ref.shape}"
+            )
         if not _finite(x, u_ref):
             raise ConfigError("TrustCBFController.decide: x and u_ref must be finite")
         m = len(neighbours)

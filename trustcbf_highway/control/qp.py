@@ -794,6 +794,8 @@ _VERTEX_MAX_ROWS = 28
 _FEAS_RTOL = 1e-9
 # Penalty of a violated row in the objective of a candidate. Finite data (_sq_finite) have
 # |C| < 1e154, so with candidates within _FAR_POINT every |C . v| < 1e190 stays far below it.
+# A vertex of two nearly parallel rows (|W| ~ 1e-300) can lie beyond _FAR_POINT or overflow to
+# ±inf, where no penalty outweighs C . v: a non-finite best value sends the LP to the solver.
 # Skipped candidates sit at _FAR_POINT, outside every box up to _FAR_MAX.
 _PENALTY = 1e200
 _FAR_POINT = 1e35
@@ -899,10 +901,12 @@ def _lp_many_vertices(
     best = CV.argmax(axis=1)
     value = CV.max(axis=1)
     U = VA[:n].T[best]
-    if value.min() > -0.5 * _PENALTY:
+    if value.min() > -0.5 * _PENALTY and value.max() < math.inf:
         return value, U, []
-    # no admissible candidate, or NaN from overflowing products of huge (finite) data
-    return value, U, np.flatnonzero(~(value > -0.5 * _PENALTY)).tolist()
+    # no admissible candidate, NaN from overflowing products of huge (finite) data, or an
+    # overflowed vertex (|W| tiny: X/W = ±inf, which no penalty can outweigh)
+    bad = ~((value > -0.5 * _PENALTY) & (value < math.inf))
+    return value, U, np.flatnonzero(bad).tolist()
 
 
 def _penalty_rows(p: int, n: int, k: int, own: bool) -> np.ndarray:
