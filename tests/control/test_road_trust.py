@@ -38,6 +38,23 @@ def test_trust_is_lost_faster_than_gained_and_dead_zone():
     assert RoadTrust(cfg).evaluate(_ctx([0.4, 0.0], [0.0, 0.0])).rho[0] == 0.0
 
 
+def test_banked_evidence_is_capped_so_an_attack_takes_trust_back_quickly():
+    """With E_max, a long cooperative phase banks at most E_max: the same attack then drives ρ
+    negative within a few steps, where the uncapped estimator still trusts the car."""
+    capped = RoadTrust(RoadTrustConfig(max_evidence=0.5, tau_s=100.0, dead_zone_mps2=0.0))
+    free = RoadTrust(RoadTrustConfig(tau_s=100.0, dead_zone_mps2=0.0))
+    for _ in range(50):  # 5 s at +2 m/s² beyond the nominal: E would reach ≈ 10 m/s
+        rho_c = capped.evaluate(_ctx([2.0, 0.0], [0.0, 0.0])).rho[0]
+        rho_f = free.evaluate(_ctx([2.0, 0.0], [0.0, 0.0])).rho[0]
+    assert rho_c == pytest.approx(np.tanh(0.5 / 0.5)) and rho_f > 0.999
+    for _ in range(3):  # 0.3 s of a −4 m/s² attack (k₋ = 2): −2.4 m/s of evidence
+        rho_c = capped.evaluate(_ctx([-4.0, 0.0], [0.0, 0.0])).rho[0]
+        rho_f = free.evaluate(_ctx([-4.0, 0.0], [0.0, 0.0])).rho[0]
+    assert rho_c < -0.9 and rho_f > 0.999
+    with pytest.raises(ConfigError, match="max_evidence"):
+        RoadTrustConfig(max_evidence=0.0)
+
+
 def test_explicit_direction_and_lateral_evidence():
     est = RoadTrust()
     # direction −x given explicitly: accelerating along +x is then hostile

@@ -24,7 +24,9 @@ accumulated with a leaky integrator, gained slowly and lost fast:
 
     Ė_j = −E_j/τ + w_j g(δ_j),   g(δ) = k₊ (δ − δ₀)₊ − k₋ (−δ − δ₀)₊,   ρ_j = tanh(E_j/E₀),
 
-where δ_j also carries the (negative) lane-change evidence of ``vehicles/nominal.py`` — braking
+optionally with E_j ≤ E_max (``max_evidence``: trust banked in a long cooperative-looking phase
+— a cut-in's set-up, a fake-yielder's wait — is capped, so that the attack takes it back within
+a few frames; off by default, see the README's "What was tried"), where δ_j also carries the (negative) lane-change evidence of ``vehicles/nominal.py`` — braking
 beyond MOBIL's safety limit that j's cut-in imposes on i — with a dead zone δ₀ for model mismatch and a relevance weight w_j = 1/(1 + max(h0_j,0)/h_w)
 that discounts cars far from any conflict. ρ_j feeds the same bounded, Lipschitz α̇ = f_α(ρ) as
 the paper's metric.
@@ -74,6 +76,12 @@ class RoadTrustConfig(ConfigBase):
         "only for cars with negative trust",
     )
     direction_gain: float = param(1.0, gt=0.0, doc="k of the reported ρ_θ = (1+tanh(kδ))/2")
+    max_evidence: float = param(
+        float("inf"),
+        gt=0.0,
+        doc="E_max: cooperative evidence is never banked beyond it, so that an attack after a "
+        "trusted phase can take trust back within about E_max/(k₋|δ|) s [m/s]",
+    )
 
 
 class RoadTrust(TrustEstimator):
@@ -154,6 +162,7 @@ class RoadTrust(TrustEstimator):
         for k, i in enumerate(ctx.ids):
             i = int(i)
             e = self._evidence.get(i, 0.0) * decay + weight[k] * g[k] * ctx.dt
+            e = min(e, cfg.max_evidence)
             self._evidence[i] = e
             rho[k] = np.tanh(e / cfg.evidence_scale)
             self._rho[i] = float(rho[k])
