@@ -167,11 +167,7 @@ def _trust_measures(inter: pd.DataFrame) -> list[str]:
     indiff = inter[(inter["label"] == "indifferent") & np.isfinite(inter["mean_rho"])]
     ttc_mean, ttc_ci, ttc_n = _mean_ci(ca["time_to_classify_s"])
     window = inter["correct_within_2s"].dropna()
-    decisive = (
-        inter["correct_within_2s_of_attack"].dropna()
-        if "correct_within_2s_of_attack" in inter.columns
-        else window.iloc[:0]
-    )
+    decisive = inter["correct_within_2s_of_attack"].dropna()
     return [
         str(len(inter)),
         _proportion(_sign_correct(acted)),
