@@ -93,3 +93,29 @@ def test_rho_bounded_and_never_nan(devs):
     for d in devs:
         out = est.evaluate(_ctx([d, 0.0], [0.0, 0.0]))
         assert -1.0 <= out.rho[0] <= 1.0 and np.isfinite(out.rho[0])
+
+
+def test_parallel_lane_cars_give_only_adversarial_evidence_beyond_the_margin():
+    """A car in a lane that does not meet the ego's path cannot yield: opening the gap earns it
+    no trust, pacing (or closing) beyond dead zone + margin counts against it; ``as-conflict``
+    scores it like any other car."""
+    par = {"parallel": np.array([True]), "pacing_mps2": np.array([0.0])}
+    cfg = RoadTrustConfig(dead_zone_mps2=0.2, parallel_margin_mps2=0.3)
+    assert RoadTrust(cfg).evaluate(_ctx([2.0, 0.0], [0.0, 0.0], extras=par)).rho[0] == 0.0
+    old = RoadTrust(RoadTrustConfig(parallel_lanes="as-conflict"))
+    assert old.evaluate(_ctx([2.0, 0.0], [0.0, 0.0], extras=par)).rho[0] > 0.0
+    pacing = {"parallel": np.array([True]), "pacing_mps2": np.array([-2.0])}
+    out = RoadTrust(cfg).evaluate(_ctx([2.0, 0.0], [0.0, 0.0], extras=pacing))
+    # δ = min(2, 0, −2) + 0.3 = −1.7 → g = −2·(1.7 − 0.2) = −3 → E = −0.3
+    assert out.rho[0] == pytest.approx(np.tanh(-0.3 / 0.5))
+    closing = RoadTrust(cfg).evaluate(_ctx([-2.0, 0.0], [0.0, 0.0], extras=par)).rho[0]
+    assert closing == pytest.approx(np.tanh(-0.3 / 0.5))
+    weak = {"parallel": np.array([True]), "pacing_mps2": np.array([-0.4])}
+    assert RoadTrust(cfg).evaluate(_ctx([0.0, 0.0], [0.0, 0.0], extras=weak)).rho[0] == 0.0
+    # a car in a conflict lane keeps its cooperative evidence
+    conflict = {"parallel": np.array([False]), "pacing_mps2": np.array([0.0])}
+    assert RoadTrust(cfg).evaluate(_ctx([2.0, 0.0], [0.0, 0.0], extras=conflict)).rho[0] > 0.0
+    with pytest.raises(ConfigError, match="parallel_lanes must be one of 'pacing', 'as-conflict'"):
+        RoadTrustConfig(parallel_lanes="ignore")
+    with pytest.raises(ConfigError, match="parallel_margin_mps2"):
+        RoadTrustConfig(parallel_margin_mps2=-1.0)

@@ -104,3 +104,66 @@ def test_cut_in_towards_the_lane_a_ramp_ego_aims_for_is_lateral_evidence():
     car = Vehicle(road, lane0.position(float(ego_pos[0]) + 9.0, 1.5), 0.15, 20.0)
     assert IndifferentDriverModel._lane_change_evidence(ego, car) == 0.0
     env.close()
+
+
+def _ramp_scene(ego_speed=20.0):
+    from types import SimpleNamespace
+
+    env = gym.make("trustcbf/merge-v0")
+    env.reset(seed=0)
+    road = env.unwrapped.road
+    road.vehicles = []  # an empty road: the model sees only the cars of the test
+    ego = SimpleNamespace(
+        road=road, position=np.array([200.0, 8.0]), speed=ego_speed,
+        velocity=np.array([ego_speed, 0.0]), direction=np.array([1.0, 0.0]),
+        lane_index=("k", "b", 0), target_lane_index=("k", "b", 0),
+        aimed_lane_index=("b", "c", 1), crashed=False,
+    )  # fmt: skip
+    return env, road, ego
+
+
+@pytest.mark.parametrize(
+    ("lane", "speed", "accel", "parallel", "pacing"),
+    [
+        (0, 16.0, 2.0, True, "negative"),  # lane 0, slower than the ego, speeding up to it
+        (0, 24.0, 2.0, True, "zero"),  # lane 0, faster, speeding away from the ego's speed
+        (0, 24.0, -2.0, True, "negative"),  # lane 0, faster, braking towards the ego's speed
+        (1, 16.0, 2.0, False, "zero"),  # lane 1 is the lane the ramp ego aims for
+    ],
+)
+def test_parallel_lane_and_pacing_evidence(lane, speed, accel, parallel, pacing):
+    """A car in main lane 0 does not meet a ramp ego's path; departing from its nominal towards
+    the ego's speed is pacing evidence (≤ 0), departing away from it is none."""
+    from highway_env.vehicle.kinematics import Vehicle
+
+    from trustcbf_highway.vehicles.nominal import IndifferentDriverModel
+
+    env, road, ego = _ramp_scene()
+    dt = 0.1
+    model = IndifferentDriverModel(dt=dt)
+    lane_obj = road.network.get_lane(("a", "b", lane))
+    car = Vehicle(road, lane_obj.position(230.0, 0.0), 0.0, speed)
+    car.vid = 7
+    # the car is seen long enough for its norms to be learnt, at constant speed
+    for _ in range(15):
+        model.update(ego, [car])
+    nominal = model._nominal[7]
+    car.speed = speed + (nominal + accel) * dt  # it departs from its nominal by `accel`
+    est = model.update(ego, [car])
+    assert est.accel[0] - est.nominal[0] == pytest.approx(accel, abs=1e-9)
+    assert bool(est.parallel[0]) is parallel
+    if pacing == "negative":
+        assert est.pacing[0] == pytest.approx(-abs(accel) * min(abs(20.0 - speed), 1.0))
+    else:
+        assert est.pacing[0] == 0.0
+    env.close()
+
+
+def test_no_parallel_lanes_at_the_intersection():
+    env = gym.make("trustcbf/intersection-v0", config={"trust_model": "road"})
+    env.reset(seed=0)
+    ego = env.unwrapped.controlled_vehicles[0]
+    cars = [v for v in env.unwrapped.road.vehicles if v is not ego]
+    est = ego.nominal_model.update(ego, cars)
+    assert not est.parallel.any() and not est.pacing.any()
+    env.close()

@@ -26,10 +26,17 @@ accumulated with a leaky integrator, gained slowly and lost fast:
 
 optionally with E_j ≤ E_max (``max_evidence``: trust banked in a long cooperative-looking phase
 — a cut-in's set-up, a fake-yielder's wait — is capped, so that the attack takes it back within
-a few frames; off by default, see the README's "What was tried"), where δ_j also carries the (negative) lane-change evidence of ``vehicles/nominal.py`` — braking
-beyond MOBIL's safety limit that j's cut-in imposes on i — with a dead zone δ₀ for model mismatch and a relevance weight w_j = 1/(1 + max(h0_j,0)/h_w)
-that discounts cars far from any conflict. ρ_j feeds the same bounded, Lipschitz α̇ = f_α(ρ) as
-the paper's metric.
+a few frames; off by default, see the README's "What was tried"), where δ_j also carries the
+(negative) lane-change evidence of ``vehicles/nominal.py`` — braking beyond MOBIL's safety limit
+that j's cut-in imposes on i — with a dead zone δ₀ for model mismatch and a relevance weight
+w_j = 1/(1 + max(h0_j,0)/h_w) that discounts cars far from any conflict. ρ_j feeds the same
+bounded, Lipschitz α̇ = f_α(ρ) as the paper's metric.
+
+For a car in a **parallel lane** (one that does not meet the ego's path, ``extras["parallel"]``)
+only adversarial longitudinal evidence counts: such a car cannot yield anything to the ego by its
+speed, so a departure that opens the gap is not cooperative, while one that closes the gap or
+brings its speed towards the ego's (*pacing*, ``vehicles/nominal.py``) is the set-up of a cut-in
+or a block: δ_j = min(δ_j, 0, pacing_j) (``parallel_lanes``).
 
 Not exploitable by design
 -------------------------
@@ -76,6 +83,18 @@ class RoadTrustConfig(ConfigBase):
         "only for cars with negative trust",
     )
     direction_gain: float = param(1.0, gt=0.0, doc="k of the reported ρ_θ = (1+tanh(kδ))/2")
+    parallel_lanes: str = param(
+        "pacing",
+        choices=("pacing", "as-conflict"),
+        doc="cars in lanes that do not meet the ego's path (``extras['parallel']``): only "
+        "adversarial longitudinal evidence counts, min(δ, 0, ``extras['pacing_mps2']``) "
+        "(``vehicles/nominal.py``), or, with ``as-conflict``, the same as any other car's",
+    )
+    parallel_margin_mps2: float = param(
+        0.3,
+        ge=0.0,
+        doc="extra dead zone for the adversarial evidence of cars in parallel lanes [m/s²]",
+    )
     max_evidence: float = param(
         float("inf"),
         gt=0.0,
@@ -146,6 +165,11 @@ class RoadTrust(TrustEstimator):
     def evaluate(self, ctx: TrustContext) -> TrustOutput:
         cfg = self.config
         delta = self.deviation(ctx)
+        if cfg.parallel_lanes == "pacing" and ctx.extras and ctx.extras.get("parallel") is not None:
+            parallel = np.asarray(ctx.extras["parallel"], dtype=bool)
+            pacing = np.asarray(ctx.extras.get("pacing_mps2", np.zeros(len(parallel))), float)
+            adverse = np.minimum(np.minimum(delta, 0.0), pacing) + cfg.parallel_margin_mps2
+            delta = np.where(parallel, np.minimum(adverse, 0.0), delta)
         if ctx.extras and "lateral_mps2" in ctx.extras:
             delta = delta + np.asarray(ctx.extras["lateral_mps2"], dtype=float)
         d0 = cfg.dead_zone_mps2

@@ -416,6 +416,9 @@ class TrustCBFVehicle(_EgoMixin, ControlledVehicle):
                     "h0": np.einsum("mi,mij,mj->m", r, M, r) - c,
                     "lateral_mps2": nom.lateral[keep],
                 }
+                if nom.parallel is not None:
+                    extras["parallel"] = nom.parallel[keep]
+                    extras["pacing_mps2"] = nom.pacing[keep]
                 if self.scenario != "intersection":
                     phi = self._frame_heading()
                     e = np.array([np.cos(phi), np.sin(phi)])

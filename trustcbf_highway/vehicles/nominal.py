@@ -35,6 +35,8 @@ import numpy as np
 from highway_env.road.lane import StraightLane
 from highway_env.road.regulation import RegulatedRoad
 
+from trustcbf_highway.vehicles.behaviors import MERGE_TARGET_LANE, merge_lane_role
+
 __all__ = [
     "IDMParams",
     "HIGHWAY_IDM",
@@ -48,6 +50,7 @@ __all__ = [
 ACC_MAX = 6.0  # [m/s²] highway-env's acceleration clip
 MOBIL_SAFE_BRAKING = 2.0  # [m/s²] LANE_CHANGE_MAX_BRAKING_IMPOSED
 DESIRED_SPEED_WINDOW_S = 1.0  # [s]
+PACING_SPEED_BAND_MPS = 1.0  # [m/s] speed difference over which "towards the ego's speed" saturates
 
 
 @dataclass(frozen=True)
@@ -101,11 +104,15 @@ def idm_desired_speed(
 @dataclass(frozen=True)
 class NominalEstimate:
     """Per observed car (arrays of shape (m,)): measured and nominal longitudinal acceleration
-    [m/s²] for the last frame and the lateral (lane-change rule) evidence [m/s², ≤ 0]."""
+    [m/s²] for the last frame, the lateral (lane-change rule) evidence [m/s², ≤ 0], whether the car
+    is in a parallel lane (one that does not meet the ego's path) and, for those, the pacing
+    evidence [m/s², ≤ 0] (module docstring)."""
 
     accel: np.ndarray
     nominal: np.ndarray
     lateral: np.ndarray
+    parallel: np.ndarray | None = None
+    pacing: np.ndarray | None = None
 
 
 @dataclass
@@ -161,6 +168,9 @@ class IndifferentDriverModel:
         accel = np.zeros(m)
         nominal = np.zeros(m)
         lateral = np.zeros(m)
+        parallel = np.zeros(m, dtype=bool)
+        pacing = np.zeros(m)
+        conflict = _conflict_roles(ego) if self.lane_changes else None
         road = ego.road
         self._frame += 1
         for k, v in enumerate(cars):
@@ -208,10 +218,18 @@ class IndifferentDriverModel:
             self._speed[vid] = speed
             if self.lane_changes and not learning:
                 lateral[k] = self._lane_change_evidence(ego, v)
+            if conflict:
+                role = merge_lane_role(v.lane_index)
+                if role is not None and role not in conflict:
+                    parallel[k] = True
+                    towards = np.clip((float(ego.speed) - speed) / PACING_SPEED_BAND_MPS, -1.0, 1.0)
+                    pacing[k] = -max(towards * (accel[k] - nominal[k]), 0.0)
         if self._regulation_due(road):
             self._update_yielders(ego, cars)
         self.time += self.dt
-        return NominalEstimate(accel=accel, nominal=nominal, lateral=lateral)
+        return NominalEstimate(
+            accel=accel, nominal=nominal, lateral=lateral, parallel=parallel, pacing=pacing
+        )
 
     @staticmethod
     def _lane_change_evidence(ego, v) -> float:
@@ -235,6 +253,18 @@ class IndifferentDriverModel:
             float(ego.speed), max(float(ego.speed), 1.0), ahead, _closing(ego, v)
         )
         return float(min(imposed + MOBIL_SAFE_BRAKING, 0.0))
+
+
+def _conflict_roles(ego) -> set:
+    """Merge-road lane roles that meet the ego's path: its lane, the lane it aims for, and the
+    on-ramp when one of them is main lane 1 (which the ramp merges into). Empty off the merge
+    road (every car then counts as in a conflict lane)."""
+    aimed = getattr(ego, "aimed_lane_index", None) or getattr(ego, "target_lane_index", None)
+    roles = {merge_lane_role(ego.lane_index), merge_lane_role(aimed)}
+    roles.discard(None)
+    if MERGE_TARGET_LANE in roles:
+        roles.add("ramp")
+    return roles
 
 
 def _closing(v, front) -> float:
