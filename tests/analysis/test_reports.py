@@ -235,3 +235,30 @@ def test_at_fault_collision():
     derived = with_derived_metrics(frame)["at_fault_collision"]
     assert derived.iloc[:3].tolist() == [True, False, False]
     assert derived.isna().iloc[3]
+
+
+def test_paired_comparison_section_matches_paired_comparison(run_dir, text):
+    from trustcbf_highway.analysis.compare import paired_comparison
+
+    _, result, _ = run_dir
+    block = text.split("### Paired comparison — toy/merge-v0")[1].split("###")[0]
+    ep = result.episodes[result.episodes["scenario"] == "toy/merge-v0"]
+    table = paired_comparison(ep, "best-fixed", metrics=["success"])
+    row = table[(table["controller"] == "trust") & (table["mix"] == "mixed")].iloc[0]
+    assert row["baseline"] == "fixed:5"  # the only fixed α of the grid
+    line = next(x for x in block.splitlines() if x.startswith("| trust | mixed |"))
+    assert f"| fixed:5 | {row['diff']:+.2f}" in line
+    assert f"({row['wins']}/{row['losses']}, n={row['n_pairs']})" in line
+    assert "| idm | mixed |" in block
+    assert "| fixed:5 | mixed |" not in block  # a fixed α is a baseline, not a row
+
+
+def test_paired_csv_holds_both_baselines(run_dir):
+    out, _, _ = run_dir
+    paired = pd.read_csv(out / "paired.csv")
+    assert {"controller", "baseline", "metric", "diff", "ci_low", "ci_high"} <= set(paired.columns)
+    assert set(paired["baseline"]) == {"fixed:5"}
+    assert set(paired["metric"]) == {"success", "at_fault_collision", "time_to_goal_s"}
+    assert (
+        len(paired) == 2 * len(SCENARIOS) * 2 * 2 * 3
+    )  # baselines × scenarios × ctrls × mixes × metrics

@@ -78,6 +78,8 @@ __all__ = [
     "classify_interactions",
     "confusion_matrix",
     "cast_frame",
+    "DERIVED_METRIC_DOCS",
+    "with_derived_metrics",
 ]
 
 TRAFFIC_LABELS = ("cooperative", "aggressive", "indifferent")
@@ -809,3 +811,22 @@ def episode_metrics(
         rows.append(row)
     frame = pd.DataFrame(rows, columns=["episode", "ego", *names])
     return cast_frame(frame, {"ego": "int64", **{n: METRIC_DTYPES.get(n) for n in names}})
+
+
+#: Derived per-episode columns the report adds (name -> definition with unit).
+DERIVED_METRIC_DOCS: dict[str, str] = {
+    "at_fault_collision": "the ego crashed and was at fault in its first crash (bool)",
+}
+
+
+def with_derived_metrics(episodes: pd.DataFrame) -> pd.DataFrame:
+    """``episodes`` plus the columns of :data:`DERIVED_METRIC_DOCS` (when their inputs exist)."""
+    out = episodes.copy()
+    if {"collided", "ego_at_fault"} <= set(out.columns):
+        collided = out["collided"].astype("boolean")
+        at_fault = out["ego_at_fault"].astype("boolean").fillna(False)
+        derived = (collided & at_fault).astype("boolean")
+        if "error" in out.columns:
+            derived[out["error"].notna().to_numpy()] = pd.NA
+        out["at_fault_collision"] = derived
+    return out

@@ -5,12 +5,15 @@
     episodes.csv          one row per (episode, ego): ids, metrics, error
     episodes.parquet      the same, typed (only when pyarrow imports)
     summary.csv           BenchmarkResult.summary() by scenario, controller, mix (+ at_fault_collision)
+    paired.csv            paired_comparison() against "best-fixed" and "safest-fixed" (grids with
+                          a fixed:<α> controller and another one)
     report.md             the report (sections below)
     plots/*.png           the figures of analysis.plots (skipped figures are named in the report)
 
 ``report.md`` sections: run (grid and counts); results per scenario (success, collision and
 ego-at-fault collision rates, time to goal, min h, min TTC, intervention, decision time p50/p99,
-as ``mean ± 95 % CI``); trust classification per scenario (3×3 confusion matrix of
+as ``mean ± 95 % CI``, and each controller's paired difference by seed against the best and the
+safest fixed α, :func:`~trustcbf_highway.analysis.compare.paired_comparison`); trust classification per scenario (3×3 confusion matrix of
 :func:`~trustcbf_highway.analysis.metrics.classify_interactions` and the accuracy, false-alarm and
 time-to-classify figures, for controllers whose ρ is finite); figures; failed episodes; metric
 definitions (:data:`~trustcbf_highway.analysis.metrics.METRIC_DOCS`).
@@ -32,14 +35,17 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from trustcbf_highway.analysis.compare import paired_comparison
 from trustcbf_highway.analysis.files import atomic_write, write_text
 from trustcbf_highway.analysis.metrics import (
     DEFAULT_AGGR_THRESHOLD,
     DEFAULT_COOP_THRESHOLD,
+    DERIVED_METRIC_DOCS,
     METRIC_DOCS,
     TRAFFIC_LABELS,
     classify_interactions,
     confusion_matrix,
+    with_derived_metrics,
 )
 from trustcbf_highway.analysis.plots import PlotFile, save_plots
 from trustcbf_highway.analysis.runner import BenchmarkResult
@@ -56,10 +62,6 @@ __all__ = [
 ]
 
 DEFAULT_TITLE = "trustcbf-highway benchmark"
-#: Derived per-episode columns the report adds (name -> definition with unit).
-DERIVED_METRIC_DOCS: dict[str, str] = {
-    "at_fault_collision": "the ego crashed and was at fault in its first crash (bool)",
-}
 #: Columns of the per-scenario results tables: metric -> header.
 REPORT_METRICS: dict[str, str] = {
     "success": "success",
@@ -115,19 +117,6 @@ def _md_table(header: Sequence[str], rows: Iterable[Sequence[Any]]) -> list[str]
     lines = ["| " + " | ".join(cell(h) for h in header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(cell(c) for c in row) + " |" for row in rows]
     return lines
-
-
-def with_derived_metrics(episodes: pd.DataFrame) -> pd.DataFrame:
-    """``episodes`` plus the columns of :data:`DERIVED_METRIC_DOCS` (when their inputs exist)."""
-    out = episodes.copy()
-    if {"collided", "ego_at_fault"} <= set(out.columns):
-        collided = out["collided"].astype("boolean")
-        at_fault = out["ego_at_fault"].astype("boolean").fillna(False)
-        derived = (collided & at_fault).astype("boolean")
-        if "error" in out.columns:
-            derived[out["error"].notna().to_numpy()] = pd.NA
-        out["at_fault_collision"] = derived
-    return out
 
 
 def _derived_result(result: BenchmarkResult) -> BenchmarkResult:
@@ -336,6 +325,72 @@ def _results_section(derived: BenchmarkResult, scenario: str) -> list[str]:
     return [f"### Results — {scenario}", "", *_md_table(header, rows), ""]
 
 
+def _diff_cell(row: pd.Series, digits: int = 2) -> str:
+    if not row["n_pairs"]:
+        return "–"
+    ci = (
+        f" [{row['ci_low']:+.{digits}f}, {row['ci_high']:+.{digits}f}]"
+        if np.isfinite(row["ci_low"])
+        else ""
+    )
+    return f"{row['diff']:+.{digits}f}{ci} ({row['wins']}/{row['losses']}, n={row['n_pairs']})"
+
+
+def _paired_tables(episodes: pd.DataFrame) -> pd.DataFrame | None:
+    controllers = set(episodes["controller"]) if "controller" in episodes.columns else set()
+    fixed = {c for c in controllers if str(c).startswith("fixed:")}
+    if not fixed or not controllers - fixed or "success" not in episodes.columns:
+        return None
+    metrics = [m for m in ("success", "at_fault_collision", "time_to_goal_s") if m in episodes]
+    tables = [
+        paired_comparison(episodes, b, metrics=metrics) for b in ("best-fixed", "safest-fixed")
+    ]
+    return pd.concat(tables, ignore_index=True)
+
+
+def _paired_section(derived: BenchmarkResult, scenario: str) -> list[str]:
+    """Each non-fixed controller against the best and the safest fixed α, paired by seed."""
+    ep = derived.episodes[derived.episodes["scenario"] == scenario]
+    controllers = list(dict.fromkeys(ep["controller"]))
+    fixed = [c for c in controllers if str(c).startswith("fixed:")]
+    others = [c for c in controllers if c not in fixed]
+    if not fixed or not others or "success" not in ep.columns:
+        return []
+    best = paired_comparison(ep, "best-fixed", metrics=["success", "time_to_goal_s"])
+    metrics = ["at_fault_collision"] if "at_fault_collision" in ep.columns else []
+    safe = paired_comparison(ep, "safest-fixed", metrics=metrics) if metrics else best.iloc[:0]
+    header = [
+        "controller", "mix", "best fixed α", "Δ success", "Δ time to goal [s]",
+        "safest fixed α", "Δ ego-at-fault collision",
+    ]  # fmt: skip
+    rows = []
+    for mix in dict.fromkeys(ep["mix"]):
+        for c in others:
+            b = best[(best["mix"] == mix) & (best["controller"] == c)].set_index("metric")
+            f = safe[(safe["mix"] == mix) & (safe["controller"] == c)].set_index("metric")
+            if not len(b):
+                continue
+            rows.append([
+                c, mix, b.iloc[0]["baseline"], _diff_cell(b.loc["success"]),
+                _diff_cell(b.loc["time_to_goal_s"], 1),
+                f.iloc[0]["baseline"] if len(f) else "–",
+                _diff_cell(f.loc["at_fault_collision"]) if len(f) else "–",
+            ])  # fmt: skip
+    if not rows:
+        return []
+    return [
+        f"### Paired comparison — {scenario}",
+        "",
+        "Controller minus the best fixed α (highest success) and the safest fixed α (fewest "
+        "ego-at-fault collisions) of the same traffic, paired by seed: mean difference, "
+        "bootstrap 95 % interval, (wins/losses, pairs). Time to goal over pairs where both "
+        "reached the goal.",
+        "",
+        *_md_table(header, rows),
+        "",
+    ]
+
+
 def _plots_section(plots: Sequence[PlotFile], out: Path) -> list[str]:
     lines = ["## Figures", ""]
     for p in plots:
@@ -461,6 +516,9 @@ def write_report(
             notes.append(f"episodes.parquet not written: {type(exc).__name__}: {exc}")
     summary = derived.summary()
     atomic_write(out / "summary.csv", lambda tmp: summary.to_csv(tmp, index=False))
+    paired = _paired_tables(derived.episodes)
+    if paired is not None:
+        atomic_write(out / "paired.csv", lambda tmp: paired.to_csv(tmp, index=False))
 
     plot_files = save_plots(result, out / "plots") if plots else []
     try:
@@ -474,13 +532,15 @@ def write_report(
     files = "`episodes.csv`" + (
         ", `episodes.parquet`" if (out / "episodes.parquet").exists() else ""
     )
-    lines += [f"Tables: {files}, `summary.csv` (next to this file).", ""]
+    files += ", `summary.csv`" + (", `paired.csv`" if paired is not None else "")
+    lines += [f"Tables: {files} (next to this file).", ""]
     lines += _run_section(result, _episode_wall_times(result))
     lines += ["## Results", ""]
     if not len(summary):
         lines += ["No episodes.", ""]
     for scenario in scenarios:
         lines += _results_section(derived, scenario)
+        lines += _paired_section(derived, scenario)
     lines += ["## Trust classification", ""]
     for scenario in scenarios:
         lines += _trust_section(result, scenario, classified)
