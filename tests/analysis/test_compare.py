@@ -90,3 +90,44 @@ def test_bad_input_is_named():
         paired_comparison(frame.drop(columns="seed"))
     with pytest.raises(BenchmarkError, match="n_boot must be >= 1"):
         paired_comparison(frame, n_boot=0)
+
+
+def test_an_interval_does_not_depend_on_the_other_rows_asked_for():
+    frame = _grid()
+    one = paired_comparison(frame, "fixed:1", metrics=["success"], controllers=["trust-road"])
+    both = paired_comparison(frame, "fixed:1", metrics=["time_to_goal_s", "success"])
+    a = one.iloc[0]
+    b = both[(both.metric == "success") & (both.controller == "trust-road")].iloc[0]
+    assert (a["ci_low"], a["ci_high"]) == (b["ci_low"], b["ci_high"])
+
+
+def test_egos_of_one_seed_are_resampled_together():
+    """Two egos with the same outcomes per seed carry no more information than one: the cluster
+    bootstrap gives the same interval, over the same number of seeds."""
+    rng = np.random.default_rng(3)
+    rows_one = []
+    for seed in range(12):
+        for ctrl in ("a", "fixed:1"):
+            s, f = bool(rng.random() < 0.5), bool(rng.random() < 0.2)
+            rows_one.append((ctrl, seed, s, f, np.nan))
+    one = _frame(rows_one)
+    two = pd.concat([one, one.assign(ego=1)], ignore_index=True)
+    r1 = paired_comparison(one, "fixed:1", metrics=["success"]).iloc[0]
+    r2 = paired_comparison(two, "fixed:1", metrics=["success"]).iloc[0]
+    assert r2["n_pairs"] == 2 * r1["n_pairs"] and r2["n_seeds"] == r1["n_seeds"] == 12
+    assert r2["diff"] == pytest.approx(r1["diff"])
+    assert (r2["ci_low"], r2["ci_high"]) == pytest.approx((r1["ci_low"], r1["ci_high"]))
+
+
+def test_duplicate_episodes_are_refused():
+    frame = _grid()
+    doubled = pd.concat([frame, frame], ignore_index=True)
+    with pytest.raises(BenchmarkError, match=r"has several episodes for \(seed, ego\)"):
+        paired_comparison(doubled, "fixed:1")
+
+
+def test_ties_are_broken_by_the_smaller_alpha_as_a_number():
+    rows = [(c, s, True, False, 10.0) for c in ("fixed:10", "fixed:2") for s in range(3)]
+    frame = _frame(rows)
+    assert resolve_baseline(frame, "best-fixed") == "fixed:2"
+    assert resolve_baseline(frame, "safest-fixed") == "fixed:2"

@@ -235,6 +235,8 @@ def test_at_fault_collision():
     derived = with_derived_metrics(frame)["at_fault_collision"]
     assert derived.iloc[:3].tolist() == [True, False, False]
     assert derived.isna().iloc[3]
+    unknown = frame.assign(error=None)  # no error, but the collision itself is unknown
+    assert with_derived_metrics(unknown)["at_fault_collision"].isna().iloc[3]
 
 
 def test_paired_comparison_section_matches_paired_comparison(run_dir, text):

@@ -119,3 +119,9 @@ def test_parallel_lane_cars_give_only_adversarial_evidence_beyond_the_margin():
         RoadTrustConfig(parallel_lanes="ignore")
     with pytest.raises(ConfigError, match="parallel_margin_mps2"):
         RoadTrustConfig(parallel_margin_mps2=-1.0)
+
+
+def test_parallel_extras_of_the_wrong_length_are_refused():
+    bad = {"parallel": np.array([True, False]), "pacing_mps2": np.array([0.0, 0.0])}
+    with pytest.raises(ConfigError, match=r"one entry per neighbour \(1\); got \(2,\) and \(2,\)"):
+        RoadTrust().evaluate(_ctx([0.0, 0.0], [0.0, 0.0], extras=bad))

@@ -128,7 +128,9 @@ def _ramp_scene(ego_speed=20.0):
         (0, 16.0, 2.0, True, "negative"),  # lane 0, slower than the ego, speeding up to it
         (0, 24.0, 2.0, True, "zero"),  # lane 0, faster, speeding away from the ego's speed
         (0, 24.0, -2.0, True, "negative"),  # lane 0, faster, braking towards the ego's speed
+        (0, 19.5, 2.0, True, "negative"),  # within the 1 m/s band: half the departure counts
         (1, 16.0, 2.0, False, "zero"),  # lane 1 is the lane the ramp ego aims for
+        ("ramp", 16.0, 2.0, False, "zero"),  # the ramp ego's own lane
     ],
 )
 def test_parallel_lane_and_pacing_evidence(lane, speed, accel, parallel, pacing):
@@ -141,8 +143,10 @@ def test_parallel_lane_and_pacing_evidence(lane, speed, accel, parallel, pacing)
     env, road, ego = _ramp_scene()
     dt = 0.1
     model = IndifferentDriverModel(dt=dt)
-    lane_obj = road.network.get_lane(("a", "b", lane))
-    car = Vehicle(road, lane_obj.position(230.0, 0.0), 0.0, speed)
+    index = ("k", "b", 0) if lane == "ramp" else ("a", "b", lane)
+    lane_obj = road.network.get_lane(index)
+    s0 = lane_obj.local_coordinates(np.array([160.0, 0.0]))[0] if lane == "ramp" else 230.0
+    car = Vehicle(road, lane_obj.position(s0, 0.0), lane_obj.heading_at(s0), speed)
     car.vid = 7
     # the car is seen long enough for its norms to be learnt, at constant speed
     for _ in range(15):
@@ -153,7 +157,9 @@ def test_parallel_lane_and_pacing_evidence(lane, speed, accel, parallel, pacing)
     assert est.accel[0] - est.nominal[0] == pytest.approx(accel, abs=1e-9)
     assert bool(est.parallel[0]) is parallel
     if pacing == "negative":
-        assert est.pacing[0] == pytest.approx(-abs(accel) * min(abs(20.0 - speed), 1.0))
+        v_after = speed + (nominal + accel) * dt
+        factor = min(abs(20.0 - v_after), 1.0)  # c = clip((v_ego − v)/1 m/s, −1, 1)
+        assert est.pacing[0] == pytest.approx(-abs(accel) * factor)
     else:
         assert est.pacing[0] == 0.0
     env.close()

@@ -826,6 +826,7 @@ def with_derived_metrics(episodes: pd.DataFrame) -> pd.DataFrame:
         collided = out["collided"].astype("boolean")
         at_fault = out["ego_at_fault"].astype("boolean").fillna(False)
         derived = (collided & at_fault).astype("boolean")
+        derived[collided.isna().to_numpy()] = pd.NA  # unknown, not "no at-fault crash"
         if "error" in out.columns:
             derived[out["error"].notna().to_numpy()] = pd.NA
         out["at_fault_collision"] = derived

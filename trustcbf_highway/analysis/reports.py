@@ -5,8 +5,8 @@
     episodes.csv          one row per (episode, ego): ids, metrics, error
     episodes.parquet      the same, typed (only when pyarrow imports)
     summary.csv           BenchmarkResult.summary() by scenario, controller, mix (+ at_fault_collision)
-    paired.csv            paired_comparison() against "best-fixed" and "safest-fixed" (grids with
-                          a fixed:<α> controller and another one)
+    paired.csv            paired_comparison() against "best-fixed" and "safest-fixed" (column
+                          baseline_rule; grids with a fixed:<α> controller and another one)
     report.md             the report (sections below)
     plots/*.png           the figures of analysis.plots (skipped figures are named in the report)
 
@@ -343,48 +343,45 @@ def _paired_tables(episodes: pd.DataFrame) -> pd.DataFrame | None:
         return None
     metrics = [m for m in ("success", "at_fault_collision", "time_to_goal_s") if m in episodes]
     tables = [
-        paired_comparison(episodes, b, metrics=metrics) for b in ("best-fixed", "safest-fixed")
+        paired_comparison(episodes, b, metrics=metrics).assign(baseline_rule=b)
+        for b in ("best-fixed", "safest-fixed")
     ]
     return pd.concat(tables, ignore_index=True)
 
 
-def _paired_section(derived: BenchmarkResult, scenario: str) -> list[str]:
-    """Each non-fixed controller against the best and the safest fixed α, paired by seed."""
-    ep = derived.episodes[derived.episodes["scenario"] == scenario]
-    controllers = list(dict.fromkeys(ep["controller"]))
-    fixed = [c for c in controllers if str(c).startswith("fixed:")]
-    others = [c for c in controllers if c not in fixed]
-    if not fixed or not others or "success" not in ep.columns:
+def _paired_section(paired: pd.DataFrame | None, scenario: str) -> list[str]:
+    """Each non-fixed controller against the best and the safest fixed α, paired by seed
+    (rows of :func:`_paired_tables`)."""
+    if paired is None:
         return []
-    best = paired_comparison(ep, "best-fixed", metrics=["success", "time_to_goal_s"])
-    metrics = ["at_fault_collision"] if "at_fault_collision" in ep.columns else []
-    safe = paired_comparison(ep, "safest-fixed", metrics=metrics) if metrics else best.iloc[:0]
+    sub = paired[paired["scenario"] == scenario]
+    rows = []
+    for (mix, c), g in sub.groupby(["mix", "controller"], sort=False):
+        best = g[g["metric"].isin(["success", "time_to_goal_s"])]
+        best = best[best["baseline_rule"] == "best-fixed"].set_index("metric")
+        safe = g[(g["metric"] == "at_fault_collision") & (g["baseline_rule"] == "safest-fixed")]
+        if not len(best):
+            continue
+        rows.append([
+            c, mix, best.iloc[0]["baseline"],
+            _diff_cell(best.loc["success"]) if "success" in best.index else "–",
+            _diff_cell(best.loc["time_to_goal_s"], 1) if "time_to_goal_s" in best.index else "–",
+            safe.iloc[0]["baseline"] if len(safe) else "–",
+            _diff_cell(safe.iloc[0]) if len(safe) else "–",
+        ])  # fmt: skip
+    if not rows:
+        return []
     header = [
         "controller", "mix", "best fixed α", "Δ success", "Δ time to goal [s]",
         "safest fixed α", "Δ ego-at-fault collision",
     ]  # fmt: skip
-    rows = []
-    for mix in dict.fromkeys(ep["mix"]):
-        for c in others:
-            b = best[(best["mix"] == mix) & (best["controller"] == c)].set_index("metric")
-            f = safe[(safe["mix"] == mix) & (safe["controller"] == c)].set_index("metric")
-            if not len(b):
-                continue
-            rows.append([
-                c, mix, b.iloc[0]["baseline"], _diff_cell(b.loc["success"]),
-                _diff_cell(b.loc["time_to_goal_s"], 1),
-                f.iloc[0]["baseline"] if len(f) else "–",
-                _diff_cell(f.loc["at_fault_collision"]) if len(f) else "–",
-            ])  # fmt: skip
-    if not rows:
-        return []
     return [
         f"### Paired comparison — {scenario}",
         "",
         "Controller minus the best fixed α (highest success) and the safest fixed α (fewest "
         "ego-at-fault collisions) of the same traffic, paired by seed: mean difference, "
-        "bootstrap 95 % interval, (wins/losses, pairs). Time to goal over pairs where both "
-        "reached the goal.",
+        "bootstrap 95 % interval over seeds, (wins/losses, pairs). Time to goal over pairs where "
+        "both reached the goal. The baselines are picked on these same seeds, which favours them.",
         "",
         *_md_table(header, rows),
         "",
@@ -519,6 +516,8 @@ def write_report(
     paired = _paired_tables(derived.episodes)
     if paired is not None:
         atomic_write(out / "paired.csv", lambda tmp: paired.to_csv(tmp, index=False))
+    else:
+        (out / "paired.csv").unlink(missing_ok=True)  # a rebuilt report must not keep a stale one
 
     plot_files = save_plots(result, out / "plots") if plots else []
     try:
@@ -540,7 +539,7 @@ def write_report(
         lines += ["No episodes.", ""]
     for scenario in scenarios:
         lines += _results_section(derived, scenario)
-        lines += _paired_section(derived, scenario)
+        lines += _paired_section(paired, scenario)
     lines += ["## Trust classification", ""]
     for scenario in scenarios:
         lines += _trust_section(result, scenario, classified)

@@ -36,7 +36,8 @@ For a car in a **parallel lane** (one that does not meet the ego's path, ``extra
 only adversarial longitudinal evidence counts: such a car cannot yield anything to the ego by its
 speed, so a departure that opens the gap is not cooperative, while one that closes the gap or
 brings its speed towards the ego's (*pacing*, ``vehicles/nominal.py``) is the set-up of a cut-in
-or a block: δ_j = min(δ_j, 0, pacing_j) (``parallel_lanes``).
+or a block: δ_j = min(min(δ_j, 0, pacing_j) + m, 0) with the margin m (``parallel_lanes``,
+``parallel_margin_mps2``), before the lateral evidence is added.
 
 Not exploitable by design
 -------------------------
@@ -59,6 +60,7 @@ import numpy as np
 
 from trustcbf_highway.config import ConfigBase, param
 from trustcbf_highway.control.estimators import TrustContext, TrustEstimator, TrustOutput
+from trustcbf_highway.errors import ConfigError
 
 __all__ = ["RoadTrustConfig", "RoadTrust"]
 
@@ -87,8 +89,9 @@ class RoadTrustConfig(ConfigBase):
         "pacing",
         choices=("pacing", "as-conflict"),
         doc="cars in lanes that do not meet the ego's path (``extras['parallel']``): only "
-        "adversarial longitudinal evidence counts, min(δ, 0, ``extras['pacing_mps2']``) "
-        "(``vehicles/nominal.py``), or, with ``as-conflict``, the same as any other car's",
+        "adversarial longitudinal evidence counts, min(min(δ, 0, ``extras['pacing_mps2']``) + "
+        "parallel_margin_mps2, 0) (``vehicles/nominal.py``), or, with ``as-conflict``, the same "
+        "as any other car's",
     )
     parallel_margin_mps2: float = param(
         0.3,
@@ -168,6 +171,11 @@ class RoadTrust(TrustEstimator):
         if cfg.parallel_lanes == "pacing" and ctx.extras and ctx.extras.get("parallel") is not None:
             parallel = np.asarray(ctx.extras["parallel"], dtype=bool)
             pacing = np.asarray(ctx.extras.get("pacing_mps2", np.zeros(len(parallel))), float)
+            if parallel.shape != delta.shape or pacing.shape != delta.shape:
+                raise ConfigError(
+                    f"extras['parallel'] and extras['pacing_mps2'] need one entry per neighbour "
+                    f"({delta.shape[0]}); got {parallel.shape} and {pacing.shape}"
+                )
             adverse = np.minimum(np.minimum(delta, 0.0), pacing) + cfg.parallel_margin_mps2
             delta = np.where(parallel, np.minimum(adverse, 0.0), delta)
         if ctx.extras and "lateral_mps2" in ctx.extras:

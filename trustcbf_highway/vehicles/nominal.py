@@ -25,6 +25,13 @@ behaviours or internal controller state.
   for: main lane 1 while the ego is still on the on-ramp) ahead of it while the
   ego would have to brake harder than MOBIL's safety limit (2 m/s²) behind it breaks the rule an
   indifferent MOBIL driver follows; that excess braking is reported as (negative) lateral evidence.
+* **Parallel lanes** (merge road, on with ``lane_changes``): a car in a lane that does not meet the
+  ego's path — neither the ego's lane nor the lane it aims for, nor the on-ramp when one of those
+  is main lane 1, which the ramp merges into — cannot yield anything to the ego by its speed. It is
+  flagged ``parallel``, and its departure from the nominal *towards the ego's speed* is reported as
+  (negative) pacing evidence, −max(c·(a − a_n), 0) with c = clip((v_ego − v)/1 m/s, −1, 1)
+  (:data:`PACING_SPEED_BAND_MPS`): a car speeding up to a faster ego or braking to a slower one
+  is pacing it, the set-up of a cut-in or a block (DESIGN §3).
 """
 
 from __future__ import annotations
