@@ -264,3 +264,22 @@ def test_paired_csv_holds_both_baselines(run_dir):
     assert (
         len(paired) == 2 * len(SCENARIOS) * 2 * 2 * 3
     )  # baselines × scenarios × ctrls × mixes × metrics
+
+
+def test_paired_section_lists_only_the_controllers_compared_with_fixed_alphas():
+    from trustcbf_highway.analysis.reports import _paired_section, _paired_tables
+
+    rows = []
+    for ctrl, succ in (("fixed:1", [1, 0, 0]), ("fixed:3", [1, 1, 0]), ("trust-road", [1, 1, 1])):
+        for seed, s in enumerate(succ):
+            rows.append({
+                "scenario": "s", "mix": "m", "controller": ctrl, "seed": seed, "ego": 0,
+                "success": bool(s), "collided": not s, "ego_at_fault": ctrl == "fixed:1",
+                "time_to_goal_s": 10.0 if s else math.nan, "error": None,
+            })  # fmt: skip
+    paired = _paired_tables(pd.DataFrame(rows))
+    assert set(paired["baseline_rule"]) == {"best-fixed", "safest-fixed"}
+    lines = _paired_section(paired, "s")
+    table = [x for x in lines if x.startswith("| ")][1:]
+    assert len(table) == 1 and table[0].startswith("| trust-road | m | fixed:3 | +0.33")
+    assert "| fixed:3 |" in table[0]  # safest: fixed:3 has no at-fault crash, fixed:1 has two

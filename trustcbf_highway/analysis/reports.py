@@ -355,6 +355,7 @@ def _paired_section(paired: pd.DataFrame | None, scenario: str) -> list[str]:
     if paired is None:
         return []
     sub = paired[paired["scenario"] == scenario]
+    sub = sub[~sub["controller"].astype(str).str.startswith("fixed:")]  # baselines, not rows
     rows = []
     for (mix, c), g in sub.groupby(["mix", "controller"], sort=False):
         best = g[g["metric"].isin(["success", "time_to_goal_s"])]
