@@ -119,3 +119,16 @@ def test_steering_and_acceleration_stay_within_highway_env_limits():
 def test_road_defaults_leave_fixed_alpha_alone():
     fixed, _ = ego_settings("merge", {}, {"mode": "fixed", "alpha": 0.8, "trust_model": "road"})
     assert fixed.mode == "fixed" and fixed.alpha == 0.8
+
+
+def test_a_controller_config_key_the_env_overrides_is_refused_not_ignored():
+    """The env's top-level ``alpha`` (default 1.0) wins over ``controller_config['alpha']``: a
+    different value there would be silently ignored, so it is an error naming both keys."""
+    with pytest.raises(
+        ConfigError, match=r"controller_config\['alpha'\] = 2.0 would be overridden"
+    ):
+        gym.make("trustcbf/merge-v0", config={"controller_config": {"alpha": 2.0}}).reset(seed=0)
+    env = gym.make("trustcbf/merge-v0", config={"alpha": 2.0, "controller": "fixed"})
+    env.reset(seed=0)
+    assert env.unwrapped.controlled_vehicles[0].controller.config.alpha == 2.0
+    env.close()

@@ -49,6 +49,7 @@ from trustcbf_highway.control.barriers import (
 )
 from trustcbf_highway.control.controller import ControllerConfig, Neighbours, TrustCBFController
 from trustcbf_highway.control.estimation import MotionEstimate, MotionTracker
+from trustcbf_highway.errors import ConfigError
 from trustcbf_highway.vehicles.dynamics import (
     KinematicBicycle,
     omega_from_steering,
@@ -136,6 +137,13 @@ def ego_settings(
     if scenario == "intersection":
         defaults["input_weight"] = (1.0, 1.0)
     check_keys(mapping, {f[0] for f in ControllerConfig.describe()} | {"ego"}, "controller_config")
+    for key in ("alpha", "solver", "trust_model", "mode"):
+        if key in mapping and key in overrides and mapping[key] != overrides[key]:
+            top = "controller" if key == "mode" else key
+            raise ConfigError(
+                f"controller_config[{key!r}] = {mapping[key]!r} would be overridden by the env's "
+                f"top-level {top!r} = {overrides[key]!r}; set the top-level key instead"
+            )
     road = overrides.get("trust_model", mapping.get("trust_model")) == "road"
     if road:
         for key, value in ROAD_TRUST_DEFAULTS[scenario].items():
