@@ -158,6 +158,9 @@ def test_task_env_config_and_pickling():
         ("fixed:nan", "must be a positive number"),
         ("fixed", "needs its rate"),
         ("none:1", "takes no ':' parameter"),
+        ("idm:2", "takes no ':' parameter"),
+        ("trust:x", "the rate after 'trust:' must be a positive number, e.g. 'trust:5', got 'x'"),
+        ("trust-road:-1", "the rate after 'trust-road:' must be a positive number"),
         (
             "pidcontrol",
             "valid controllers are 'trust', 'trust-road', 'fixed:<alpha>', 'none', 'idm'",
@@ -172,6 +175,13 @@ def test_bad_controller_names_raise_config_error(name, match):
 def test_parse_controller():
     assert parse_controller("fixed:5").env_config() == {"controller": "fixed", "alpha": 5.0}
     assert parse_controller("idm").env_config() == {"controller": "idm"}
+    assert parse_controller("trust:2").env_config() == {"controller": "trust", "alpha": 2.0}
+    assert parse_controller("trust-road:2").env_config() == {
+        "controller": "trust", "trust_model": "road", "alpha": 2.0,
+    }  # fmt: skip
+    assert parse_controller("trust-road").env_config() == {
+        "controller": "trust", "trust_model": "road",
+    }  # fmt: skip
     with pytest.raises(ConfigError, match="the same twice"):
         small_spec(controllers=("fixed:5", "fixed:5.0"))
 

@@ -132,3 +132,16 @@ def test_a_controller_config_key_the_env_overrides_is_refused_not_ignored():
     env.reset(seed=0)
     assert env.unwrapped.controlled_vehicles[0].controller.config.alpha == 2.0
     env.close()
+
+
+@pytest.mark.parametrize(("env_id", "expected"), [("trustcbf/intersection-v0", 2.0),
+                                                  ("trustcbf/merge-v0", 3.0)])  # fmt: skip
+def test_trust_road_initial_alpha_is_clipped_into_its_scenario_range(env_id, expected):
+    """``trust-road:2`` starts every α_ij at 2 [1/s]; on the merge its floor α_min = 3 wins."""
+    from trustcbf_highway.analysis.runner import parse_controller
+
+    config = parse_controller("trust-road:2").env_config()
+    env = gym.make(env_id, config=config)
+    env.reset(seed=0)
+    assert env.unwrapped.controlled_vehicles[0].controller.config.alpha == expected
+    env.close()

@@ -115,7 +115,9 @@ _HEADLINE_METRICS = (
 # -- controllers and mixes -----------------------------------------------------------------------
 @dataclass(frozen=True)
 class ControllerChoice:
-    """A parsed controller name: ``"trust"``, ``"fixed:<alpha>"``, ``"none"`` or ``"idm"``."""
+    """A parsed controller name: ``"trust[:<alpha0>]"``, ``"trust-road[:<alpha0>]"``,
+    ``"fixed:<alpha>"``, ``"none"`` or ``"idm"`` (``alpha``: the fixed rate, or the initial rate
+    of a trust controller)."""
 
     name: str
     kind: str
@@ -124,8 +126,9 @@ class ControllerChoice:
     def env_config(self) -> dict[str, Any]:
         """The env config keys for this controller (``controller`` and, if fixed, ``alpha``)."""
         if self.kind == "trust-road":
-            return {"controller": "trust", "trust_model": "road"}
-        out: dict[str, Any] = {"controller": self.kind}
+            out: dict[str, Any] = {"controller": "trust", "trust_model": "road"}
+        else:
+            out = {"controller": self.kind}
         if self.alpha is not None:
             out["alpha"] = self.alpha
         return out
@@ -138,6 +141,9 @@ def parse_controller(name: str) -> ControllerChoice:
     trust estimator with its per-scenario defaults, ``vehicles/ego.py:ROAD_TRUST_DEFAULTS``),
     ``"fixed:<alpha>"`` (fixed CBF rate α > 0 [1/s], e.g.
     ``"fixed:0.5"``), ``"none"`` (reference input, no filter) and ``"idm"`` (highway-env's IDM).
+    ``"trust:<alpha0>"`` and ``"trust-road:<alpha0>"`` set the initial rate α_ij(0) [1/s] of the
+    trust controllers (default: the env's ``alpha``, 1.0; trust-road clips it into its per-scenario
+    [α_min, α_max]).
     """
     if not isinstance(name, str):
         raise ConfigError(f"a controller must be a string like 'trust' or 'fixed:5', got {name!r}")
@@ -150,9 +156,11 @@ def parse_controller(name: str) -> ControllerChoice:
             else "; valid controllers are 'trust', 'trust-road', 'fixed:<alpha>', 'none', 'idm'"
         )
         raise ConfigError(f"unknown controller {name!r}{hint}")
-    if kind != "fixed":
+    if kind in ("none", "idm"):
         if sep:
             raise ConfigError(f"controller {name!r}: {kind!r} takes no ':' parameter")
+        return ControllerChoice(name, kind)
+    if kind != "fixed" and not sep:
         return ControllerChoice(name, kind)
     if not sep:
         raise ConfigError(f"controller {name!r} needs its rate, e.g. 'fixed:5' (alpha in 1/s)")
@@ -162,8 +170,8 @@ def parse_controller(name: str) -> ControllerChoice:
         alpha = math.nan
     if not (math.isfinite(alpha) and alpha > 0):
         raise ConfigError(
-            f"controller {name!r}: the rate after 'fixed:' must be a positive number, "
-            f"e.g. 'fixed:5', got {arg!r}"
+            f"controller {name!r}: the rate after '{kind}:' must be a positive number, "
+            f"e.g. '{kind}:5', got {arg!r}"
         )
     return ControllerChoice(name, kind, alpha)
 
@@ -253,7 +261,8 @@ class BenchmarkSpec(ConfigBase):
 
     scenarios: tuple[str, ...] = param(doc="gymnasium env IDs")
     controllers: tuple[str, ...] = param(
-        ("trust", "fixed:5", "none"), doc="'trust', 'fixed:<alpha [1/s]>', 'none', 'idm'"
+        ("trust", "fixed:5", "none"),
+        doc="'trust[:<alpha0>]', 'trust-road[:<alpha0>]', 'fixed:<alpha [1/s]>', 'none', 'idm'",
     )
     mixes: Mapping[str, Any] | tuple[str, ...] = param(
         ("mixed",), doc="preset names or name -> {label: fraction}"
