@@ -80,9 +80,13 @@ MAIN_ROAD_EDGE_Y = 6.0  # [m] main-road egos keep their centre at y <= 6 (lane 1
 #: wrong (deceived) trust can only shrink a ball, never weaken the barrier (DESIGN §9). Since
 #: trust relaxes nothing there, evidence is weighed from farther away (relevance h_w = 60 instead
 #: of 4: a yield 40 m before the conflict counts) with a wider dead zone (0.3 m/s²) against the
-#: false alarms that brings.
+#: false alarms that brings. On the merge h_w = 20 (instead of 4) lets a gentle yield 30 m behind
+#: the ego count within 2 s (onset score 0.90 → 0.93 on tuning seeds 0–79, false alarms 1 → 2–5 %).
 ROAD_TRUST_DEFAULTS: dict[str, dict[str, dict[str, Any]]] = {
-    "merge": {"rates": {"alpha_min": 3.0, "alpha_max": 15.0}, "road": {"radius_gain_mps2": 0.0}},
+    "merge": {
+        "rates": {"alpha_min": 3.0, "alpha_max": 15.0},
+        "road": {"radius_gain_mps2": 0.0, "relevance_h0": 20.0},
+    },
     "merge-main": {
         "rates": {"alpha_min": 3.0, "alpha_max": 15.0},
         "road": {"radius_gain_mps2": 0.0},
