@@ -245,10 +245,11 @@ def test_bench_real_env(tmp_path, capsys):
     captured = capsys.readouterr()
     assert f"report: {out / 'report.md'}" in captured.out
     assert "scenario" in captured.out and "merge-v0" in captured.out
+    assert "2 episodes in" in captured.out and "resumed" not in captured.out
     episodes = pd.read_csv(out / "episodes.csv")
     assert len(episodes) == 2 and episodes["error"].isna().all(), episodes["error"].tolist()
     text = (out / "report.md").read_text(encoding="utf-8")
     assert "### Results — trustcbf/merge-v0" in text
     # again: everything is on disk, so the run resumes and only the report is rebuilt
     assert main(argv) == 0
-    assert "2 episodes in" in capsys.readouterr().out
+    assert "(0 failed, 2 of them resumed from" in capsys.readouterr().out
