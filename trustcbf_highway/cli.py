@@ -392,9 +392,6 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         f"{n} {word}{'' if n == 1 else ('es' if word == 'mix' else 's')}" for n, word in sizes
     )
     print(f"{n_tasks} episodes ({grid}) -> {out}", flush=True)
-    done_before = 0
-    if not args.overwrite and (Path(out) / "episodes").is_dir():
-        done_before = sum((Path(out) / "episodes" / f"{t.key}.json").exists() for t in spec.tasks())
     start = time.perf_counter()
     try:
         result = run_benchmark(
@@ -417,7 +414,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     report = write_report(result, out, title=title, plots=not args.no_plots)
     n_failed = result.errors["episode"].nunique()
     print(_headline(result))
-    resumed = f", {done_before} of them resumed from {out}" if done_before else ""
+    resumed = f", {result.resumed} of them resumed from {out}" if result.resumed else ""
     print(f"\n{n_tasks} episodes in {wall:.1f} s ({n_failed} failed{resumed}); mean ± 95 % CI")
     print(f"report: {report}")
     if n_tasks and n_failed == n_tasks:

@@ -288,10 +288,12 @@ def test_resume_after_a_kill_completes_without_duplicates(tmp_path, reference):
     resumed = run(spec, out_dir=tmp_path, n_jobs=2, episode_fn=toy_episode)
     assert len(list((tmp_path / "episodes").glob("*.json"))) == len(spec)
     pd.testing.assert_frame_equal(resumed.episodes, reference.episodes)
+    assert resumed.resumed == 2  # the two episodes written before the kill
     pd.testing.assert_frame_equal(BenchmarkResult.load(tmp_path).episodes, reference.episodes)
     # a third run finds everything done and runs nothing (stopping_episode would raise)
     again = run(spec, out_dir=tmp_path, episode_fn=stopping_episode, backend="sequential")
     pd.testing.assert_frame_equal(again.episodes, reference.episodes)
+    assert again.resumed == len(spec)
 
 
 def test_resume_refuses_a_different_spec_unless_overwrite(tmp_path):

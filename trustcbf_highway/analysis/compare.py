@@ -79,7 +79,13 @@ def resolve_baseline(episodes: pd.DataFrame, baseline: str) -> str | None:
     a named baseline finds no ``fixed:<α>`` controller."""
     if baseline not in BASELINES:
         return baseline
-    episodes = with_derived_metrics(episodes)
+    return _resolve_derived(with_derived_metrics(episodes), baseline)
+
+
+def _resolve_derived(episodes: pd.DataFrame, baseline: str) -> str | None:
+    """:func:`resolve_baseline` on a frame that already has the derived metrics."""
+    if baseline not in BASELINES:
+        return baseline
     fixed = [c for c in episodes["controller"].unique() if str(c).startswith("fixed:")]
     if not fixed:
         return None
@@ -175,7 +181,7 @@ def paired_comparison(
         raise BenchmarkError(f"n_boot must be >= 1, got {n_boot}")
     rows = []
     for (scenario, mix), group in frame.groupby(list(_KEYS), sort=False):
-        base = resolve_baseline(group, baseline)
+        base = _resolve_derived(group, baseline)
         if base is None or base not in set(group["controller"]):
             continue
         ref = group[group["controller"] == base].set_index(["seed", "ego"])

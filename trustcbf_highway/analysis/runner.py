@@ -846,6 +846,7 @@ def run_benchmark(
                 if not (retry_errors and record.get("error")):
                     records[index] = record
     pending = [(i, t) for i, t in enumerate(tasks) if i not in records]
+    resumed = len(records)
     suffix = _suffix(spec.steps_format)
 
     from tqdm.auto import tqdm
@@ -876,8 +877,9 @@ def run_benchmark(
         steps = _concat([frames[i][0] for i in sorted(frames)], EGO_STEP_DTYPES)
         pairs = _concat([frames[i][1] for i in sorted(frames)], PAIR_STEP_DTYPES)
     return BenchmarkResult(
-        spec=spec, episodes=_episodes_frame(ordered), out_dir=out, _steps=steps, _pairs=pairs
-    )
+        spec=spec, episodes=_episodes_frame(ordered), out_dir=out, _steps=steps, _pairs=pairs,
+        resumed=resumed,
+    )  # fmt: skip
 
 
 # -- tables --------------------------------------------------------------------------------------
@@ -971,6 +973,8 @@ class BenchmarkResult:
         Where the run was streamed (``steps``/``pairs`` are read from there on first access).
     missing : tuple of str
         Keys of tasks without a stored result (:meth:`load` of an interrupted run).
+    resumed : int
+        Episodes :func:`run_benchmark` took from ``out_dir`` instead of running them.
     """
 
     spec: BenchmarkSpec | None
@@ -979,6 +983,7 @@ class BenchmarkResult:
     _steps: pd.DataFrame | None = field(default=None, repr=False)
     _pairs: pd.DataFrame | None = field(default=None, repr=False)
     missing: tuple[str, ...] = ()
+    resumed: int = 0
 
     # -- frames ---------------------------------------------------------------------------------
     def _load_steps(self, sub: str, dtypes: Mapping[str, str | None]) -> pd.DataFrame | None:

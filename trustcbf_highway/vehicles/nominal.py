@@ -243,8 +243,7 @@ class IndifferentDriverModel:
         """Braking beyond MOBIL's safety limit that v's lane change into the ego's lane imposes on
         the ego (≤ 0 m/s²; 0 when v is not cutting in ahead of it)."""
         network = ego.road.network
-        aimed = getattr(ego, "aimed_lane_index", None) or getattr(ego, "target_lane_index", None)
-        lane = network.get_lane(aimed or ego.lane_index)
+        lane = network.get_lane(_aimed_lane(ego) or ego.lane_index)
         if not isinstance(lane, StraightLane) or v.lane is lane:
             return 0.0
         s_e, _ = lane.local_coordinates(ego.position)
@@ -262,12 +261,16 @@ class IndifferentDriverModel:
         return float(min(imposed + MOBIL_SAFE_BRAKING, 0.0))
 
 
+def _aimed_lane(ego):
+    """The lane the ego aims for (``aimed_lane_index``, else its target lane), or None."""
+    return getattr(ego, "aimed_lane_index", None) or getattr(ego, "target_lane_index", None)
+
+
 def _conflict_roles(ego) -> set:
     """Merge-road lane roles that meet the ego's path: its lane, the lane it aims for, and the
     on-ramp when one of them is main lane 1 (which the ramp merges into). Empty off the merge
     road (every car then counts as in a conflict lane)."""
-    aimed = getattr(ego, "aimed_lane_index", None) or getattr(ego, "target_lane_index", None)
-    roles = {merge_lane_role(ego.lane_index), merge_lane_role(aimed)}
+    roles = {merge_lane_role(ego.lane_index), merge_lane_role(_aimed_lane(ego))}
     roles.discard(None)
     if MERGE_TARGET_LANE in roles:
         roles.add("ramp")
