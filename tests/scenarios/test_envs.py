@@ -14,6 +14,8 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 from highway_env.road.lane import StraightLane
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from trustcbf_highway.scenarios import ENV_IDS, describe_env, register_envs
 from trustcbf_highway.scenarios.base import ego_at_fault
@@ -317,6 +319,25 @@ def test_ego_at_fault_geometry():
     assert ego_at_fault(_Body(0, 0, 0.05, 20, 1.0), _Body(1.0, 2.0, 0.0, 20, 0.0))  # ego swerved
     assert not ego_at_fault(ego, _Body(0.5, 3.5, -np.pi / 2, 0, -8))  # crossing car hits its side
     assert ego_at_fault(ego, _Body(3.5, 0.5, np.pi / 2, 0, 8))  # ego drives into its side
+
+
+def test_a_car_driving_into_a_stopped_ego_is_not_the_egos_fault():
+    stopped = _Body(0, 0, 0.0, 0, 0)
+    assert not ego_at_fault(stopped, _Body(4.8, 0.3, 0.0, -2.8, 0))  # a car reversing into it
+    assert not ego_at_fault(stopped, _Body(3.0, 1.5, -np.pi / 2, 0, -12))  # rams it, crossing
+    creeping = _Body(0, 0, 0.0, 0.5, 0)
+    assert not ego_at_fault(creeping, _Body(3.0, 1.5, -np.pi / 2, 2.0, -12))  # rammed at speed
+    assert ego_at_fault(creeping, _Body(4.8, 0.0, 0.0, 0, 0))  # but it rear-ends a stopped car
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    x=st.floats(-8, 8), y=st.floats(-4, 4), heading=st.floats(-np.pi, np.pi),
+    vx=st.floats(-20, 20), vy=st.floats(-20, 20), ego_heading=st.floats(-np.pi, np.pi),
+)  # fmt: skip
+def test_a_stationary_ego_is_never_at_fault(x, y, heading, vx, vy, ego_heading):
+    assume(np.hypot(x, y) > 0.5)
+    assert not ego_at_fault(_Body(0, 0, ego_heading, 0, 0), _Body(x, y, heading, vx, vy))
 
 
 def test_an_obstacle_collision_is_recorded_with_its_label():

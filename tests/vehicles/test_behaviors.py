@@ -11,6 +11,8 @@ import types
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 from highway_env.envs.intersection_env import IntersectionEnv
 from highway_env.envs.merge_env import MergeEnv
 from highway_env.vehicle.behavior import IDMVehicle
@@ -29,6 +31,7 @@ from trustcbf_highway.vehicles.behaviors import (
     compatible_attacks,
     conflict_zone,
     make_traffic_vehicle,
+    no_reverse,
 )
 
 DT = 1 / 15
@@ -127,6 +130,42 @@ def crossing_scene(car_cls, behavior, *, ego_speed, ego_s=60.0, car_s=45.0, car_
     road.vehicles.append(car)
     zone = conflict_zone(RoutePath(road, car_route), RoutePath(road, ego_route))
     return road, ego, car, zone, RoutePath(road, car_route), RoutePath(road, ego_route)
+
+
+# -- no reversing ----------------------------------------------------------------------------
+@given(st.floats(-20.0, 20.0), st.floats(0.0, 40.0), st.sampled_from([DT, 0.1, 1.0]))
+def test_no_reverse_never_makes_the_speed_negative(a, v, dt):
+    out = no_reverse(a, v, dt)
+    assert v + out * dt >= -1e-9
+    assert out == a or out > a  # it only ever limits braking
+
+
+def _stopped_behind_a_close_car(behavior):
+    road = merge_road()
+    ego = ramp_ego(road, 275.0, 0.0)
+    ego.cruise = 0.0
+    on_lane(IndifferentVehicle, road, ("b", "c", 1), 283.0, 0.0, vid=2, behavior="constant")
+    cls = IndifferentVehicle if behavior == "idm" else AggressiveVehicle
+    car = on_lane(cls, road, ("b", "c", 1), 277.0, 0.0, vid=1, behavior=behavior)
+    return road, car
+
+
+@pytest.mark.parametrize("behavior", ["idm", "block", "brake_check"])
+def test_traffic_stopped_behind_a_close_car_does_not_reverse(behavior):
+    road, car = _stopped_behind_a_close_car(behavior)
+    speeds = run(road, 5.0, record=lambda: car.speed)
+    assert min(speeds) >= 0.0
+    road.act()
+    assert accel(car) < 0.0  # IDM still asks it to brake at standstill, 6 m behind a car
+
+
+def test_without_the_rule_highway_env_would_reverse_it(monkeypatch):
+    import trustcbf_highway.vehicles.behaviors as behaviors
+
+    monkeypatch.setattr(behaviors, "no_reverse", lambda a, v, dt: a)
+    road, car = _stopped_behind_a_close_car("idm")
+    run(road, 2.0)
+    assert car.speed < -0.5
 
 
 # -- indifferent ------------------------------------------------------------------------------

@@ -21,6 +21,8 @@ def test_idm_free_road_and_leader_by_hand():
     a = idm_acceleration(10.0, 10.0, 50.0, 0.0)
     assert a == pytest.approx(-3.0 * 0.25)
     assert idm_acceleration(30.0, 1.0, 1.0, 30.0) == -6.0  # clipped like highway-env
+    assert idm_acceleration(0.0, 20.0, 5.0, 0.0) == 0.0  # a stopped car does not reverse
+    assert idm_acceleration(0.5, 20.0, 5.0, 0.0) < 0.0
 
 
 @given(

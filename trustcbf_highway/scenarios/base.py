@@ -78,7 +78,7 @@ __all__ = [
     "HIGHWAY_KEY_DOCS",
 ]
 
-FAULT_SPEED_TOL_MPS = 0.1  # [m/s] lateral speeds closer than this do not decide a fault
+FAULT_SPEED_TOL_MPS = 0.1  # [m/s] closing speeds closer than this do not decide a fault
 
 #: One-line docs of highway-env's own config keys (for ``describe_env``).
 HIGHWAY_KEY_DOCS: Mapping[str, str] = {
@@ -202,8 +202,11 @@ def ego_at_fault(ego: RoadObject, other: RoadObject) -> bool:
     The ego is at fault when
 
     * its **front hit** the other: the other's centre lies ahead of the ego within ±45° of the
-      ego's heading (``lon > 0`` and ``|lat| < lon`` in the ego's body frame) — rear-ending a
-      braking leader, driving into a crossing car's side, hitting the lane-end obstacle; or
+      ego's heading (``lon > 0`` and ``|lat| < lon`` in the ego's body frame) *and the ego closed
+      on it*: along the line of centres the ego moves toward the other faster than the other moves
+      toward the ego, by more than :data:`FAULT_SPEED_TOL_MPS` — rear-ending a braking leader,
+      driving into a crossing car's side, hitting the lane-end obstacle (a stationary ego that a
+      car drives into is not at fault, even if that car is ahead of it); or
     * it **moved laterally into** the other: in the road frame of the ego's lane, with the two
       side by side (longitudinal centre distance < 0.8 × half the summed lengths), the ego's
       lateral speed toward the other exceeds the other's lateral speed toward the ego by more
@@ -217,7 +220,11 @@ def ego_at_fault(ego: RoadObject, other: RoadObject) -> bool:
     lon = float(rel @ heading)
     lat = float(rel @ np.array([-heading[1], heading[0]]))
     if lon > 0.0 and abs(lat) < lon:
-        return True
+        r = rel / max(float(np.hypot(*rel)), 1e-9)
+        ego_closing = float(np.asarray(ego.velocity, float) @ r)
+        other_closing = -float(np.asarray(getattr(other, "velocity", np.zeros(2)), float) @ r)
+        if ego_closing > FAULT_SPEED_TOL_MPS and ego_closing > other_closing + FAULT_SPEED_TOL_MPS:
+            return True
     lane = getattr(ego, "lane", None)
     if lane is not None:
         s, _ = lane.local_coordinates(ego.position)

@@ -75,6 +75,9 @@ Indifferent
     ``idm``        plain IDM/MOBIL (it still brakes for an ego in its lane, like for any leader);
     ``constant``   keeps its speed and lane whatever happens.
 
+No ground-truth car reverses (:func:`no_reverse`): highway-env would let IDM and the braking
+attacks drive a stopped car backwards.
+
 All IDM/MOBIL constants are pinned on :class:`TrafficVehicle` (highway-env 1.12 defaults) and can be
 overridden *per instance* through ``params``: highway-env's intersection-v0 mutates
 ``IDMVehicle``'s class attributes for the whole process, which must not leak into our traffic.
@@ -193,6 +196,18 @@ LABEL_COLORS = {
     "aggressive": (230, 120, 30),
     "indifferent": (100, 200, 255),
 }
+
+
+def no_reverse(acceleration: float, speed: float, dt: float) -> float:
+    """``acceleration`` [m/s²] limited so that one step of ``dt`` [s] cannot make ``speed`` negative.
+
+    highway-env lets a vehicle's speed go down to ``Vehicle.MIN_SPEED`` = −40 m/s, so IDM (whose
+    interaction term stays negative at standstill behind a close leader) and a braking attack drive
+    cars *backwards* into whoever stands behind them — in the first held-out benchmarks every
+    ego-at-fault crash on the merge was a stationary ego hit by a reversing blocker or
+    brake-checker. Road traffic does not reverse: a stopped car stays stopped.
+    """
+    return float(max(float(acceleration), -max(float(speed), 0.0) / dt))
 
 
 def suggest(name: str, valid: Sequence[str]) -> str:
@@ -485,6 +500,8 @@ class TrafficVehicle(IDMVehicle):
 
     def step(self, dt: float) -> None:
         self._clock += dt
+        if not self.crashed:
+            self.action["acceleration"] = no_reverse(self.action["acceleration"], self.speed, dt)
         super().step(dt)
 
     def _behave(self, a_idm: float) -> bool:

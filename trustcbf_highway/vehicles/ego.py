@@ -50,6 +50,7 @@ from trustcbf_highway.control.barriers import (
 from trustcbf_highway.control.controller import ControllerConfig, Neighbours, TrustCBFController
 from trustcbf_highway.control.estimation import MotionEstimate, MotionTracker
 from trustcbf_highway.errors import ConfigError
+from trustcbf_highway.vehicles.behaviors import no_reverse
 from trustcbf_highway.vehicles.dynamics import (
     KinematicBicycle,
     omega_from_steering,
@@ -515,7 +516,10 @@ _IDM_REFERENCE = _IDMReference()
 
 
 class IDMEgoVehicle(_EgoMixin, IDMVehicle):
-    """highway-env's IDM/MOBIL driver as an ego (controller ``"idm"``), with the same diagnostics."""
+    """highway-env's IDM/MOBIL driver as an ego (controller ``"idm"``), with the same diagnostics.
+
+    Like our traffic it never reverses (:func:`~trustcbf_highway.vehicles.behaviors.no_reverse`).
+    """
 
     def __init__(self, road, position, heading=0.0, speed=0.0, target_lane_index=None,
                  target_speed=None, route=None, *, scenario: Scenario = "merge",
@@ -551,6 +555,11 @@ class IDMEgoVehicle(_EgoMixin, IDMVehicle):
             "slack": 0.0, "neighbours": self._neighbour_records(others, h),
         }  # fmt: skip
         self.time += self.sim_dt
+
+    def step(self, dt: float) -> None:
+        if not self.crashed:
+            self.action["acceleration"] = no_reverse(self.action["acceleration"], self.speed, dt)
+        super().step(dt)
 
 
 def make_ego_vehicle(

@@ -85,10 +85,13 @@ def idm_acceleration(
     speed: float, v0: float, gap: float, closing_speed: float, p: IDMParams = HIGHWAY_IDM
 ) -> float:
     """IDM acceleration [m/s²] (``gap`` centre to centre [m], inf: free road; ``closing_speed`` =
-    (v − v_leader)·direction [m/s]), clipped to ±6."""
+    (v − v_leader)·direction [m/s]), clipped to ±6, and never negative at standstill (road traffic
+    does not reverse, :func:`~trustcbf_highway.vehicles.behaviors.no_reverse`)."""
     acc = p.a * (1.0 - (max(speed, 0.0) / max(v0, 1e-2)) ** 4)
     if np.isfinite(gap):
         acc -= p.a * (p.desired_gap(speed, closing_speed) / max(gap, 1e-3)) ** 2
+    if speed <= 0.0:
+        acc = max(acc, 0.0)
     return float(np.clip(acc, -ACC_MAX, ACC_MAX))
 
 
