@@ -11,12 +11,12 @@ import types
 
 import numpy as np
 import pytest
-from hypothesis import given
-from hypothesis import strategies as st
 from highway_env.envs.intersection_env import IntersectionEnv
 from highway_env.envs.merge_env import MergeEnv
 from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.controller import ControlledVehicle
+from hypothesis import given
+from hypothesis import strategies as st
 
 from trustcbf_highway.errors import ConfigError
 from trustcbf_highway.scenarios.base import ContactRecordingRegulatedRoad, ContactRecordingRoad
