@@ -78,7 +78,9 @@ def test_aggressive_cut_in_lowers_trust_and_alpha(trust_model):
 
 def test_road_trust_defaults_per_scenario():
     merge, _ = ego_settings("merge", {}, {"mode": "trust", "alpha": 1.0, "trust_model": "road"})
-    assert merge.alpha == 3.0 and merge.rates.alpha_min == 3.0 and merge.rates.alpha_max == 15.0
+    assert merge.alpha == 8.0 and merge.rates.alpha_min == 8.0 and merge.rates.alpha_max == 15.0
+    main, _ = ego_settings("merge-main", {}, {"mode": "trust", "alpha": 1.0, "trust_model": "road"})
+    assert main.alpha == 3.0 and main.rates.alpha_min == 3.0
     inter, _ = ego_settings(
         "intersection", {}, {"mode": "trust", "alpha": 1.0, "trust_model": "road"}
     )
@@ -135,9 +137,9 @@ def test_a_controller_config_key_the_env_overrides_is_refused_not_ignored():
 
 
 @pytest.mark.parametrize(("env_id", "expected"), [("trustcbf/intersection-v0", 2.0),
-                                                  ("trustcbf/merge-v0", 3.0)])  # fmt: skip
+                                                  ("trustcbf/merge-v0", 8.0)])  # fmt: skip
 def test_trust_road_initial_alpha_is_clipped_into_its_scenario_range(env_id, expected):
-    """``trust-road:2`` starts every α_ij at 2 [1/s]; on the merge its floor α_min = 3 wins."""
+    """``trust-road:2`` starts every α_ij at 2 [1/s]; on the merge its floor α_min = 8 wins."""
     from trustcbf_highway.analysis.runner import parse_controller
 
     config = parse_controller("trust-road:2").env_config()

@@ -73,10 +73,13 @@ MAIN_ROAD_EDGE_Y = 6.0  # [m] main-road egos keep their centre at y <= 6 (lane 1
 
 
 #: Defaults of ``trust_model="road"`` per scenario, under the user's ``controller_config``
-#: (measured on training seeds 0–19, attack-heavy traffic; README "Trust that tells intent"):
-#: on merge roads trust only *relaxes* α above a well-chosen fixed α = 3 (it never falls below
-#: it, since lowering α for identified aggressors froze the ego; a floor of 5 instead had one
-#: ego-at-fault crash more, 2 the same outcomes as fixed α = 2); at the intersection α stays
+#: (measured on training seeds 0–39; README "Trust that tells intent"): on merge-v0 trust only
+#: *relaxes* α above a well-chosen fixed α = 8 (it never falls below it, since lowering α for
+#: identified aggressors froze the ego). Once traffic no longer reversed into stopped egos
+#: (``behaviors.no_reverse``) no fixed α ≥ 1 had an ego-at-fault crash on seeds 0–39 and success
+#: grew with α up to 8 (attack-heavy 0.55 / 0.575 / 0.625 for α = 3 / 5 / 8–15; mixed 0.825 /
+#: 0.875 / 0.875), so the floor moved from 3 to 8; merge-main-v0 keeps 3 (not re-measured).
+#: At the intersection α stays
 #: fixed and trust sets the uncertainty radius instead, b_j += 3·max(−ρ_j, 0) m/s², so that a
 #: wrong (deceived) trust can only shrink a ball, never weaken the barrier (DESIGN §9). Since
 #: trust relaxes nothing there, evidence is weighed from farther away (relevance h_w = 60 instead
@@ -85,7 +88,7 @@ MAIN_ROAD_EDGE_Y = 6.0  # [m] main-road egos keep their centre at y <= 6 (lane 1
 #: the ego count within 2 s (onset score 0.90 → 0.93 on tuning seeds 0–79, false alarms 1 → 2–5 %).
 ROAD_TRUST_DEFAULTS: dict[str, dict[str, dict[str, Any]]] = {
     "merge": {
-        "rates": {"alpha_min": 3.0, "alpha_max": 15.0},
+        "rates": {"alpha_min": 8.0, "alpha_max": 15.0},
         "road": {"radius_gain_mps2": 0.0, "relevance_h0": 20.0},
     },
     "merge-main": {
