@@ -330,6 +330,15 @@ def test_a_car_driving_into_a_stopped_ego_is_not_the_egos_fault():
     assert ego_at_fault(creeping, _Body(4.8, 0.0, 0.0, 0, 0))  # but it rear-ends a stopped car
 
 
+def test_fault_uses_the_velocities_the_two_moved_into_contact_with():
+    """An ego that creeps into a car and stops in the contact frame still closed on it."""
+    stopped_now = _Body(0, 0, 0.0, 0, 0)
+    car = _Body(4.9, 0.0, 0.0, 0, 0)
+    assert not ego_at_fault(stopped_now, car)
+    assert ego_at_fault(stopped_now, car, np.array([0.4, 0.0]), np.zeros(2))
+    assert not ego_at_fault(stopped_now, car, np.zeros(2), np.array([-2.8, 0.0]))
+
+
 @settings(max_examples=200, deadline=None)
 @given(
     x=st.floats(-8, 8), y=st.floats(-4, 4), heading=st.floats(-np.pi, np.pi),

@@ -133,11 +133,12 @@ def crossing_scene(car_cls, behavior, *, ego_speed, ego_s=60.0, car_s=45.0, car_
 
 
 # -- no reversing ----------------------------------------------------------------------------
-@given(st.floats(-20.0, 20.0), st.floats(0.0, 40.0), st.sampled_from([DT, 0.1, 1.0]))
+@given(st.floats(-20.0, 20.0), st.floats(-1.0, 40.0), st.sampled_from([DT, 0.1, 1.0]))
 def test_no_reverse_never_makes_the_speed_negative(a, v, dt):
     out = no_reverse(a, v, dt)
     assert v + out * dt >= -1e-9
-    assert out == a or out > a  # it only ever limits braking
+    assert out >= a  # it only ever limits braking
+    assert out == a or v + out * dt == pytest.approx(0.0, abs=1e-9)  # ... to a stop
 
 
 def _stopped_behind_a_close_car(behavior):
@@ -156,7 +157,18 @@ def test_traffic_stopped_behind_a_close_car_does_not_reverse(behavior):
     speeds = run(road, 5.0, record=lambda: car.speed)
     assert min(speeds) >= 0.0
     road.act()
-    assert accel(car) < 0.0  # IDM still asks it to brake at standstill, 6 m behind a car
+    assert accel(car) == 0.0 and not car.acting  # held at rest: it does what IDM does
+
+
+@pytest.mark.parametrize("behavior", ["idm", "brake_check"])
+def test_traffic_braking_to_a_stop_ends_at_zero_and_is_not_acting_there(behavior):
+    road, car = _stopped_behind_a_close_car(behavior)
+    car.speed = 5.1
+    car.position[0] -= 10.0
+    log = run(road, 5.0, record=lambda: (car.speed, car.acting))
+    speeds = [v for v, _ in log] + [car.speed]
+    assert min(speeds) >= 0.0 and speeds[-1] == 0.0
+    assert not any(acting for v, acting in log[-15:] if v == 0.0)
 
 
 def test_without_the_rule_highway_env_would_reverse_it(monkeypatch):

@@ -147,3 +147,30 @@ def test_trust_road_initial_alpha_is_clipped_into_its_scenario_range(env_id, exp
     env.reset(seed=0)
     assert env.unwrapped.controlled_vehicles[0].controller.config.alpha == expected
     env.close()
+
+
+def test_the_idm_ego_does_not_reverse_and_reports_what_it_applies():
+    """highway-env's IDM brakes at standstill behind a close car; the ``idm`` ego clips that."""
+    from highway_env.vehicle.objects import Obstacle
+
+    env = gym.make(
+        "trustcbf/merge-main-v0",
+        config={"controller": "idm", "vehicles_count": 0, "duration": 6.0},
+    )
+    env.reset(seed=0)
+    base = env.unwrapped
+    ego = base.vehicle
+    lane = base.road.network.get_lane(ego.lane_index)
+    s, _ = lane.local_coordinates(ego.position)
+    base.road.objects.append(Obstacle(base.road, lane.position(s + 12.0, 0.0)))
+    ego.speed = 3.0
+    speeds, applied = [], []
+    for _ in range(60):
+        _, _, term, trunc, info = env.step(env.action_space.sample())
+        speeds.append(ego.speed)
+        applied.append(info["trustcbf"]["egos"][0]["u"][0])
+        if term or trunc:
+            break
+    assert min(speeds) >= 0.0 and speeds[-1] == 0.0
+    assert applied[-1] == 0.0  # stopped: what it applies is 0, not IDM's braking
+    env.close()

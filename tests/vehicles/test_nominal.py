@@ -21,8 +21,7 @@ def test_idm_free_road_and_leader_by_hand():
     a = idm_acceleration(10.0, 10.0, 50.0, 0.0)
     assert a == pytest.approx(-3.0 * 0.25)
     assert idm_acceleration(30.0, 1.0, 1.0, 30.0) == -6.0  # clipped like highway-env
-    assert idm_acceleration(0.0, 20.0, 5.0, 0.0) == 0.0  # a stopped car does not reverse
-    assert idm_acceleration(0.5, 20.0, 5.0, 0.0) < 0.0
+    assert idm_acceleration(0.0, 20.0, 5.0, 0.0) < 0.0  # raw IDM brakes at standstill (see below)
 
 
 @given(
@@ -174,4 +173,44 @@ def test_no_parallel_lanes_at_the_intersection():
     cars = [v for v in env.unwrapped.road.vehicles if v is not ego]
     est = ego.nominal_model.update(ego, cars)
     assert not est.parallel.any() and not est.pacing.any()
+    env.close()
+
+
+def test_a_car_stopping_behind_an_obstacle_gives_no_evidence():
+    """Road traffic does not reverse (``behaviors.no_reverse``) and the nominal does not predict
+    it: on the frame a car comes to rest behind an obstacle, IDM alone would ask for braking the
+    car cannot apply; the measured and the nominal acceleration agree on every frame."""
+    from highway_env.vehicle.objects import Obstacle
+
+    env = gym.make(
+        "trustcbf/merge-main-v0",
+        config={"trust_model": "road", "vehicles_count": 0, "duration": 8.0,
+                "traffic_mix": {"indifferent": 1.0}, "indifferent_behaviors": ["idm"]},
+    )  # fmt: skip
+    env.reset(seed=0)
+    base = env.unwrapped
+    x = float(base.vehicle.position[0])
+    lane = base.road.network.get_lane(("a", "b", 0))
+    base.road.objects.append(Obstacle(base.road, lane.position(x + 60.0, 0.0)))
+    car = base._add_traffic(("a", "b", 0), x + 40.0, 8.0)
+    model = base.vehicle.nominal_model
+    original = model.update
+    frames = []
+
+    def spy(e, cars):
+        est = original(e, cars)
+        for k, v in enumerate(cars):
+            if v is car:
+                frames.append((v.speed, est.accel[k], est.nominal[k]))
+        return est
+
+    model.update = spy
+    for _ in range(int(6.0 * 15)):
+        _, _, term, trunc, _ = env.step(np.zeros(2))
+        if term or trunc:
+            break
+    speed, acc, nominal = map(np.array, zip(*frames))
+    assert speed.min() >= 0.0 and np.any(speed == 0.0)  # it stopped, and did not reverse
+    after_learning = slice(16, None)
+    assert np.max(np.abs(acc - nominal)[after_learning]) < 0.3, np.abs(acc - nominal).max()
     env.close()

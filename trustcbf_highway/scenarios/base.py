@@ -196,8 +196,17 @@ def _label(obj: Any) -> str:
     return "unknown" if isinstance(obj, Vehicle) else "obstacle"
 
 
-def ego_at_fault(ego: RoadObject, other: RoadObject) -> bool:
-    """Whether ``ego`` caused its contact with ``other`` (evaluated at the contact frame).
+def ego_at_fault(
+    ego: RoadObject,
+    other: RoadObject,
+    ego_velocity: np.ndarray | None = None,
+    other_velocity: np.ndarray | None = None,
+) -> bool:
+    """Whether ``ego`` caused its contact with ``other`` (positions of the contact frame).
+
+    ``ego_velocity`` / ``other_velocity`` [m/s] are the velocities with which the two moved into
+    contact — those of the frame *before* the contact (:class:`ContactRecordingRoad` keeps them),
+    since an ego may brake to a stop in the very frame it touches; default: the current ones.
 
     The ego is at fault when
 
@@ -215,14 +224,16 @@ def ego_at_fault(ego: RoadObject, other: RoadObject) -> bool:
     A car that rear-ends the ego, or swerves into its side, leaves the ego not at fault. A car
     that cuts in so tightly that the ego's front touches it counts against the ego.
     """
+    v_ego = np.asarray(ego.velocity if ego_velocity is None else ego_velocity, float)
+    v_other = np.asarray(other.velocity if other_velocity is None else other_velocity, float)
     rel = np.asarray(other.position, float) - np.asarray(ego.position, float)
     heading = np.array([np.cos(ego.heading), np.sin(ego.heading)])
     lon = float(rel @ heading)
     lat = float(rel @ np.array([-heading[1], heading[0]]))
     if lon > 0.0 and abs(lat) < lon:
         r = rel / max(float(np.hypot(*rel)), 1e-9)
-        ego_closing = float(np.asarray(ego.velocity, float) @ r)
-        other_closing = -float(np.asarray(getattr(other, "velocity", np.zeros(2)), float) @ r)
+        ego_closing = float(v_ego @ r)
+        other_closing = -float(v_other @ r)
         if ego_closing > FAULT_SPEED_TOL_MPS and ego_closing > other_closing + FAULT_SPEED_TOL_MPS:
             return True
     lane = getattr(ego, "lane", None)
@@ -237,8 +248,8 @@ def ego_at_fault(ego: RoadObject, other: RoadObject) -> bool:
     if abs(along) >= 0.8 * (ego.LENGTH + other.LENGTH) / 2 or across == 0.0:
         return False
     side = np.sign(across)
-    ego_toward = float(np.asarray(ego.velocity) @ n) * side
-    other_toward = -float(np.asarray(other.velocity) @ n) * side
+    ego_toward = float(v_ego @ n) * side
+    other_toward = -float(v_other @ n) * side
     return ego_toward > FAULT_SPEED_TOL_MPS and ego_toward > other_toward + FAULT_SPEED_TOL_MPS
 
 
@@ -249,7 +260,8 @@ class ContactRecordingRoad(Road):
     every pair and every object) with, around each ``handle_collisions``, a check of whether it
     crashed one of the two or gave it a collision impulse: the first such frame of a pair calls
     ``contact_callback(a, b)``. ``time_s`` is the time of the frame being simulated
-    (``sim_steps × dt``), read by the traffic for ``acted_time_s``.
+    (``sim_steps × dt``), read by the traffic for ``acted_time_s``. ``velocity_before(obj)`` is
+    an object's velocity at the start of the frame being simulated (for :func:`ego_at_fault`).
     """
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
@@ -258,8 +270,15 @@ class ContactRecordingRoad(Road):
         self.time_s = 0.0
         self.contact_callback: Callable[[RoadObject, RoadObject], None] | None = None
         self._contact_pairs: set[tuple[int, int]] = set()
+        self._velocity_before: dict[int, np.ndarray] = {}
+
+    def velocity_before(self, obj: RoadObject) -> np.ndarray:
+        """``obj``'s velocity [m/s] at the start of the last simulated frame (now if unknown)."""
+        v = self._velocity_before.get(id(obj))
+        return np.asarray(obj.velocity, float) if v is None else v
 
     def step(self, dt: float) -> None:
+        self._velocity_before = {id(v): np.array(v.velocity, float) for v in self.vehicles}
         for vehicle in self.vehicles:
             vehicle.step(dt)
         for i, vehicle in enumerate(self.vehicles):
@@ -570,7 +589,12 @@ class TrustCBFEnv:
                 self._ego_collision[ego.vid] = (
                     _vid(other),
                     _label(other),
-                    ego_at_fault(ego, other),
+                    ego_at_fault(
+                        ego,
+                        other,
+                        self.road.velocity_before(ego),
+                        self.road.velocity_before(other),
+                    ),
                 )
 
     # -- termination ------------------------------------------------------------------------------

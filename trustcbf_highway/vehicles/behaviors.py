@@ -205,9 +205,10 @@ def no_reverse(acceleration: float, speed: float, dt: float) -> float:
     interaction term stays negative at standstill behind a close leader) and a braking attack drive
     cars *backwards* into whoever stands behind them — in the first held-out benchmarks every
     ego-at-fault crash on the merge was a stationary ego hit by a reversing blocker or
-    brake-checker. Road traffic does not reverse: a stopped car stays stopped.
+    brake-checker. Road traffic does not reverse: a stopped car stays stopped (and a speed a float
+    rounding left a hair below zero returns to zero).
     """
-    return float(max(float(acceleration), -max(float(speed), 0.0) / dt))
+    return float(max(float(acceleration), -float(speed) / dt))
 
 
 def suggest(name: str, valid: Sequence[str]) -> str:
@@ -438,6 +439,7 @@ class TrafficVehicle(IDMVehicle):
         self.acting = False
         self.attacking = False
         self.acted_time_s: float | None = None
+        self._dt = 1.0 / 15.0  # [s] the simulation step, updated by ``step``
         self.planned_route = _route_key(route) if route else None
         self._clock = 0.0
         for key, value in (params or {}).items():
@@ -494,12 +496,19 @@ class TrafficVehicle(IDMVehicle):
             self._set_acting(False)
             return
         IDMVehicle.act(self)
-        a_idm = float(self.action["acceleration"])
-        self._set_acting(bool(self._behave(a_idm)))
+        a_idm = no_reverse(self.action["acceleration"], self.speed, self._dt)
+        self.action["acceleration"] = a_idm
+        acting = bool(self._behave(a_idm))
+        a = no_reverse(self.action["acceleration"], self.speed, self._dt)
+        self.action["acceleration"] = a
+        if acting and self.speed <= 0.0 and abs(a - a_idm) <= ACT_EPS_MPS2:
+            acting = False  # a stopped car held at standstill does what IDM does
+        self._set_acting(acting)
         self.attacking = self.acting and self._decisive()
 
     def step(self, dt: float) -> None:
         self._clock += dt
+        self._dt = dt
         if not self.crashed:
             self.action["acceleration"] = no_reverse(self.action["acceleration"], self.speed, dt)
         super().step(dt)

@@ -543,6 +543,9 @@ class IDMEgoVehicle(_EgoMixin, IDMVehicle):
         if self.scenario == "merge" and self.lane_index == ("b", "c", 2):
             self.target_lane_index = ("b", "c", 1)
         IDMVehicle.act(self)
+        self.action["acceleration"] = no_reverse(
+            self.action["acceleration"], self.speed, self.sim_dt
+        )
         others = self._observed()
         h = np.zeros(0)
         if others:

@@ -42,7 +42,7 @@ import numpy as np
 from highway_env.road.lane import StraightLane
 from highway_env.road.regulation import RegulatedRoad
 
-from trustcbf_highway.vehicles.behaviors import MERGE_TARGET_LANE, merge_lane_role
+from trustcbf_highway.vehicles.behaviors import MERGE_TARGET_LANE, merge_lane_role, no_reverse
 
 __all__ = [
     "IDMParams",
@@ -85,13 +85,10 @@ def idm_acceleration(
     speed: float, v0: float, gap: float, closing_speed: float, p: IDMParams = HIGHWAY_IDM
 ) -> float:
     """IDM acceleration [m/s²] (``gap`` centre to centre [m], inf: free road; ``closing_speed`` =
-    (v − v_leader)·direction [m/s]), clipped to ±6, and never negative at standstill (road traffic
-    does not reverse, :func:`~trustcbf_highway.vehicles.behaviors.no_reverse`)."""
+    (v − v_leader)·direction [m/s]), clipped to ±6."""
     acc = p.a * (1.0 - (max(speed, 0.0) / max(v0, 1e-2)) ** 4)
     if np.isfinite(gap):
         acc -= p.a * (p.desired_gap(speed, closing_speed) / max(gap, 1e-3)) ** 2
-    if speed <= 0.0:
-        acc = max(acc, 0.0)
     return float(np.clip(acc, -ACC_MAX, ACC_MAX))
 
 
@@ -221,6 +218,7 @@ class IndifferentDriverModel:
                     gap_t = v.lane_distance_to(front_t)
                     a_t = idm_acceleration(speed, v0, gap_t, _closing(v, front_t), self.idm)
                     a_nom = min(a_nom, a_t)
+            a_nom = no_reverse(a_nom, speed, self.dt)  # road traffic does not reverse
             if v.crashed:  # a wreck's motion says nothing about intent
                 a_nom = a_meas
                 nominal[k] = a_meas
