@@ -5,8 +5,8 @@ controllers:
 - trust-road
 - fixed:1
 - fixed:2
-- fixed:3
 - fixed:5
+- fixed:8
 mixes:
   mostly_aggressive:
     cooperative: 0.1
