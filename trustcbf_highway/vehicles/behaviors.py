@@ -509,7 +509,7 @@ class TrafficVehicle(IDMVehicle):
     def step(self, dt: float) -> None:
         self._clock += dt
         self._dt = dt
-        if not self.crashed:
+        if not self.crashed:  # ``act`` assumed the last frame's dt (15 Hz before the first step)
             self.action["acceleration"] = no_reverse(self.action["acceleration"], self.speed, dt)
         super().step(dt)
 

@@ -562,11 +562,6 @@ class IDMEgoVehicle(_EgoMixin, IDMVehicle):
         }  # fmt: skip
         self.time += self.sim_dt
 
-    def step(self, dt: float) -> None:
-        if not self.crashed:
-            self.action["acceleration"] = no_reverse(self.action["acceleration"], self.speed, dt)
-        super().step(dt)
-
 
 def make_ego_vehicle(
     road,
