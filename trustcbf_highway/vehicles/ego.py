@@ -78,10 +78,10 @@ MAIN_ROAD_EDGE_Y = 6.0  # [m] main-road egos keep their centre at y <= 6 (lane 1
 #: identified aggressors froze the ego). Once traffic no longer reversed into stopped egos
 #: (``behaviors.no_reverse``) no fixed α ≥ 1 had an ego-at-fault crash on seeds 0–39 and success
 #: grew with α up to 8 (attack-heavy 0.55 / 0.575 / 0.625 for α = 3 / 5 / 8–15; mixed 0.825 /
-#: 0.875 / 0.875), so the floor moved from 3 to 8; merge-main-v0 keeps 3 (not re-measured).
-#: At the intersection α stays
-#: fixed and trust sets the uncertainty radius instead, b_j += 3·max(−ρ_j, 0) m/s², so that a
-#: wrong (deceived) trust can only shrink a ball, never weaken the barrier (DESIGN §9). Since
+#: 0.875 / 0.875), so the floor moved from 3 to 8; merge-main-v0 keeps 3 (not re-measured). At
+#: the intersection α stays fixed and trust sets the uncertainty radius instead,
+#: b_j += 3·max(−ρ_j, 0) m/s², so that a wrong (deceived) trust can only shrink a ball, never
+#: weaken the barrier (DESIGN §9). Since
 #: trust relaxes nothing there, evidence is weighed from farther away (relevance h_w = 60 instead
 #: of 4: a yield 40 m before the conflict counts) with a wider dead zone (0.3 m/s²) against the
 #: false alarms that brings. On the merge h_w = 20 (instead of 4) lets a gentle yield 30 m behind
