@@ -18,6 +18,7 @@ from trustcbf_highway.analysis.metrics import (
     classify_interactions,
     confusion_matrix,
     episode_metrics,
+    scene_trust_counts,
     step_records,
 )
 from trustcbf_highway.errors import BenchmarkError, ConfigError
@@ -421,3 +422,54 @@ def test_time_to_classify_is_nan_exactly_when_the_final_sign_is_wrong(rhos):
         assert 0.0 <= m["time_to_classify_s"] <= len(rhos) - 1
     else:
         assert math.isnan(m["time_to_classify_s"])
+
+
+# -- scene-level counts ------------------------------------------------------------------------
+def test_scene_trust_counts_by_time():
+    rows = [
+        *[(0, 1, "aggressive", t, r) for t, r in ((1, 0.0), (2, -0.3), (3, -0.5))],  # distrusted at 2
+        *[(0, 2, "cooperative", t, r) for t, r in ((2, 0.2), (3, 0.4))],  # trusted at 2
+        *[(0, 3, "indifferent", t, 0.05) for t in (3, 4)],  # rated at 3, inside the dead band
+        *[(0, 4, "aggressive", t, r) for t, r in ((1, 0.5), (4, -0.2))],  # trusted, then not
+        (0, 5, "cooperative", 1, math.nan),  # never rated
+        *[(1, 1, "aggressive", t, -0.9) for t in (5, 6)],  # a second ego
+    ]
+    counts = scene_trust_counts(pairs_frame(rows), [0.0, 1.0, 2.0, 4.0])
+    ego0 = counts[counts["ego"] == 0].set_index("t_s")
+    assert ego0["n_rated"].tolist() == [0, 2, 3, 4]
+    assert ego0["n_trusted"].tolist() == [0, 1, 2, 2]
+    assert ego0["n_distrusted"].tolist() == [0, 0, 1, 2]
+    ego1 = counts[counts["ego"] == 1]
+    assert ego1["n_distrusted"].tolist() == [0, 0, 0, 0]  # its first step is at t = 5
+    assert counts["n_rated"].dtype == "int64"
+    stricter = scene_trust_counts(pairs_frame(rows), [4.0], aggr_threshold=-0.4)
+    assert stricter.set_index("ego").loc[0, "n_distrusted"] == 1
+
+
+def test_scene_trust_counts_rejects_bad_times_and_handles_no_pairs():
+    frame = pairs_frame(TRUST_ROWS)
+    with pytest.raises(ConfigError, match="times_s must be a non-empty list"):
+        scene_trust_counts(frame, [1.0, -2.0])
+    with pytest.raises(ConfigError, match="times_s"):
+        scene_trust_counts(frame, [])
+    with pytest.raises(ConfigError, match="must not exceed"):
+        scene_trust_counts(frame, [1.0], coop_threshold=-0.5, aggr_threshold=0.5)
+    empty = scene_trust_counts(frame.iloc[:0], [1.0])
+    assert empty.empty and "n_distrusted" in empty.columns
+
+
+@given(
+    st.lists(
+        st.tuples(st.integers(1, 4), st.integers(0, 9), st.floats(-1, 1, allow_nan=False)),
+        min_size=1,
+        max_size=40,
+    )
+)
+def test_scene_trust_counts_grow_with_time_and_stay_within_the_rated(rows):
+    frame = pairs_frame([(0, n, "indifferent", float(t), r) for n, t, r in rows])
+    counts = scene_trust_counts(frame, [0.0, 2.0, 5.0, 9.0])
+    for col in ("n_rated", "n_trusted", "n_distrusted"):
+        assert counts[col].is_monotonic_increasing
+    assert (counts["n_trusted"] <= counts["n_rated"]).all()
+    assert (counts["n_distrusted"] <= counts["n_rated"]).all()
+    assert counts["n_rated"].iloc[-1] == len({n for n, _, _ in rows})

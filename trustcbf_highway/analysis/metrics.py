@@ -77,6 +77,7 @@ __all__ = [
     "interaction_table",
     "classify_interactions",
     "confusion_matrix",
+    "scene_trust_counts",
     "cast_frame",
     "DERIVED_METRIC_DOCS",
     "with_derived_metrics",
@@ -468,6 +469,74 @@ def confusion_matrix(classified: pd.DataFrame, *, normalize: bool = False) -> pd
         totals = counts.sum(axis=1).replace(0, np.nan)
         return counts.div(totals, axis=0)
     return counts
+
+
+def scene_trust_counts(
+    pair_steps: pd.DataFrame,
+    times_s: Sequence[float],
+    coop_threshold: float = DEFAULT_COOP_THRESHOLD,
+    aggr_threshold: float = DEFAULT_AGGR_THRESHOLD,
+) -> pd.DataFrame:
+    """How many neighbours each ego has rated, trusted and distrusted by the given times.
+
+    A scene-level summary of what an ego *could know online* (it uses ρ only, never the labels):
+    by time T, ``n_rated`` neighbours had a finite ρ at some step with ``t_s ≤ T``, ``n_trusted``
+    of them reached ρ > ``coop_threshold`` and ``n_distrusted`` fell below ``aggr_threshold`` (a
+    car can count as both). Used to ask whether an ego could tell attack-heavy traffic from mixed
+    traffic early enough to pick its α (``benchmarks/scene_distrust.py``).
+
+    Parameters
+    ----------
+    pair_steps
+        The second frame of :func:`step_records`.
+    times_s
+        Times T [s] at which to count, each finite and ≥ 0.
+    coop_threshold, aggr_threshold
+        As in :func:`classify_interactions` (default ±0.1).
+
+    Returns
+    -------
+    DataFrame
+        One row per (episode, ego, T): ``t_s``, ``n_rated``, ``n_trusted``, ``n_distrusted``
+        (int64). Egos with no pair steps at all do not appear.
+    """
+    _check_thresholds(coop_threshold, aggr_threshold)
+    times = [float(t) for t in times_s]
+    bad = [t for t in times if not (math.isfinite(t) and t >= 0.0)]
+    if bad or not times:
+        raise ConfigError(
+            f"scene_trust_counts: times_s must be a non-empty list of finite times >= 0 [s], "
+            f"got {list(times_s)!r}"
+        )
+    columns = ["episode", "ego", "t_s", "n_rated", "n_trusted", "n_distrusted"]
+    if not len(pair_steps):
+        return pd.DataFrame(columns=columns).astype({c: "int64" for c in columns[3:]})
+    rated = pair_steps[np.isfinite(pair_steps["rho"].to_numpy(dtype=float, na_value=np.nan))]
+    keys = ["episode", "ego", "neighbour"]
+    # first time each neighbour was rated, trusted, distrusted (inf: never)
+    first = {}
+    for name, mask in (
+        ("rated", np.ones(len(rated), bool)),
+        ("trusted", rated["rho"].to_numpy(dtype=float) > coop_threshold),
+        ("distrusted", rated["rho"].to_numpy(dtype=float) < aggr_threshold),
+    ):
+        first[name] = rated[mask].groupby(keys)["t_s"].min()
+    firsts = pd.DataFrame(first).fillna(math.inf).reset_index()
+    rows = []
+    egos = pair_steps[["episode", "ego"]].drop_duplicates()
+    for episode, ego in egos.itertuples(index=False):
+        f = firsts[(firsts["episode"] == episode) & (firsts["ego"] == ego)]
+        for t in times:
+            rows.append(
+                {
+                    "episode": episode, "ego": ego, "t_s": t,
+                    "n_rated": int((f["rated"] <= t).sum()),
+                    "n_trusted": int((f["trusted"] <= t).sum()),
+                    "n_distrusted": int((f["distrusted"] <= t).sum()),
+                }
+            )  # fmt: skip
+    out = pd.DataFrame(rows, columns=columns)
+    return out.astype({c: "int64" for c in columns[3:]})
 
 
 # -- one ego in one episode ------------------------------------------------------------------
