@@ -427,7 +427,7 @@ def test_time_to_classify_is_nan_exactly_when_the_final_sign_is_wrong(rhos):
 # -- scene-level counts ------------------------------------------------------------------------
 def test_scene_trust_counts_by_time():
     rows = [
-        *[(0, 1, "aggressive", t, r) for t, r in ((1, 0.0), (2, -0.3), (3, -0.5))],  # distrusted at 2
+        *[(0, 1, "aggressive", t, r) for t, r in ((1, 0.0), (2, -0.3), (3, -0.5))],  # from 2
         *[(0, 2, "cooperative", t, r) for t, r in ((2, 0.2), (3, 0.4))],  # trusted at 2
         *[(0, 3, "indifferent", t, 0.05) for t in (3, 4)],  # rated at 3, inside the dead band
         *[(0, 4, "aggressive", t, r) for t, r in ((1, 0.5), (4, -0.2))],  # trusted, then not
