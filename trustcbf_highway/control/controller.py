@@ -13,7 +13,9 @@ its outer loop::
 
 Modes
 -----
-``"trust"``  α_ij is a state, adapted with α̇ = f_α(ρ) (rate-tunable CBF, Theorem 1).
+``"trust"``  α_ij is a state, adapted with α̇ = f_α(ρ) (rate-tunable CBF, Theorem 1); an
+             optional scene-level alert caps every α_ij once the ego has distrusted enough
+             cars (``scene``, :mod:`~trustcbf_highway.control.scene`; off by default).
 ``"fixed"``  α_ij = ``alpha`` for every neighbour (standard CBF); trust is still evaluated for
              diagnostics when ``diagnose_fixed`` is set, but never changes α.
 ``"none"``   the reference input is applied unfiltered (clipped to the input bounds); h is still
@@ -51,6 +53,7 @@ from trustcbf_highway.control.estimators import PaperTrust, TrustContext, TrustE
 from trustcbf_highway.control.qp import LP_METHODS, QPProblem, _lp_batch, solve_safe
 from trustcbf_highway.control.rates import RateConfig, theorem2_lower_bound, update_alpha
 from trustcbf_highway.control.road_trust import RoadTrust, RoadTrustConfig
+from trustcbf_highway.control.scene import SceneAlert, SceneConfig
 from trustcbf_highway.control.solvers import get_solver
 from trustcbf_highway.control.trust import TrustConfig
 from trustcbf_highway.errors import ConfigError
@@ -81,6 +84,7 @@ class ControllerConfig(ConfigBase):
     trust: TrustConfig = field(default_factory=TrustConfig)
     rates: RateConfig = field(default_factory=RateConfig)
     road: RoadTrustConfig = field(default_factory=RoadTrustConfig)
+    scene: SceneConfig = field(default_factory=SceneConfig)
     diagnose_fixed: bool = param(False, doc="evaluate trust (LPs) in fixed mode, for diagnostics")
     theorem2_constants: tuple[float, float, float] = param(
         (1.0, 1.0, 1.0), ge=0.0, doc="(L_ḣ, L_F, L_h) of Theorem 2, used if rates.theorem2"
@@ -97,6 +101,14 @@ class ControllerConfig(ConfigBase):
                     f"ControllerConfig.alpha = {self.alpha} must lie in [rates.alpha_min, "
                     f"rates.alpha_max] = [{self.rates.alpha_min}, {self.rates.alpha_max}]"
                 )
+        if self.scene.distrust_count and not (
+            self.rates.alpha_min <= self.scene.alpha_alert <= self.rates.alpha_max
+        ):
+            raise ConfigError(
+                f"ControllerConfig.scene.alpha_alert = {self.scene.alpha_alert} must lie in "
+                f"[rates.alpha_min, rates.alpha_max] = [{self.rates.alpha_min}, "
+                f"{self.rates.alpha_max}]"
+            )
 
 
 @dataclass(frozen=True)
@@ -243,6 +255,7 @@ class TrustCBFController:
         self._H = 2.0 * self._W
         self._f_of_uref = -2.0 * w  # f = -2 W u_r for the diagonal W, elementwise
         self._alpha: dict[int, float] = {}
+        self.scene = SceneAlert(config.scene)
         self.t = 0.0
 
     # -- state ------------------------------------------------------------------------------
@@ -250,11 +263,13 @@ class TrustCBFController:
         """Forget all α_ij and estimator memory."""
         self._alpha.clear()
         self.estimator.reset()
+        self.scene.reset()
         self.t = 0.0
 
     def alpha_of(self, ids: np.ndarray) -> np.ndarray:
-        """Current α_ij for the given neighbour ids (new neighbours start at ``config.alpha``)."""
-        a0, get = self.config.alpha, self._alpha.get
+        """Current α_ij for the given neighbour ids (new neighbours start at ``config.alpha``, or
+        at the scene alert's cap once it is raised, :mod:`~trustcbf_highway.control.scene`)."""
+        a0, get = self.scene.initial_alpha(self.config.alpha), self._alpha.get
         return np.array([get(i, a0) for i in np.asarray(ids).tolist()], dtype=float)
 
     # -- Algorithm 1 --------------------------------------------------------------------------
@@ -379,6 +394,9 @@ class TrustCBFController:
                     alpha_next = np.asarray(
                         update_alpha(alpha, rho, dt, cfg.rates, lower_bound=lower), dtype=float
                     )
+                if self.scene.enabled:
+                    self.scene.observe(ids, rho)
+                    alpha_next = self.scene.cap(alpha_next, dt)
                 self._alpha.update(zip(ids.tolist(), alpha_next.tolist()))
         self.t += dt
         return _build(

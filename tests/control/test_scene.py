@@ -1,0 +1,124 @@
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from trustcbf_highway.control.barriers import DiscBarrier
+from trustcbf_highway.control.controller import ControllerConfig, Neighbours, TrustCBFController
+from trustcbf_highway.control.estimators import TrustEstimator, TrustOutput
+from trustcbf_highway.control.scene import SceneAlert, SceneConfig
+from trustcbf_highway.errors import ConfigError
+from trustcbf_highway.vehicles.dynamics import SingleIntegrator
+
+
+def test_off_by_default_and_never_raised():
+    alert = SceneAlert()
+    alert.observe(np.array([1, 2]), np.array([-1.0, -1.0]))
+    assert not alert.enabled and not alert.raised and alert.n_distrusted == 0
+    np.testing.assert_array_equal(alert.cap(np.array([5.0]), 1.0), [5.0])
+    assert alert.initial_alpha(5.0) == 5.0
+
+
+def test_latched_after_enough_distinct_distrusted_cars_and_reset():
+    alert = SceneAlert(SceneConfig(distrust_count=2, distrust_threshold=-0.2))
+    alert.observe(np.array([1, 2]), np.array([-0.3, -0.1]))  # only 1 is below -0.2
+    alert.observe(np.array([1]), np.array([-0.9]))  # the same car again
+    assert alert.n_distrusted == 1 and not alert.raised
+    alert.observe(np.array([3, 4]), np.array([np.nan, -0.5]))  # NaN never counts
+    assert alert.raised and alert.n_distrusted == 2
+    alert.observe(np.array([1, 4]), np.array([0.9, 0.9]))  # trust regained: still latched
+    assert alert.raised
+    alert.reset()
+    assert not alert.raised and alert.n_distrusted == 0
+
+
+def test_cap_falls_at_the_rate_and_stops_at_alpha_alert():
+    alert = SceneAlert(SceneConfig(distrust_count=1, alpha_alert=1.0, rate=2.0))
+    alert.observe(np.array([7]), np.array([-1.0]))
+    alpha = np.array([2.0, 1.05, 0.5])
+    np.testing.assert_allclose(alert.cap(alpha, 0.2), [1.6, 1.0, 0.5])
+    assert alert.initial_alpha(2.0) == 1.0 and alert.initial_alpha(0.5) == 0.5
+
+
+@given(
+    st.lists(st.floats(0.05, 20.0), min_size=1, max_size=6),
+    st.floats(0.0, 1.0),
+    st.floats(0.1, 5.0),
+    st.floats(0.1, 10.0),
+)
+def test_cap_never_raises_alpha_and_moves_at_most_rate_dt(alphas, dt, alpha_alert, rate):
+    alert = SceneAlert(SceneConfig(distrust_count=1, alpha_alert=alpha_alert, rate=rate))
+    alert.observe(np.array([0]), np.array([-1.0]))
+    alpha = np.array(alphas)
+    out = alert.cap(alpha, dt)
+    assert np.all(out <= alpha)
+    assert np.all(alpha - out <= rate * dt + 1e-12)
+    assert np.all((out >= alpha_alert - 1e-12) | (out == alpha))
+
+
+def test_config_errors_name_the_key():
+    with pytest.raises(ConfigError, match="distrust_count"):
+        SceneConfig.from_dict({"distrust_count": -1})
+    with pytest.raises(ConfigError, match="distrust_threshold"):
+        SceneConfig.from_dict({"distrust_threshold": 0.5})
+    with pytest.raises(ConfigError, match="did you mean 'alpha_alert'"):
+        SceneConfig.from_dict({"alpha_alrt": 1.0})
+    with pytest.raises(ConfigError, match="scene.alpha_alert"):
+        ControllerConfig.from_dict({"scene": {"distrust_count": 1, "alpha_alert": 50.0}})
+
+
+class _FixedTrust(TrustEstimator):
+    """Returns the ρ given per neighbour id (an estimator stub for the controller)."""
+
+    name = "fixed-rho"
+
+    def __init__(self, rho_of):
+        self.rho_of = rho_of
+
+    def evaluate(self, ctx):
+        rho = np.array([self.rho_of.get(int(i), 0.0) for i in ctx.ids])
+        nan = np.full(len(rho), np.nan)
+        return TrustOutput(rho=rho, rho_d=nan, rho_theta=nan, d=nan)
+
+
+def _neighbours(ids):
+    n = len(ids)
+    pos = np.array([[4.0 + 3 * k, 0.0] for k in range(n)])
+    return Neighbours(ids=np.array(ids), y=pos, y_hat=np.zeros((n, 2)), radius=np.zeros(n))
+
+
+def test_controller_caps_every_pair_after_the_alert_and_starts_new_cars_there():
+    cfg = {
+        "mode": "trust",
+        "alpha": 2.0,
+        "rates": {"k_alpha": 0.0, "alpha_min": 0.5, "alpha_max": 5.0},
+        "scene": {"distrust_count": 1, "alpha_alert": 1.0, "rate": 2.0},
+    }
+    ctrl = TrustCBFController(
+        SingleIntegrator(), DiscBarrier(1.0), cfg, estimator=_FixedTrust({1: 0.8, 2: 0.0})
+    )
+    x, u = np.zeros(2), np.zeros(2)
+    for _ in range(5):  # nobody distrusted: α stays at 2 (k_alpha = 0)
+        dec = ctrl.decide(x, u, _neighbours([1, 2]), 0.1)
+    np.testing.assert_allclose(dec.alpha_next, [2.0, 2.0])
+    ctrl.estimator.rho_of[2] = -0.5  # car 2 turns hostile: every α falls, 0.2 per 0.1 s step
+    dec = ctrl.decide(x, u, _neighbours([1, 2]), 0.1)
+    np.testing.assert_allclose(dec.alpha_next, [1.8, 1.8])
+    for _ in range(10):
+        dec = ctrl.decide(x, u, _neighbours([1, 2]), 0.1)
+    np.testing.assert_allclose(dec.alpha_next, [1.0, 1.0])
+    dec = ctrl.decide(x, u, _neighbours([1, 2, 3]), 0.1)  # a new car starts at the cap
+    np.testing.assert_allclose(dec.alpha, [1.0, 1.0, 1.0])
+    ctrl.reset()
+    dec = ctrl.decide(x, u, _neighbours([3]), 0.1)
+    np.testing.assert_allclose(dec.alpha, [2.0])
+
+
+def test_controller_without_scene_is_unchanged():
+    cfg = {"mode": "trust", "alpha": 2.0, "rates": {"k_alpha": 0.0}}
+    ctrl = TrustCBFController(
+        SingleIntegrator(), DiscBarrier(1.0), cfg, estimator=_FixedTrust({1: -1.0})
+    )
+    for _ in range(5):
+        dec = ctrl.decide(np.zeros(2), np.zeros(2), _neighbours([1]), 0.1)
+    np.testing.assert_allclose(dec.alpha_next, [2.0])
