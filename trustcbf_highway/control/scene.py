@@ -15,8 +15,9 @@ controller less safe than the same controller without it.
 
 Off by default (``distrust_count = 0``). On the intersection the best fixed α depends on the
 traffic (α = 1 when attacks dominate, α = 2 in mixed traffic); the alert is the scene-level way to
-pick between them from what the ego sees. What it measured is in the README ("Tried on tuning
-seeds after the fix").
+pick between them from what the ego sees. Measured on tuning seeds 0–59 it lost to the best
+fixed α in both mixes, because fake-yielders make attack-heavy traffic look *more* trusted (README,
+"A scene-level α, and the radius gain, at the intersection"; ``benchmarks/scene_distrust.py``).
 """
 
 from __future__ import annotations
