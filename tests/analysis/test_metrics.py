@@ -456,6 +456,16 @@ def test_scene_trust_counts_rejects_bad_times_and_handles_no_pairs():
         scene_trust_counts(frame, [1.0], coop_threshold=-0.5, aggr_threshold=0.5)
     empty = scene_trust_counts(frame.iloc[:0], [1.0])
     assert empty.empty and "n_distrusted" in empty.columns
+    assert empty["t_s"].dtype == "float64" and empty["n_rated"].dtype == "int64"
+
+
+def test_scene_trust_counts_keeps_episodes_with_the_same_ego_apart():
+    a = pairs_frame([(0, 1, "aggressive", 1.0, -0.5), (0, 2, "aggressive", 1.0, -0.5)])
+    b = pairs_frame([(0, 1, "cooperative", 1.0, 0.5)]).assign(episode="ep2")
+    counts = scene_trust_counts(pd.concat([a, b], ignore_index=True), [2.0]).set_index("episode")
+    assert counts.loc["ep", "n_distrusted"] == 2 and counts.loc["ep", "n_trusted"] == 0
+    assert counts.loc["ep2", "n_distrusted"] == 0 and counts.loc["ep2", "n_trusted"] == 1
+    assert counts.loc["ep2", "n_rated"] == 1
 
 
 @given(

@@ -15,7 +15,7 @@ def test_off_by_default_and_never_raised():
     alert = SceneAlert()
     alert.observe(np.array([1, 2]), np.array([-1.0, -1.0]))
     assert not alert.enabled and not alert.raised and alert.n_distrusted == 0
-    np.testing.assert_array_equal(alert.cap(np.array([5.0]), 1.0), [5.0])
+    np.testing.assert_array_equal(alert.cap(np.array([5.0]), np.array([6.0]), 1.0), [6.0])
     assert alert.initial_alpha(5.0) == 5.0
 
 
@@ -35,8 +35,9 @@ def test_latched_after_enough_distinct_distrusted_cars_and_reset():
 def test_cap_falls_at_the_rate_and_stops_at_alpha_alert():
     alert = SceneAlert(SceneConfig(distrust_count=1, alpha_alert=1.0, rate=2.0))
     alert.observe(np.array([7]), np.array([-1.0]))
-    alpha = np.array([2.0, 1.05, 0.5])
-    np.testing.assert_allclose(alert.cap(alpha, 0.2), [1.6, 1.0, 0.5])
+    alpha = np.array([2.0, 1.05, 0.5, 0.9, 3.0])
+    update = np.array([2.0, 1.05, 0.5, 1.4, 2.5])  # the step's own update: 0.9 -> 1.4 by trust
+    np.testing.assert_allclose(alert.cap(alpha, update, 0.2), [1.6, 1.0, 0.5, 1.0, 2.5])
     assert alert.initial_alpha(2.0) == 1.0 and alert.initial_alpha(0.5) == 0.5
 
 
@@ -50,10 +51,12 @@ def test_cap_never_raises_alpha_and_moves_at_most_rate_dt(alphas, dt, alpha_aler
     alert = SceneAlert(SceneConfig(distrust_count=1, alpha_alert=alpha_alert, rate=rate))
     alert.observe(np.array([0]), np.array([-1.0]))
     alpha = np.array(alphas)
-    out = alert.cap(alpha, dt)
+    out = alert.cap(alpha, alpha, dt)
     assert np.all(out <= alpha)
     assert np.all(alpha - out <= rate * dt + 1e-12)
     assert np.all((out >= alpha_alert - 1e-12) | (out == alpha))
+    rising = alert.cap(alpha, alpha + 5.0, dt)  # trust asks for more: the cap still holds
+    assert np.all(rising <= np.maximum(alpha - rate * dt, alpha_alert) + 1e-12)
 
 
 def test_config_errors_name_the_key():
@@ -65,6 +68,14 @@ def test_config_errors_name_the_key():
         SceneConfig.from_dict({"alpha_alrt": 1.0})
     with pytest.raises(ConfigError, match="scene.alpha_alert"):
         ControllerConfig.from_dict({"scene": {"distrust_count": 1, "alpha_alert": 50.0}})
+    with pytest.raises(ConfigError, match=r"SceneConfig.rate must be in \(0.0, inf\)"):
+        SceneConfig.from_dict({"rate": float("inf")})
+    with pytest.raises(ConfigError, match="distrust_threshold"):
+        SceneConfig.from_dict({"distrust_threshold": -1.0})  # ρ never falls below −1
+    # the alert acts in trust mode only: elsewhere its cap is not checked against the α range
+    ControllerConfig.from_dict(
+        {"mode": "fixed", "scene": {"distrust_count": 1, "alpha_alert": 50.0}}
+    )
 
 
 class _FixedTrust(TrustEstimator):
@@ -122,3 +133,26 @@ def test_controller_without_scene_is_unchanged():
     for _ in range(5):
         dec = ctrl.decide(np.zeros(2), np.zeros(2), _neighbours([1]), 0.1)
     np.testing.assert_allclose(dec.alpha_next, [2.0])
+
+
+def test_controller_cap_holds_against_trust_and_for_cars_out_of_sight():
+    cfg = {
+        "mode": "trust",
+        "alpha": 2.0,
+        "rates": {"k_alpha": 5.0, "alpha_min": 0.5, "alpha_max": 10.0},
+        "scene": {"distrust_count": 1, "alpha_alert": 1.0, "rate": 2.0},
+    }
+    est = _FixedTrust({1: 1.0, 5: 1.0})
+    ctrl = TrustCBFController(SingleIntegrator(), DiscBarrier(1.0), cfg, estimator=est)
+    x, u = np.zeros(2), np.zeros(2)
+    ctrl.decide(x, u, _neighbours([1, 5]), 0.1)  # both trusted: 2 -> 2.5
+    np.testing.assert_allclose(ctrl.alpha_of(np.array([1, 5])), [2.5, 2.5])
+    est.rho_of[2] = -1.0  # a third car is distrusted while car 5 is out of sight
+    dec = ctrl.decide(x, u, _neighbours([1, 2]), 0.1)
+    # car 1: trust asks for 3.0, the cap allows 2.5 - 0.2; car 2 starts at 2, falls (k₋) to 1.5
+    np.testing.assert_allclose(dec.alpha_next, [2.3, 1.5])
+    for _ in range(20):
+        dec = ctrl.decide(x, u, _neighbours([1, 2]), 0.1)
+    np.testing.assert_allclose(dec.alpha_next, [1.0, 0.5])  # trusted car 1 stays at the cap
+    dec = ctrl.decide(x, u, _neighbours([5]), 0.1)  # car 5 is back: its α fell while away
+    np.testing.assert_allclose(dec.alpha, [1.0])

@@ -509,34 +509,41 @@ def scene_trust_counts(
             f"got {list(times_s)!r}"
         )
     columns = ["episode", "ego", "t_s", "n_rated", "n_trusted", "n_distrusted"]
+    dtypes = {"t_s": "float64", **{c: "int64" for c in columns[3:]}}
     if not len(pair_steps):
-        return pd.DataFrame(columns=columns).astype({c: "int64" for c in columns[3:]})
-    rated = pair_steps[np.isfinite(pair_steps["rho"].to_numpy(dtype=float, na_value=np.nan))]
+        return pd.DataFrame(columns=columns).astype(dtypes)
+    rho = pair_steps["rho"].to_numpy(dtype=float, na_value=np.nan)
+    rated = pair_steps[np.isfinite(rho)]
+    r = rated["rho"].to_numpy(dtype=float)
     keys = ["episode", "ego", "neighbour"]
     # first time each neighbour was rated, trusted, distrusted (inf: never)
-    first = {}
-    for name, mask in (
-        ("rated", np.ones(len(rated), bool)),
-        ("trusted", rated["rho"].to_numpy(dtype=float) > coop_threshold),
-        ("distrusted", rated["rho"].to_numpy(dtype=float) < aggr_threshold),
-    ):
-        first[name] = rated[mask].groupby(keys)["t_s"].min()
-    firsts = pd.DataFrame(first).fillna(math.inf).reset_index()
+    firsts = pd.DataFrame(
+        {
+            "rated": rated.groupby(keys)["t_s"].min(),
+            "trusted": rated[r > coop_threshold].groupby(keys)["t_s"].min(),
+            "distrusted": rated[r < aggr_threshold].groupby(keys)["t_s"].min(),
+        }
+    )
+    firsts = firsts.fillna(math.inf).reset_index()
+    by_ego = {k: g for k, g in firsts.groupby(["episode", "ego"], sort=False)}
+    t = np.asarray(times)
     rows = []
-    egos = pair_steps[["episode", "ego"]].drop_duplicates()
-    for episode, ego in egos.itertuples(index=False):
-        f = firsts[(firsts["episode"] == episode) & (firsts["ego"] == ego)]
-        for t in times:
+    for episode, ego in pair_steps[["episode", "ego"]].drop_duplicates().itertuples(index=False):
+        g = by_ego.get((episode, ego))
+        counts = {}
+        for name in ("rated", "trusted", "distrusted"):
+            first = np.sort(g[name].to_numpy(dtype=float)) if g is not None else np.zeros(0)
+            counts[name] = np.searchsorted(first, t, side="right")
+        for k, tk in enumerate(times):
             rows.append(
                 {
-                    "episode": episode, "ego": ego, "t_s": t,
-                    "n_rated": int((f["rated"] <= t).sum()),
-                    "n_trusted": int((f["trusted"] <= t).sum()),
-                    "n_distrusted": int((f["distrusted"] <= t).sum()),
+                    "episode": episode, "ego": ego, "t_s": tk,
+                    "n_rated": int(counts["rated"][k]),
+                    "n_trusted": int(counts["trusted"][k]),
+                    "n_distrusted": int(counts["distrusted"][k]),
                 }
             )  # fmt: skip
-    out = pd.DataFrame(rows, columns=columns)
-    return out.astype({c: "int64" for c in columns[3:]})
+    return pd.DataFrame(rows, columns=columns).astype(dtypes)
 
 
 # -- one ego in one episode ------------------------------------------------------------------

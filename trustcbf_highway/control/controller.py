@@ -101,8 +101,10 @@ class ControllerConfig(ConfigBase):
                     f"ControllerConfig.alpha = {self.alpha} must lie in [rates.alpha_min, "
                     f"rates.alpha_max] = [{self.rates.alpha_min}, {self.rates.alpha_max}]"
                 )
-        if self.scene.distrust_count and not (
-            self.rates.alpha_min <= self.scene.alpha_alert <= self.rates.alpha_max
+        if (
+            self.mode == "trust"
+            and self.scene.distrust_count
+            and not (self.rates.alpha_min <= self.scene.alpha_alert <= self.rates.alpha_max)
         ):
             raise ConfigError(
                 f"ControllerConfig.scene.alpha_alert = {self.scene.alpha_alert} must lie in "
@@ -396,7 +398,12 @@ class TrustCBFController:
                     )
                 if self.scene.enabled:
                     self.scene.observe(ids, rho)
-                    alpha_next = self.scene.cap(alpha_next, dt)
+                    alpha_next = self.scene.cap(alpha, alpha_next, dt)
+                    if self.scene.raised and len(self._alpha) > m:  # cars out of sight too
+                        here = set(ids.tolist())
+                        away = [k for k in self._alpha if k not in here]
+                        old = np.array([self._alpha[k] for k in away])
+                        self._alpha.update(zip(away, self.scene.cap(old, old, dt).tolist()))
                 self._alpha.update(zip(ids.tolist(), alpha_next.tolist()))
         self.t += dt
         return _build(
