@@ -18,22 +18,10 @@ from __future__ import annotations
 import argparse
 
 import pandas as pd
+from trust_classification import SCENARIOS, _seeds  # the sibling script (same seed syntax)
 
 from trustcbf_highway.analysis.metrics import scene_trust_counts
 from trustcbf_highway.analysis.runner import BenchmarkSpec, run_benchmark
-
-SCENARIOS = {
-    "merge": "trustcbf/merge-v0",
-    "merge-main": "trustcbf/merge-main-v0",
-    "intersection": "trustcbf/intersection-v0",
-}
-
-
-def _seeds(text: str) -> tuple[int, ...]:
-    if "-" in text:
-        a, b = text.split("-")
-        return tuple(range(int(a), int(b) + 1))
-    return tuple(int(s) for s in text.split(","))
 
 
 def counts_for(scenario: str, mix: str, seeds, times, jobs: int, duration: float) -> pd.DataFrame:
