@@ -185,6 +185,23 @@ def test_reference_mode_hands_the_action_to_the_ego(make_env):
     assert ref == {"acceleration": pytest.approx(5.0), "steering": pytest.approx(0.0)}
 
 
+@pytest.mark.parametrize("diagnose", [True, False])
+def test_fixed_alpha_with_diagnose_fixed_reports_road_trust_without_using_it(make_env, diagnose):
+    env = make_env(
+        "trustcbf/merge-v0", controller="fixed", alpha=5.0, trust_model="road",
+        controller_config={"diagnose_fixed": diagnose},
+    )  # fmt: skip
+    env.reset(seed=0)
+    rhos, alphas = [], set()
+    for _ in range(15):
+        info = env.step(np.zeros(2, dtype=np.float32))[4]
+        for nb in info["trustcbf"]["egos"][0]["neighbours"]:
+            rhos.append(nb["rho"])
+            alphas.add(nb["alpha"])
+    assert rhos and alphas == {5.0}
+    assert np.isfinite(rhos).all() if diagnose else np.isnan(rhos).all()
+
+
 # -- episodes ---------------------------------------------------------------------------------
 def _run(env, seed=0):
     env.reset(seed=seed)
