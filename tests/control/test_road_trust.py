@@ -68,14 +68,17 @@ def test_explicit_direction_and_lateral_evidence():
 def test_extra_radius_modes():
     untrusted = RoadTrust(RoadTrustConfig(radius_gain_mps2=2.0))
     distrusted = RoadTrust(RoadTrustConfig(radius_gain_mps2=2.0, radius_for="distrusted"))
+    deviating = RoadTrust(RoadTrustConfig(radius_gain_mps2=2.0, radius_for="deviating"))
     ids = np.array([0, 1])
-    for est in (untrusted, distrusted):
+    for est in (untrusted, distrusted, deviating):
         est.evaluate(_ctx([[3.0, 0.0], [-3.0, 0.0]], np.zeros((2, 2)), ids=(0, 1)))
     r_u, r_d = untrusted.extra_radius(ids), distrusted.extra_radius(ids)
     rho = untrusted.trust_of(ids)
+    assert rho[0] > 0.0 > rho[1]
     np.testing.assert_allclose(r_u, 2.0 * (1 - np.maximum(rho, 0)))
     np.testing.assert_allclose(r_d, 2.0 * np.maximum(-rho, 0))
     assert r_d[0] == 0.0 and r_d[1] > 0.0
+    np.testing.assert_allclose(deviating.extra_radius(ids), 2.0 * np.abs(rho))  # both ways
     assert np.all(RoadTrust(RoadTrustConfig(radius_gain_mps2=0.0)).extra_radius(ids) == 0)
     with pytest.raises(ConfigError, match="radius_for must be one of 'untrusted', 'distrusted'"):
         RoadTrustConfig(radius_for="everyone")

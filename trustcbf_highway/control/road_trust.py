@@ -80,9 +80,10 @@ class RoadTrustConfig(ConfigBase):
     )
     radius_for: str = param(
         "untrusted",
-        choices=("untrusted", "distrusted"),
-        doc="extra radius b_trust·(1 − max(ρ,0)) for every car not yet trusted, or b_trust·max(−ρ,0) "
-        "only for cars with negative trust",
+        choices=("untrusted", "distrusted", "deviating"),
+        doc="extra radius b_trust·(1 − max(ρ,0)) for every car not yet trusted, b_trust·max(−ρ,0) "
+        "only for cars with negative trust, or b_trust·|ρ| for every car that departs from the "
+        "indifferent nominal either way (a yield may be a fake-yield's set-up)",
     )
     direction_gain: float = param(1.0, gt=0.0, doc="k of the reported ρ_θ = (1+tanh(kδ))/2")
     parallel_lanes: str = param(
@@ -136,14 +137,16 @@ class RoadTrust(TrustEstimator):
 
     def extra_radius(self, ids: np.ndarray) -> np.ndarray:
         """Extra uncertainty radius [m/s²] per id from the previous step's trust:
-        b_trust·(1 − max(ρ, 0)) (``radius_for="untrusted"``) or b_trust·max(−ρ, 0)
-        (``"distrusted"``)."""
+        b_trust·(1 − max(ρ, 0)) (``radius_for="untrusted"``), b_trust·max(−ρ, 0)
+        (``"distrusted"``) or b_trust·|ρ| (``"deviating"``)."""
         gain = self.config.radius_gain_mps2
         if gain == 0.0:
             return np.zeros(len(ids))
         rho = self.trust_of(ids)
         if self.config.radius_for == "distrusted":
             return gain * np.maximum(-rho, 0.0)
+        if self.config.radius_for == "deviating":
+            return gain * np.abs(rho)
         return gain * (1.0 - np.maximum(rho, 0.0))
 
     def deviation(self, ctx: TrustContext) -> np.ndarray:
