@@ -98,16 +98,19 @@ def _neighbours(ids):
     return Neighbours(ids=np.array(ids), y=pos, y_hat=np.zeros((n, 2)), radius=np.zeros(n))
 
 
-def test_controller_caps_every_pair_after_the_alert_and_starts_new_cars_there():
+def _alert_controller(k_alpha, alpha_max, rho_of):
+    """Trust-mode controller from α = 2 with the alert after 1 distrusted car (cap 1, 2 1/s²)."""
     cfg = {
         "mode": "trust",
         "alpha": 2.0,
-        "rates": {"k_alpha": 0.0, "alpha_min": 0.5, "alpha_max": 5.0},
+        "rates": {"k_alpha": k_alpha, "alpha_min": 0.5, "alpha_max": alpha_max},
         "scene": {"distrust_count": 1, "alpha_alert": 1.0, "rate": 2.0},
     }
-    ctrl = TrustCBFController(
-        SingleIntegrator(), DiscBarrier(1.0), cfg, estimator=_FixedTrust({1: 0.8, 2: 0.0})
-    )
+    return TrustCBFController(SingleIntegrator(), DiscBarrier(1.0), cfg, _FixedTrust(rho_of))
+
+
+def test_controller_caps_every_pair_after_the_alert_and_starts_new_cars_there():
+    ctrl = _alert_controller(0.0, 5.0, {1: 0.8, 2: 0.0})
     x, u = np.zeros(2), np.zeros(2)
     for _ in range(5):  # nobody distrusted: α stays at 2 (k_alpha = 0)
         dec = ctrl.decide(x, u, _neighbours([1, 2]), 0.1)
@@ -136,14 +139,8 @@ def test_controller_without_scene_is_unchanged():
 
 
 def test_controller_cap_holds_against_trust_and_for_cars_out_of_sight():
-    cfg = {
-        "mode": "trust",
-        "alpha": 2.0,
-        "rates": {"k_alpha": 5.0, "alpha_min": 0.5, "alpha_max": 10.0},
-        "scene": {"distrust_count": 1, "alpha_alert": 1.0, "rate": 2.0},
-    }
-    est = _FixedTrust({1: 1.0, 5: 1.0})
-    ctrl = TrustCBFController(SingleIntegrator(), DiscBarrier(1.0), cfg, estimator=est)
+    ctrl = _alert_controller(5.0, 10.0, {1: 1.0, 5: 1.0})
+    est = ctrl.estimator
     x, u = np.zeros(2), np.zeros(2)
     ctrl.decide(x, u, _neighbours([1, 5]), 0.1)  # both trusted: 2 -> 2.5
     np.testing.assert_allclose(ctrl.alpha_of(np.array([1, 5])), [2.5, 2.5])
