@@ -11,11 +11,11 @@ and from then on caps every α_ij: after the step's own update (α̇ = f_α(ρ),
 
 so an α above the cap falls to it at no more than ``rate`` (α stays Lipschitz in time) and one at
 or below it can no longer rise above it, whatever its trust. The stored α of cars out of sight
-falls the same way, and cars met after the alert start at ``min(α_ij(0), alpha_alert)``. The
-alert is latched until :meth:`SceneAlert.reset` (the end of an episode). It only ever lowers α
-(a tighter barrier condition ḣ ≥ −α h); like the clip to ``[α_min, α_max]`` it takes precedence
-over Theorem 2's lower bound on α̇, so with ``rates.theorem2`` the QP may need its slack more
-often.
+falls the same way (on every step on which the ego rates some car), and cars met after the
+alert start at ``min(α_ij(0), alpha_alert)``. The alert is latched until :meth:`SceneAlert.reset`
+(the end of an episode). It only ever lowers α (a tighter barrier condition ḣ ≥ −α h); like the
+clip to ``[α_min, α_max]`` it takes precedence over Theorem 2's lower bound on α̇, so with
+``rates.theorem2`` the QP may need its slack more often.
 
 Off by default (``distrust_count = 0``). On the intersection the best fixed α depends on the
 traffic (α = 1 when attacks dominate, α = 2 in mixed traffic); the alert is the scene-level way to
