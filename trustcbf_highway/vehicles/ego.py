@@ -78,7 +78,8 @@ MAIN_ROAD_EDGE_Y = 6.0  # [m] main-road egos keep their centre at y <= 6 (lane 1
 #: identified aggressors froze the ego). Once traffic no longer reversed into stopped egos
 #: (``behaviors.no_reverse``) no fixed α ≥ 1 had an ego-at-fault crash on seeds 0–39 and success
 #: grew with α up to 8 (attack-heavy 0.55 / 0.575 / 0.625 for α = 3 / 5 / 8–15; mixed 0.825 /
-#: 0.875 / 0.875), so the floor moved from 3 to 8; merge-main-v0 keeps 3 (not re-measured). At
+#: 0.875 / 0.875), so the floor moved from 3 to 8; merge-main-v0 keeps 3 (re-measured on seeds
+#: 0–39: trust-road = fixed α = 3 = fixed α = 8, 0.775 attack-heavy / 0.950 mixed). At
 #: the intersection α stays fixed and trust sets the uncertainty radius instead,
 #: b_j += 3·max(−ρ_j, 0) m/s², so that a wrong (deceived) trust can only shrink a ball, never
 #: weaken the barrier (DESIGN §9). Since
