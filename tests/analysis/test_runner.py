@@ -234,6 +234,37 @@ def test_one_and_two_loky_workers_give_equal_frames(reference):
     pd.testing.assert_frame_equal(two.episodes, reference.episodes)
 
 
+def _backend_available(backend):
+    """(available, reason): the distributed backends are optional extras ([dist])."""
+    module = {"dask": "dask.distributed", "ray": "ray"}.get(backend)
+    if module is None:
+        return True, ""
+    try:
+        __import__(module)
+    except ImportError:
+        return False, f"{module} cannot be imported: pip install 'trustcbf-highway[dist]'"
+    return True, ""
+
+
+@pytest.mark.parametrize("backend", ["sequential", "loky", "dask", "ray"])
+def test_backend_matrix_gives_the_same_table_and_streams(backend, reference, tmp_path):
+    ok, reason = _backend_available(backend)
+    if not ok:
+        pytest.skip(reason)
+    spec = small_spec(scenarios=("toy-merge-v0",), controllers=("trust", "none"))
+    result = run(spec, backend=backend, n_jobs=2, out_dir=tmp_path)
+    expected = reference.episodes[
+        (reference.episodes["scenario"] == "toy-merge-v0")
+        & reference.episodes["controller"].isin(["trust", "none"])
+    ].reset_index(drop=True)
+    pd.testing.assert_frame_equal(result.episodes, expected)
+    # every episode was streamed to its own file, and a rerun resumes them all
+    assert len(list((tmp_path / "episodes").glob("*.json"))) == len(spec)
+    again = run(spec, backend=backend, n_jobs=2, out_dir=tmp_path)
+    assert again.resumed == len(spec)
+    pd.testing.assert_frame_equal(again.episodes, expected)
+
+
 def test_dask_cluster_gives_the_loky_frame(reference):
     distributed = pytest.importorskip("dask.distributed")
     with (

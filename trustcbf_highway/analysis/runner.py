@@ -42,6 +42,7 @@ import math
 import os
 import re
 import shutil
+import sys
 import time
 import traceback
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
@@ -709,7 +710,7 @@ def _check_backend(backend: str, n_jobs: int) -> None:
             ) from exc
     if backend == "ray":
         try:
-            import ray.util.joblib  # noqa: F401
+            import ray  # noqa: F401
         except ImportError as exc:
             raise BenchmarkError(
                 "backend='ray' needs ray: pip install 'trustcbf-highway[dist]' (or 'ray')"
@@ -752,12 +753,50 @@ def _iter_outcomes(
             if cluster is not None:
                 client.close()
                 cluster.close()
-    else:  # ray
-        from ray.util.joblib import register_ray
+    else:
+        yield from _ray_outcomes(pending, episode_fn, n_jobs)
 
-        register_ray()
-        with parallel_config(backend="ray"):
-            yield from Parallel(n_jobs=n_jobs, return_as=return_as)(calls)
+
+def _ray_outcomes(
+    pending: Sequence[tuple[int, EpisodeTask]],
+    episode_fn: Callable[[EpisodeTask], Any],
+    n_jobs: int,
+) -> Iterator[tuple[int, EpisodeOutcome]]:
+    """Run the tasks as ray tasks and yield them as they finish (at most 2 per CPU in flight).
+
+    Ray's joblib backend cannot stream (it refuses joblib's ``return_as="generator*"``), so the
+    runner submits :func:`_run_task` with ``ray.remote`` itself and collects with ``ray.wait``:
+    every episode is written as soon as it finishes, as with loky and dask. Uses the ray
+    instance of the process if one is running (``ray.init`` before the call, e.g. a cluster);
+    otherwise starts a local one with ``n_jobs`` CPUs (all cores for -1) and shuts it down.
+    """
+    import ray
+
+    started = not ray.is_initialized()
+    if started:
+        cpus = n_jobs if n_jobs > 0 else (os.cpu_count() or 1)
+        ray.init(
+            num_cpus=cpus,
+            include_dashboard=False,
+            log_to_driver=False,
+            configure_logging=False,
+            # the driver's import path, so workers find episode functions of its modules
+            runtime_env={"env_vars": {"PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}},
+        )
+    try:
+        remote = ray.remote(num_cpus=1, max_retries=0)(_run_task)
+        limit = 2 * max(1, int(ray.available_resources().get("CPU", 1)))
+        queue = list(pending)[::-1]
+        running: list[Any] = []
+        while queue or running:
+            while queue and len(running) < limit:
+                index, task = queue.pop()
+                running.append(remote.remote(index, task, episode_fn))
+            done, running = ray.wait(running, num_returns=1)
+            yield ray.get(done[0])
+    finally:
+        if started:
+            ray.shutdown()
 
 
 def _check_scenarios(scenarios: Iterable[str]) -> None:
@@ -799,7 +838,7 @@ def run_benchmark(
         without ``dask_client``; ignored by ``"sequential"``.
     backend
         ``"loky"`` (joblib, one machine), ``"dask"`` (joblib's dask backend on ``dask_client`` or
-        on a LocalCluster it starts and stops), ``"ray"`` (ray's joblib backend) or
+        on a LocalCluster it starts and stops), ``"ray"`` (ray tasks, on a running ray instance or a local one it starts and stops) or
         ``"sequential"`` (in this process, no pickling).
     episode_fn
         Top-level (picklable) function of an :class:`EpisodeTask` returning an
