@@ -50,7 +50,7 @@ from trustcbf_highway.config import ConfigBase, param
 from trustcbf_highway.control.barriers import QuadraticBarrier, StaticEval, pairwise_barrier
 from trustcbf_highway.control.cbf import _row_norm, static_rows, worst_case_rows
 from trustcbf_highway.control.estimators import PaperTrust, TrustContext, TrustEstimator
-from trustcbf_highway.control.qp import LP_METHODS, QPProblem, _lp_batch, solve_safe
+from trustcbf_highway.control.qp import LP_METHODS, ProblemError, QPProblem, _lp_batch, solve_safe
 from trustcbf_highway.control.rates import RateConfig, theorem2_lower_bound, update_alpha
 from trustcbf_highway.control.road_trust import RoadTrust, RoadTrustConfig
 from trustcbf_highway.control.scene import SceneAlert, SceneConfig
@@ -186,6 +186,8 @@ class Decision:
     rho_theta: np.ndarray
     d: np.ndarray
     lp_infeasible: int = 0
+    #: Neighbours with a NaN/inf reading in this frame (the frame then falls back).
+    nonfinite_inputs: int = 0
 
     @property
     def fallback(self) -> bool:
@@ -300,26 +302,44 @@ class TrustCBFController:
         static : list of StaticEval, optional
             Static barriers (fixed α = ``static_alpha``, no trust).
         lb, ub : (k,) ndarray, optional
-            Input bounds for this step (default: the model's), e.g. a ≥ −v/dt (no reversing).
+            Input bounds for this step (default: the model's), e.g. a ≥ −v/dt (no reversing);
+            intersected with the model's bounds.
+
+        Returns
+        -------
+        Decision
+            ``u_ref`` is the reference clipped to ``[lb, ub]`` (what the QP tracks).
+
+        Raises
+        ------
+        ConfigError
+            A malformed call, checked once here: ``x`` not of shape ``(state_dim,)`` or not
+            finite; ``u_ref`` not of shape ``(input_dim,)`` or not finite; ``dt`` not a positive
+            finite number [s]; ``lb``/``ub`` not of shape ``(input_dim,)``, not finite, ``lb >
+            ub``, or an empty intersection with the model's ``[u_min, u_max]``; neighbour
+            arrays whose shapes do not agree (``ids`` (m,), ``y`` and ``y_hat`` (m, n_j),
+            ``radius`` (m,), ``n_hat`` (m, n_j), ``accel`` and ``accel_nominal`` (m, 2),
+            ``uncertain`` (n_j,)); ``ids`` that are not unique integers.
+        ProblemError
+            A negative uncertainty radius (it would switch the barrier off).
+
+        Notes
+        -----
+        A NaN or ±inf in a neighbour's ``y``, ``y_hat``, ``radius``, ``n_hat``, ``accel`` or
+        ``accel_nominal`` is a bad reading of *this frame*, not a malformed call: the decision
+        is the model's safe fallback (clipped to ``[lb, ub]``, status ``"fallback"``), no α_ij,
+        trust-estimator or scene memory is updated, and :attr:`Decision.nonfinite_inputs`
+        counts the neighbours with such a reading. The next clean frame decides normally from
+        the memory as it was before the bad frame.
         """
         t_start = time.perf_counter()
         cfg = self.config
         dyn = self.dynamics
-        x = np.asarray(x, dtype=float)
-        u_ref = np.asarray(u_ref, dtype=float)
-        lb = dyn.u_min if lb is None else np.maximum(np.asarray(lb, float), dyn.u_min)
-        ub = dyn.u_max if ub is None else np.minimum(np.asarray(ub, float), dyn.u_max)
-        ub = np.maximum(ub, lb)
-        if u_ref.shape != (dyn.input_dim,):
-            raise ConfigError(
-                f"TrustCBFController.decide: u_ref must have shape ({dyn.input_dim},) for "
-                f"{type(dyn).__name__}, got {u_ref.shape}"
-            )
-        if not _finite(x, u_ref):
-            raise ConfigError("TrustCBFController.decide: x and u_ref must be finite")
-        m = len(neighbours)
-        ids = np.asarray(neighbours.ids, dtype=int)
+        x, u_ref, lb, ub, ids, bad = _checked_inputs(dyn, x, u_ref, neighbours, dt, lb, ub)
+        m = len(ids)
         shape = neighbours.shape or self.shape
+        if bad:  # a non-finite reading: this frame falls back, memory untouched (see Raises)
+            return self._nonfinite_frame(t_start, x, u_ref, neighbours, dt, lb, ub, ids, bad)
         if m:
             bar = pairwise_barrier(shape, dyn, x, neighbours.y, order=self.order, kappa=cfg.kappa)
             h, h0 = bar.h, bar.h0
@@ -336,6 +356,7 @@ class TrustCBFController:
                 u=u, u_ref=u_ref, mode="none", status="none", slack=0.0,
                 solve_time_s=time.perf_counter() - t_start, qp_time_s=0.0, ids=ids, h=h, h0=h0,
                 alpha=nan, alpha_next=nan, rho=nan, rho_d=nan, rho_theta=nan, d=nan,
+                lp_infeasible=0, nonfinite_inputs=0,
             )  # fmt: skip
 
         f_x, g_x = dyn.f(x), dyn.g(x)
@@ -412,7 +433,40 @@ class TrustCBFController:
             solve_time_s=time.perf_counter() - t_start, qp_time_s=qp_time, ids=ids, h=h, h0=h0,
             alpha=alpha, alpha_next=np.asarray(alpha_next, float), rho=np.asarray(rho, float),
             rho_d=np.asarray(rho_d, float), rho_theta=np.asarray(rho_theta, float),
-            d=np.asarray(d, float), lp_infeasible=lp_bad,
+            d=np.asarray(d, float), lp_infeasible=lp_bad, nonfinite_inputs=0,
+        )  # fmt: skip
+
+    def _nonfinite_frame(self, t_start, x, u_ref, neighbours, dt, lb, ub, ids, bad) -> Decision:
+        """The decision of a frame with ``bad`` neighbours whose readings are not finite.
+
+        Mode ``"none"`` passes the clipped reference through as usual; the other modes apply
+        the model's safe fallback clipped to ``[lb, ub]``. h is reported for the neighbours
+        whose position is finite (NaN for the others); α is the stored one, unchanged.
+        """
+        cfg, dyn, m = self.config, self.dynamics, len(ids)
+        nan = np.full(m, np.nan)
+        h, h0 = nan.copy(), nan.copy()
+        y = np.asarray(neighbours.y, float)
+        ok = np.isfinite(y).all(axis=1)
+        if ok.any():  # the bad rows are replaced by zeros so that a per-step shape still fits
+            bar = pairwise_barrier(
+                neighbours.shape or self.shape, dyn, x, np.where(ok[:, None], y, 0.0),
+                order=self.order, kappa=cfg.kappa,
+            )  # fmt: skip
+            h[ok], h0[ok] = bar.h[ok], bar.h0[ok]
+        alpha = self.alpha_of(ids) if cfg.mode == "trust" else np.full(m, cfg.alpha)
+        if cfg.mode == "none":
+            u, status, alpha = np.minimum(np.maximum(u_ref, lb), ub), "none", nan
+        else:
+            fallback = np.asarray(dyn.safe_fallback(x), dtype=float)
+            u, status = np.minimum(np.maximum(fallback, lb), ub), "fallback"
+        self.t += dt
+        return _build(
+            Decision,
+            u=u, u_ref=u_ref, mode=cfg.mode, status=status, slack=0.0,
+            solve_time_s=time.perf_counter() - t_start, qp_time_s=0.0, ids=ids, h=h, h0=h0,
+            alpha=alpha, alpha_next=alpha.copy(), rho=nan, rho_d=nan, rho_theta=nan, d=nan,
+            lp_infeasible=0, nonfinite_inputs=bad,
         )  # fmt: skip
 
     def _lp_max(self, rows, A_all, b_all, lb, ub) -> tuple[np.ndarray, int]:
@@ -457,6 +511,135 @@ def _build(cls: type, **fields: object) -> Any:
     obj = object.__new__(cls)
     obj.__dict__.update(fields)
     return obj
+
+
+def _bad_bounds(name: str, value: Any, k: int) -> ConfigError:
+    return ConfigError(
+        f"TrustCBFController.decide: {name} must be a finite array of shape ({k},), got {value!r}"
+    )
+
+
+def _checked_inputs(
+    dyn: Dynamics,
+    x: Any,
+    u_ref: Any,
+    nb: Neighbours,
+    dt: Any,
+    lb: Any,
+    ub: Any,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+    """The checks of :meth:`TrustCBFController.decide` (its Raises section), done once.
+
+    Returns ``x``, ``u_ref`` clipped to the bounds, ``lb``, ``ub`` (float64, intersected with
+    the model's bounds), the integer ``ids`` and the number of neighbours with a non-finite
+    reading (0 on a clean frame). Cheap on the clean path: shape tests and one dot product per
+    array.
+    """
+    where = "TrustCBFController.decide"
+    k = dyn.input_dim
+    x = np.asarray(x, dtype=float)
+    u_ref = np.asarray(u_ref, dtype=float)
+    if x.shape != (dyn.state_dim,):
+        raise ConfigError(
+            f"{where}: x must have shape ({dyn.state_dim},) for {type(dyn).__name__}, "
+            f"got {x.shape}"
+        )
+    if u_ref.shape != (k,):
+        raise ConfigError(
+            f"{where}: u_ref must have shape ({k},) for {type(dyn).__name__}, got {u_ref.shape}"
+        )
+    if not _finite(x, u_ref):
+        raise ConfigError(f"{where}: x and u_ref must be finite, got x={x}, u_ref={u_ref}")
+    if type(dt) is not float and (isinstance(dt, bool) or not isinstance(dt, (int, float))):
+        raise ConfigError(f"{where}: dt must be a positive number [s], got {dt!r}")
+    if not 0.0 < dt < math.inf:
+        raise ConfigError(f"{where}: dt must be a positive finite number [s], got {dt!r}")
+    lo, hi = dyn.u_min, dyn.u_max
+    if lb is not None:
+        given = np.asarray(lb, dtype=float)
+        if given.shape != (k,) or not _finite(given):
+            raise _bad_bounds("lb", lb, k)
+        lo = np.maximum(given, lo)
+    if ub is not None:
+        given = np.asarray(ub, dtype=float)
+        if given.shape != (k,) or not _finite(given):
+            raise _bad_bounds("ub", ub, k)
+        hi = np.minimum(given, hi)
+    if lb is not None or ub is not None:
+        for i, (a, b) in enumerate(zip(lo.tolist(), hi.tolist())):
+            if a > b:
+                raise ConfigError(
+                    f"{where}: input {i} has no admissible value: lb={lb!r} and ub={ub!r} "
+                    f"intersected with the model's bounds [{dyn.u_min[i]:g}, {dyn.u_max[i]:g}] "
+                    f"give [{a:g}, {b:g}]"
+                )
+    u_ref = np.minimum(np.maximum(u_ref, lo), hi)
+    ids, bad = _checked_neighbours(nb, where)
+    return x, u_ref, lo, hi, ids, bad
+
+
+def _checked_neighbours(nb: Neighbours, where: str) -> tuple[np.ndarray, int]:
+    """Shapes, ids and radii of ``nb``; returns the int ids and the count of bad readings."""
+    raw = np.asarray(nb.ids)
+    if raw.ndim != 1:
+        raise ConfigError(f"{where}: Neighbours.ids must be 1-D, got shape {raw.shape}")
+    m = raw.shape[0]
+    if raw.dtype.kind in "iu":
+        ids = raw.astype(int, copy=False)
+    elif raw.dtype.kind == "f" and m and bool(
+        (np.isfinite(raw) & (raw == np.round(raw)) & (np.abs(raw) < 2.0**63)).all()
+    ):
+        ids = raw.astype(int)
+    elif m == 0:
+        ids = np.zeros(0, dtype=int)
+    else:
+        raise ConfigError(
+            f"{where}: Neighbours.ids must be finite integers, got {raw.tolist()!r}"
+        )
+    if m and len(set(ids.tolist())) != m:
+        seen, dup = set(), []
+        for i in ids.tolist():
+            (dup.append(i) if i in seen else seen.add(i))
+        raise ConfigError(f"{where}: Neighbours.ids must be unique, got {dup} twice")
+    y = np.asarray(nb.y, dtype=float)
+    if y.ndim != 2 or y.shape[0] != m:
+        raise ConfigError(f"{where}: Neighbours.y must have shape ({m}, n_j), got {y.shape}")
+    n_j = y.shape[1]
+    arrays = [y]
+    for name, want in (
+        ("y_hat", (m, n_j)), ("radius", (m,)), ("n_hat", (m, n_j)), ("accel", (m, 2)),
+        ("accel_nominal", (m, 2)),
+    ):  # fmt: skip
+        value = getattr(nb, name)
+        if value is None:
+            if name in ("y_hat", "radius"):
+                raise ConfigError(f"{where}: Neighbours.{name} is required")
+            continue
+        arr = np.asarray(value, dtype=float)
+        if arr.shape != want:
+            raise ConfigError(
+                f"{where}: Neighbours.{name} must have shape {want} (m = {m} ids), "
+                f"got {arr.shape}"
+            )
+        arrays.append(arr)
+    if nb.uncertain is not None and np.shape(nb.uncertain) != (n_j,):
+        raise ConfigError(
+            f"{where}: Neighbours.uncertain must have shape ({n_j},), got "
+            f"{np.shape(nb.uncertain)}"
+        )
+    radius = arrays[2]
+    if m and bool((radius < 0.0).any()):
+        k = int(np.flatnonzero(radius < 0.0)[0])
+        raise ProblemError(
+            f"{where}: the uncertainty radius of neighbour {ids[k]} is {float(radius[k])!r}; radii "
+            "must be >= 0 (a negative radius would switch its barrier off)"
+        )
+    if not m or _finite(*arrays):
+        return ids, 0
+    bad = np.zeros(m, dtype=bool)
+    for arr in arrays:
+        bad |= ~np.isfinite(arr.reshape(m, -1)).all(axis=1)
+    return ids, int(bad.sum())
 
 
 def _finite(*arrays: np.ndarray) -> bool:
