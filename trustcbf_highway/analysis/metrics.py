@@ -115,6 +115,7 @@ EGO_STEP_DTYPES: dict[str, str | None] = {
     "solve_time_us": "float64",
     "fallback": "bool",
     "slack": "float64",
+    "nonfinite_inputs": "int64",
     "goal_reached": "bool",
     "crashed": "bool",
     "collision_with": "Int64",
@@ -239,6 +240,7 @@ def step_records(
                 "solve_time_us": _nan(entry.get("solve_time_us")),
                 "fallback": bool(entry.get("fallback", False)),
                 "slack": _nan(entry.get("slack")),
+                "nonfinite_inputs": int(entry.get("nonfinite_inputs", 0)),
                 "goal_reached": bool(entry.get("goal_reached", False)),
                 "crashed": bool(entry.get("crashed", False)),
                 "collision_with": None if collision_with is None else int(collision_with),
@@ -685,6 +687,13 @@ def fallback_steps(ep: EgoEpisode) -> int:
     return int(ep.steps["fallback"].sum())
 
 
+def nonfinite_inputs(ep: EgoEpisode) -> int:
+    """Neighbour readings with a NaN/inf the controller met in the episode (each cost one
+    fallback frame); the per-step column is the running count, so this is its last value."""
+    col = ep.steps["nonfinite_inputs"]
+    return int(col.max()) if len(col) else 0
+
+
 def stuck(ep: EgoEpisode) -> bool:
     """Slower than 0.5 m/s for ≥ 3 s in a row, before goal and crash (a deadlock)."""
     slow = (
@@ -768,6 +777,7 @@ EPISODE_METRICS: dict[str, MetricFn] = {
     "mean_abs_jerk_mps3": mean_abs_jerk_mps3,
     "qp_infeasible_steps": qp_infeasible_steps,
     "fallback_steps": fallback_steps,
+    "nonfinite_inputs": nonfinite_inputs,
     "stuck": stuck,
     "solve_time_us_p50": solve_time_us_p50,
     "solve_time_us_p99": solve_time_us_p99,
@@ -792,6 +802,8 @@ METRIC_DOCS: dict[str, str] = {
     "mean_abs_jerk_mps3": "mean |da/dt| between consecutive policy steps [m/s^3]",
     "qp_infeasible_steps": "steps whose QP was infeasible as posed (status relaxed/fallback) [count]",
     "fallback_steps": "steps on which the controller fell back to braking [count]",
+    "nonfinite_inputs": "neighbour readings with NaN/inf met by the controller (each made that "
+    "simulation frame fall back, memory untouched) [count of readings over all frames]",
     "stuck": "slower than 0.5 m/s for >= 3 s in a row before goal and crash (bool)",
     "solve_time_us_p50": "median controller decision time [us] (not seed-determined)",
     "solve_time_us_p99": "99th percentile controller decision time [us] (not seed-determined)",
@@ -818,6 +830,7 @@ METRIC_DTYPES: dict[str, str | None] = {
     "mean_abs_jerk_mps3": "float64",
     "qp_infeasible_steps": "Int64",
     "fallback_steps": "Int64",
+    "nonfinite_inputs": "Int64",
     "stuck": "boolean",
     "solve_time_us_p50": "float64",
     "solve_time_us_p99": "float64",

@@ -672,6 +672,7 @@ class TrustCBFEnv:
                 "solve_time_us": WallTime(step.get("solve_time_us", nan)),
                 "fallback": bool(step.get("fallback", False)),
                 "slack": float(step.get("slack", 0.0)),
+                "nonfinite_inputs": int(step.get("nonfinite_inputs", 0)),
                 "goal_reached": bool(self._goal[ego.vid]),
                 "crashed": bool(ego.crashed),
                 "collision_with": collision[0] if collision else None,

@@ -456,6 +456,8 @@ class TrustCBFVehicle(_EgoMixin, ControlledVehicle):
             x, u_ref, nb, dt, static=self._static_barriers(x), lb=lb, ub=ub
         )
         self.last_decision = dec
+        # neighbour readings that were NaN/inf (those frames fell back), over the episode
+        self.nonfinite_inputs = getattr(self, "nonfinite_inputs", 0) + dec.nonfinite_inputs
         a, omega = float(dec.u[0]), float(dec.u[1])
         delta = float(steering_from_omega(omega, self.speed, self.LENGTH))
         delta = float(np.clip(delta, -self.MAX_STEERING_ANGLE, self.MAX_STEERING_ANGLE))
@@ -498,6 +500,7 @@ class TrustCBFVehicle(_EgoMixin, ControlledVehicle):
             "solve_time_us": float(elapsed * 1e6),
             "fallback": bool(dec.fallback) if dec is not None else False,
             "slack": float(dec.slack) if dec is not None else 0.0,
+            "nonfinite_inputs": int(getattr(self, "nonfinite_inputs", 0)),
             "neighbours": self._neighbour_records(others, h, extra),
         }  # fmt: skip
 
