@@ -82,7 +82,8 @@ def test_objective_and_constraint_violation():
     p = QPProblem(H=2 * np.eye(2), f=[1.0, -1.0], A=[[1.0, 1.0]], b=[1.0], lb=-1, ub=1)
     assert p.objective([1.0, 2.0]) == pytest.approx(0.5 * 2 * 5 + 1 - 2)
     assert p.constraint_violation([0.5, 0.5]) == 0.0
-    assert p.constraint_violation([0.0, 0.25]) == pytest.approx(0.75)  # row
+    # row: 1 - 0.25 = 0.75 over its norm sqrt(2) (the distance to the half-space)
+    assert p.constraint_violation([0.0, 0.25]) == pytest.approx(0.75 / math.sqrt(2))
     assert p.constraint_violation([3.0, 0.0]) == pytest.approx(2.0)  # upper bound
     assert math.isnan(p.constraint_violation([np.nan, 0.0]))
 

@@ -50,7 +50,13 @@ from trustcbf_highway.config import ConfigBase, param
 from trustcbf_highway.control.barriers import QuadraticBarrier, StaticEval, pairwise_barrier
 from trustcbf_highway.control.cbf import _row_norm, static_rows, worst_case_rows
 from trustcbf_highway.control.estimators import PaperTrust, TrustContext, TrustEstimator
-from trustcbf_highway.control.qp import LP_METHODS, ProblemError, QPProblem, _lp_batch, solve_safe
+from trustcbf_highway.control.qp import (
+    LP_METHODS,
+    ProblemError,
+    QPProblem,
+    _lp_batch,
+    _solve_safe,
+)
 from trustcbf_highway.control.rates import RateConfig, theorem2_lower_bound, update_alpha
 from trustcbf_highway.control.road_trust import RoadTrust, RoadTrustConfig
 from trustcbf_highway.control.scene import SceneAlert, SceneConfig
@@ -378,12 +384,10 @@ class TrustCBFController:
         t_qp = time.perf_counter()
         # the arrays are float64 and shaped here (H is the validated 2W): no checks needed;
         # solve_safe clips the fallback to [lb, ub] itself
-        sol = solve_safe(
-            QPProblem._unchecked(self._H, fq, A_all, b_all, lb, ub),
-            solver=cfg.solver,
-            slack_weight=cfg.slack_weight,
-            fallback_u=dyn.safe_fallback(x),
-        )
+        sol = _solve_safe(  # solve_safe without re-normalising the rows normalised above
+            self._solve_fn, cfg.solver, QPProblem._unchecked(self._H, fq, A_all, b_all, lb, ub),
+            cfg.slack_weight, np.asarray(dyn.safe_fallback(x), dtype=float),
+        )  # fmt: skip
         qp_time = time.perf_counter() - t_qp
 
         alpha_next = alpha

@@ -52,6 +52,8 @@ __all__ = [
     "solve_lp_max",
     "solve_lp_max_many",
     "LP_METHODS",
+    "FEASIBILITY_TOL",
+    "unit_rows",
 ]
 
 #: Values of the ``method`` argument of :func:`solve_lp_max_many`.
@@ -65,6 +67,10 @@ _INF = math.inf
 _perf_counter = time.perf_counter
 # Relative tolerance on |H - H^T| (scaled by the diagonal) before H counts as asymmetric.
 _SYM_RTOL = 1e-9
+# Relative tolerance on the smallest eigenvalue of H (scaled by the largest |eigenvalue|).
+_PSD_RTOL = 1e-10
+# Tolerance of the feasibility checks, on row residuals divided by the row norms and on bounds.
+FEASIBILITY_TOL = 1e-6
 
 
 class ProblemError(SolverError, ValueError):
@@ -104,6 +110,34 @@ def _matrix(x: Any, name: str, rows: int | None, cols: int) -> np.ndarray:
     return arr
 
 
+def _min_eigenvalue(H: np.ndarray) -> tuple[float, float]:
+    """Smallest eigenvalue of the symmetric ``H`` and the largest |eigenvalue| (NaN if H is not
+    finite)."""
+    if not np.isfinite(H).all():
+        return _NAN, _NAN
+    eig = np.linalg.eigvalsh(0.5 * (H + H.T))
+    return float(eig[0]), float(np.abs(eig).max())
+
+
+def unit_rows(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``A u >= b`` with every row scaled to unit 2-norm (the same feasible set).
+
+    Returns ``(A / ‖A_i‖, b / ‖A_i‖, ‖A_i‖)``. Rows with a zero or non-finite norm are left as
+    they are (a zero row ``0 >= b`` is satisfied or not whatever ``u`` is; non-finite data is
+    reported by the solve functions). The norm is computed without overflow for rows of any
+    magnitude (scaled by the row's largest entry first).
+    """
+    if A.shape[0] == 0:
+        return A, b, np.ones(0)
+    with np.errstate(all="ignore"):
+        big = np.abs(A).max(axis=1)
+        safe = np.where((big > 0.0) & np.isfinite(big), big, 1.0)
+        norm = safe * np.sqrt(((A / safe[:, None]) ** 2).sum(axis=1))
+        ok = (norm > 0.0) & np.isfinite(norm)
+        scale = np.where(ok, norm, 1.0)
+        return A / scale[:, None], b / scale, scale
+
+
 def _is_symmetric(H: np.ndarray) -> bool:
     """True if ``|H_ij - H_ji| <= rtol (1 + |H_ii| + |H_jj|)`` for all i, j (NaN passes)."""
     n = H.shape[0]
@@ -129,7 +163,8 @@ class QPProblem:
     Parameters
     ----------
     H : array_like, shape (n, n)
-        Symmetric positive (semi-)definite cost matrix.
+        Symmetric positive (semi-)definite cost matrix (checked: the smallest eigenvalue must be
+        ``>= -1e-10`` times the largest |eigenvalue|).
     f : array_like, shape (n,)
         Linear cost.
     A : array_like, shape (m, n), optional
@@ -144,13 +179,17 @@ class QPProblem:
     Arrays are converted to C-contiguous float64 (no copy when they already are). They are not
     copied otherwise, so do not modify them after construction. NaN and inf values are accepted
     here (a QP built from a broken state must still reach :func:`solve_safe`, which falls back);
-    only shapes, dtypes and the symmetry of ``H`` are checked. ``lb > ub`` is allowed and makes
-    the problem infeasible.
+    only shapes, dtypes, the symmetry of ``H`` and (for finite ``H``) that it is positive
+    semidefinite are checked. ``lb > ub`` is allowed and makes the problem infeasible. The
+    solve functions normalise every row of ``A u >= b`` to unit norm before the backend sees it
+    (:func:`unit_rows`), so scaling a row by any positive factor changes nothing but
+    :attr:`QPSolution.slack`'s units.
 
     Raises
     ------
     ProblemError
-        If a shape does not match, a value is not numeric or ``H`` is not symmetric.
+        If a shape does not match, a value is not numeric or ``H`` is not symmetric positive
+        semidefinite.
     """
 
     H: np.ndarray
@@ -171,6 +210,12 @@ class QPProblem:
             raise ProblemError(
                 f"H must be symmetric, got max |H - H^T| = {gap:.3g} "
                 f"(allowed: {_SYM_RTOL:g} relative to the diagonal)"
+            )
+        low, top = _min_eigenvalue(H)
+        if low < -_PSD_RTOL * max(top, 1e-300):
+            raise ProblemError(
+                f"H must be positive semidefinite (convex QP), got smallest eigenvalue {low:.3g} "
+                f"(largest |eigenvalue| {top:.3g})"
             )
         if self.A is None:
             if self.b is not None and np.size(self.b) != 0:
@@ -230,6 +275,10 @@ class QPProblem:
     def constraint_violation(self, u: Any) -> float:
         """Largest violation of ``A u >= b`` and ``lb <= u <= ub`` at ``u`` (0 if feasible).
 
+        Row violations are measured relative to the row norms, ``(b_i - A_i u) / ‖A_i‖`` (the
+        distance of ``u`` to the half-space, in the units of ``u``), so that scaling a row does
+        not change the verdict; a zero row counts ``b_i`` itself.
+
         Parameters
         ----------
         u : array_like, shape (n,)
@@ -237,12 +286,13 @@ class QPProblem:
         Returns
         -------
         float
-            ``max(0, max(b - A u), max(lb - u), max(u - ub))``; NaN if ``u`` or the data
-            contain NaN (so a NaN never counts as feasible).
+            ``max(0, max((b - A u) / ‖A_i‖), max(lb - u), max(u - ub))``; NaN if ``u`` or the
+            data contain NaN (so a NaN never counts as feasible).
         """
         u = np.asarray(u, dtype=np.float64)
+        A, b, _ = unit_rows(self.A, self.b)
         with np.errstate(invalid="ignore"):
-            gaps = np.concatenate((self.lb - u, u - self.ub, self.b - self.A.dot(u)))
+            gaps = np.concatenate((self.lb - u, u - self.ub, b - A.dot(u)))
         worst = float(np.max(gaps))  # np.max propagates NaN
         return worst if math.isnan(worst) else max(worst, 0.0)
 
@@ -306,8 +356,9 @@ class QPSolution:
         """Largest constraint violation of :attr:`u` in ``problem`` (NaN if ``u`` has NaN)."""
         return problem.constraint_violation(self.u)
 
-    def is_feasible(self, problem: QPProblem, eps: float = 1e-6) -> bool:
-        """True if :attr:`u` satisfies every row and bound of ``problem`` up to ``eps``."""
+    def is_feasible(self, problem: QPProblem, eps: float = FEASIBILITY_TOL) -> bool:
+        """True if :attr:`u` satisfies every row and bound of ``problem`` up to ``eps`` (rows
+        relative to their norms, :meth:`QPProblem.constraint_violation`)."""
         return self.primal_residual(problem) <= eps
 
 
@@ -355,12 +406,34 @@ def solve_qp(problem: QPProblem, solver: str = "daqp") -> QPSolution:
     """
     fn = get_solver(solver)
     _check_problem(problem)
-    p = problem
+    p = _unit_problem(problem)
     u, status, iterations, objective, message, dt = _call(fn, p.H, p.f, p.A, p.b, p.lb, p.ub)
+    status, message = _verified(p, u, status, message)
     if status != "optimal":
         u, objective = np.full(p.f.shape[0], _NAN), _NAN
     name = solver.strip().lower()
     return QPSolution(u, status, 0.0, iterations, dt, name, objective, message)
+
+
+def _unit_problem(p: QPProblem) -> QPProblem:
+    """``p`` with unit-norm rows (:func:`unit_rows`); the same feasible set and optimum."""
+    if p.A.shape[0] == 0:
+        return p
+    A, b, _ = unit_rows(p.A, p.b)
+    return QPProblem._unchecked(p.H, p.f, A, b, p.lb, p.ub)
+
+
+def _verified(p: QPProblem, u: Any, status: str, message: str) -> tuple[str, str]:
+    """Demote an "optimal" backend answer that violates the (unit-row) problem by more than
+    :data:`FEASIBILITY_TOL` (relative to the size of ``u`` and of the bounds) to "error"."""
+    if status != "optimal" or p.A.shape[0] == 0:
+        return status, message
+    with np.errstate(all="ignore"):
+        gap = float(np.max(np.concatenate((p.lb - u, u - p.ub, p.b - p.A.dot(u)))))
+        size = 1.0 + float(np.max(np.abs(u)))
+    if not gap <= FEASIBILITY_TOL * size:
+        return "error", f"solver answer violates the constraints by {gap:.3g}"
+    return status, message
 
 
 def _relaxed(problem: QPProblem, slack_weight: float) -> tuple[np.ndarray, ...]:
@@ -416,7 +489,8 @@ def solve_safe(
     solver : str, optional
         Backend name (default ``"daqp"``).
     slack_weight : float, optional
-        Weight ``w > 0`` of ``w s^2`` in the relaxed QP [cost units per (row unit)^2].
+        Weight ``w > 0`` of ``w s^2`` in the relaxed QP [cost units per (unit of u)^2]: the rows
+        are normalised to unit norm first, so the slack is a distance in the units of ``u``.
     fallback_u : array_like, shape (n,), optional
         Input to use when no QP can be solved (e.g. full braking).
 
@@ -445,10 +519,20 @@ def solve_safe(
     if fallback_u is not None:
         fallback_u = _vector(fallback_u, "fallback_u", p.f.shape[0])
 
+    return _solve_safe(fn, solver, _unit_problem(p), weight, fallback_u)
+
+
+def _solve_safe(
+    fn: Any, solver: str, p: QPProblem, weight: float, fallback_u: np.ndarray | None
+) -> QPSolution:
+    """:func:`solve_safe` for a problem whose rows are already of unit norm (the controller
+    normalises its rows itself) and checked arguments."""
     name = solver.strip().lower()
     u, status, iterations, objective, message, dt = _call(fn, p.H, p.f, p.A, p.b, p.lb, p.ub)
     if status == "optimal":
-        return QPSolution(u, status, 0.0, iterations, dt, name, objective, message)
+        status, message = _verified(p, u, status, message)
+        if status == "optimal":
+            return QPSolution(u, status, 0.0, iterations, dt, name, objective, message)
     total_it, total_t = iterations, dt
     finite = p.is_finite()  # only checked on this slow path
     if not finite:
@@ -462,6 +546,9 @@ def solve_safe(
         if status == "optimal":
             u = x[:n].copy()
             slack = max(float(x[n]), 0.0)
+            relaxed = QPProblem._unchecked(p.H, p.f, p.A, p.b - slack, p.lb, p.ub)
+            status, relax_message = _verified(relaxed, u, status, relax_message)
+        if status == "optimal":
             return QPSolution(
                 u, "relaxed", slack, total_it, total_t, name, p.objective(u), relax_message
             )
@@ -553,6 +640,7 @@ def solve_lp_max(
     ub = _vector(ub, "ub", n, scalar_ok=True)
     if A.shape[0] == 0:
         return _box_max(c, lb, ub)
+    A, b, _ = unit_rows(A, b)  # scale-invariant: the backend sees unit rows
     try:
         u, status, _, objective, _ = fn(None, -c, A, b, lb, ub)
     except Exception:  # treated like any other solver failure
@@ -701,6 +789,7 @@ def solve_lp_max_many(
             raise ProblemError(f"exclude must hold {p} integer row indices, got {exclude!r}")
         if p and (ex.min() < 0 or ex.max() >= r):
             raise ProblemError(f"exclude must index rows of A in [0, {r}), got {ex.tolist()}")
+    A, b, _ = unit_rows(A, b)  # scale-invariant, as solve_lp_max
     return _lp_batch(fn, solver, C, A, b, lb, ub, ex, method)
 
 
