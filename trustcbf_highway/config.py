@@ -34,7 +34,22 @@ from typing import Any, ClassVar, TypeVar, Union, get_args, get_origin
 
 from trustcbf_highway.errors import ConfigError
 
-__all__ = ["ConfigBase", "param", "did_you_mean", "check_keys"]
+__all__ = [
+    "ConfigBase",
+    "param",
+    "did_you_mean",
+    "check_keys",
+    "load_mapping",
+    "load_yaml",
+    "MAX_CONFIG_BYTES",
+    "MAX_YAML_NODES",
+]
+
+#: Largest config file read [bytes] (a benchmark spec is a few hundred bytes).
+MAX_CONFIG_BYTES = 4 * 1024 * 1024
+#: Most YAML nodes a document may expand to, aliases counted as often as they are used (a
+#: guard against "billion laughs" alias bombs, whose expanded size grows exponentially).
+MAX_YAML_NODES = 100_000
 
 C = TypeVar("C", bound="ConfigBase")
 
@@ -294,18 +309,84 @@ def _check_range(value: Any, meta: Mapping[str, Any], where: str) -> None:
         raise ConfigError(f"{where} must be in {lo}, {hi}, got {value!r}")
 
 
+def _expanded_size(node: Any, limit: int, where: str) -> int:
+    """Nodes of a composed YAML document with every alias expanded, memoised per node (so an
+    alias bomb is measured in time linear in its text); ConfigError above ``limit``."""
+    import yaml
+
+    sizes: dict[int, int] = {}
+    stack: list[tuple[Any, bool]] = [(node, False)]
+    while stack:
+        current, children_done = stack.pop()
+        key = id(current)
+        if key in sizes:
+            continue
+        if isinstance(current, yaml.SequenceNode):
+            children = list(current.value)
+        elif isinstance(current, yaml.MappingNode):
+            children = [n for pair in current.value for n in pair]
+        else:
+            children = []
+        if not children_done:
+            stack.append((current, True))
+            stack.extend((c, False) for c in children if id(c) not in sizes)
+            continue
+        total = 1 + sum(sizes.get(id(c), 1) for c in children)
+        if total > limit:
+            raise ConfigError(
+                f"{where} expands to more than {limit} YAML nodes (aliases counted each time "
+                "they are used); refusing it (an alias bomb?)"
+            )
+        sizes[key] = total
+    return sizes.get(id(node), 1)
+
+
+def load_yaml(text: str, where: str = "YAML text", max_nodes: int = MAX_YAML_NODES) -> Any:
+    """``yaml.safe_load(text)`` with the expanded document size bounded by ``max_nodes``.
+
+    Only the safe loader's plain data types are built (no Python objects from tags); an alias
+    bomb is refused before anything is constructed. Errors are :class:`ConfigError` naming
+    ``where``.
+    """
+    import yaml
+
+    loader = yaml.SafeLoader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _expanded_size(node, max_nodes, where)
+        return loader.construct_document(node)
+    finally:
+        loader.dispose()
+
+
 def load_mapping(path: str | Path) -> dict[str, Any]:
-    """Read a YAML or JSON file holding one mapping; errors name the file."""
+    """Read a YAML or JSON file holding one mapping; errors name the file.
+
+    The file must be UTF-8 and at most :data:`MAX_CONFIG_BYTES` long; YAML documents may
+    expand to at most :data:`MAX_YAML_NODES` nodes (:func:`load_yaml`).
+    """
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"config file {str(path)!r} does not exist")
-    text = path.read_text()
+    size = path.stat().st_size
+    if size > MAX_CONFIG_BYTES:
+        raise ConfigError(
+            f"config file {str(path)!r} is {size} bytes; at most {MAX_CONFIG_BYTES} are read"
+        )
+    raw = path.read_bytes()
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"config file {str(path)!r} is not UTF-8 text (byte {exc.start}: "
+            f"{raw[exc.start : exc.start + 1]!r})"
+        ) from None
     suffix = path.suffix.lower()
     try:
         if suffix in (".yaml", ".yml"):
-            import yaml
-
-            data = yaml.safe_load(text)
+            data = load_yaml(text, f"config file {str(path)!r}")
         elif suffix == ".json":
             data = json.loads(text)
         else:

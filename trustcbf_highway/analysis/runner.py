@@ -98,7 +98,13 @@ ID_COLUMNS = ("episode", "scenario", "controller", "mix", "seed", "ego")
 _RESERVED_ROW_KEYS = ("scenario", "controller", "mix", "seed", "error")
 _RECORD_FORMAT = 1
 _SAFE = re.compile(r"[^A-Za-z0-9._-]+")
-_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")  # fullmatch: no trailing newline
+#: Limits of a grid (a spec asking for more is a typo or a hostile file, not a benchmark).
+MAX_SEED = 2**63 - 1  # seeds are stored as int64
+MAX_EPISODES = 100_000
+MAX_TASKS = 1_000_000
+MAX_VEHICLES = 200
+MAX_DURATION_S = 24 * 3600.0
 _HEADLINE_METRICS = (
     "success",
     "collided",
@@ -218,7 +224,7 @@ def resolve_mixes(
     items = mixes.items() if isinstance(mixes, Mapping) else ((m, m) for m in mixes)
     out: dict[str, dict[str, float]] = {}
     for name, value in items:
-        if not isinstance(name, str) or not _NAME.match(name):
+        if not isinstance(name, str) or not _NAME.fullmatch(name):
             raise ConfigError(
                 f"mix name {name!r} must be letters, digits, '.', '_' or '-' (it names files)"
             )
@@ -268,10 +274,18 @@ class BenchmarkSpec(ConfigBase):
     mixes: Mapping[str, Any] | tuple[str, ...] = param(
         ("mixed",), doc="preset names or name -> {label: fraction}"
     )
-    seeds: tuple[int, ...] = param((), ge=0, doc="episode seeds (or give episodes)")
-    episodes: int | None = param(None, ge=1, doc="seeds 0..episodes-1 when seeds is empty")
-    duration_s: float | None = param(None, gt=0.0, doc="episode length [s] (env 'duration')")
-    vehicles_count: int | None = param(None, ge=1, doc="vehicles per episode (env default if None)")
+    seeds: tuple[int, ...] = param(
+        (), ge=0, le=MAX_SEED, doc="episode seeds (or give episodes), 0 <= seed < 2**63"
+    )
+    episodes: int | None = param(
+        None, ge=1, le=MAX_EPISODES, doc="seeds 0..episodes-1 when seeds is empty"
+    )
+    duration_s: float | None = param(
+        None, gt=0.0, le=MAX_DURATION_S, doc="episode length [s] (env 'duration'), finite"
+    )
+    vehicles_count: int | None = param(
+        None, ge=1, le=MAX_VEHICLES, doc="vehicles per episode (env default if None)"
+    )
     env_config: Mapping[str, Any] = param(default_factory=dict, doc="extra env config keys")
     record_steps: bool = param(False, doc="also store the per-step frames")
     steps_format: str = param(
@@ -297,6 +311,12 @@ class BenchmarkSpec(ConfigBase):
         elif self.episodes is not None and self.seeds != tuple(range(self.episodes)):
             raise ConfigError("give BenchmarkSpec.seeds or BenchmarkSpec.episodes, not both")
         _no_duplicates(self.seeds, "seeds")
+        total = len(self.scenarios) * len(self.controllers) * len(self.mixes) * len(self.seeds)
+        if total > MAX_TASKS:
+            raise ConfigError(
+                f"BenchmarkSpec has {total} episodes (scenarios x controllers x mixes x seeds); "
+                f"at most MAX_TASKS = {MAX_TASKS} per grid: split it into several runs"
+            )
         for key in self.env_config:
             if key in RESERVED_ENV_KEYS:
                 raise ConfigError(

@@ -545,8 +545,7 @@ def _checked_inputs(
     u_ref = np.asarray(u_ref, dtype=float)
     if x.shape != (dyn.state_dim,):
         raise ConfigError(
-            f"{where}: x must have shape ({dyn.state_dim},) for {type(dyn).__name__}, "
-            f"got {x.shape}"
+            f"{where}: x must have shape ({dyn.state_dim},) for {type(dyn).__name__}, got {x.shape}"
         )
     if u_ref.shape != (k,):
         raise ConfigError(
@@ -590,16 +589,16 @@ def _checked_neighbours(nb: Neighbours, where: str) -> tuple[np.ndarray, int]:
     m = raw.shape[0]
     if raw.dtype.kind in "iu":
         ids = raw.astype(int, copy=False)
-    elif raw.dtype.kind == "f" and m and bool(
-        (np.isfinite(raw) & (raw == np.round(raw)) & (np.abs(raw) < 2.0**63)).all()
+    elif (
+        raw.dtype.kind == "f"
+        and m
+        and bool((np.isfinite(raw) & (raw == np.round(raw)) & (np.abs(raw) < 2.0**63)).all())
     ):
         ids = raw.astype(int)
     elif m == 0:
         ids = np.zeros(0, dtype=int)
     else:
-        raise ConfigError(
-            f"{where}: Neighbours.ids must be finite integers, got {raw.tolist()!r}"
-        )
+        raise ConfigError(f"{where}: Neighbours.ids must be finite integers, got {raw.tolist()!r}")
     if m and len(set(ids.tolist())) != m:
         seen, dup = set(), []
         for i in ids.tolist():
@@ -622,14 +621,12 @@ def _checked_neighbours(nb: Neighbours, where: str) -> tuple[np.ndarray, int]:
         arr = np.asarray(value, dtype=float)
         if arr.shape != want:
             raise ConfigError(
-                f"{where}: Neighbours.{name} must have shape {want} (m = {m} ids), "
-                f"got {arr.shape}"
+                f"{where}: Neighbours.{name} must have shape {want} (m = {m} ids), got {arr.shape}"
             )
         arrays.append(arr)
     if nb.uncertain is not None and np.shape(nb.uncertain) != (n_j,):
         raise ConfigError(
-            f"{where}: Neighbours.uncertain must have shape ({n_j},), got "
-            f"{np.shape(nb.uncertain)}"
+            f"{where}: Neighbours.uncertain must have shape ({n_j},), got {np.shape(nb.uncertain)}"
         )
     radius = arrays[2]
     if m and bool((radius < 0.0).any()):

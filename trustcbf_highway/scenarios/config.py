@@ -65,9 +65,14 @@ class ScenarioConfig(ConfigBase):
         default_factory=lambda: dict(DEFAULT_TRAFFIC_MIX),
         doc="fraction of traffic per label (cooperative/aggressive/indifferent), sums to 1",
     )
-    vehicles_count: int = param(8, ge=0, doc="number of traffic vehicles at reset")
+    vehicles_count: int = param(8, ge=0, le=200, doc="number of traffic vehicles at reset")
     controlled_vehicles: int = param(1, ge=1, doc="number of egos (vids 0..n-1)")
-    duration: float = param(20.0, gt=0.0, doc="episode length [s]; the env truncates after it")
+    duration: float = param(
+        20.0,
+        gt=0.0,
+        le=86400.0,
+        doc="episode length [s] (at most a day); the env truncates after it",
+    )
     settle_time: float = param(
         0.0,
         ge=0.0,
