@@ -522,3 +522,30 @@ def test_spec_file_is_accepted(tmp_path, reference):
     )
     result = run(str(path), backend="sequential")
     pd.testing.assert_frame_equal(result.episodes, reference.episodes)
+
+
+def test_one_run_per_out_dir_and_a_dead_runs_lock_and_temp_files_are_taken_over(tmp_path):
+    import subprocess
+    import sys
+
+    holder = (
+        "import sys, time\n"
+        "from trustcbf_highway.analysis.files import FolderLock\n"
+        "FolderLock(sys.argv[1]).acquire(); print('locked', flush=True); time.sleep(60)\n"
+    )
+    spec = small_spec(episodes=1, scenarios=("toy-merge-v0",), controllers=("none",))
+    run(spec, out_dir=tmp_path, backend="sequential")
+    proc = subprocess.Popen([sys.executable, "-c", holder, str(tmp_path)], stdout=subprocess.PIPE,
+                            text=True)  # fmt: skip
+    try:
+        assert proc.stdout.readline().strip() == "locked"
+        with pytest.raises(BenchmarkError, match=rf"in use by another run \(pid {proc.pid} "):
+            run(spec, out_dir=tmp_path, backend="sequential")
+        live_tmp = tmp_path / "episodes" / f".x.json.{proc.pid}-00ff.tmp"
+        live_tmp.write_text("being written")
+    finally:
+        proc.kill()
+        proc.wait()
+    # the holder died without clean-up: its lock is free; its pid is dead, so its temp file goes
+    again = run(spec, out_dir=tmp_path, backend="sequential")
+    assert again.resumed == len(spec) and not live_tmp.exists()

@@ -16,12 +16,15 @@ Guarantees
 * **Streaming and resume.** With ``out_dir``, every finished episode is written at once (in the main
   process, atomically: a temporary file in the same folder, then :func:`os.replace`); re-running with
   the same ``out_dir`` skips the tasks already on disk. A folder written for a different spec is
-  refused unless ``overwrite=True``. One run per ``out_dir`` at a time.
+  refused unless ``overwrite=True``. One run per ``out_dir`` at a time: a second run into a
+  folder in use fails at once with a :class:`BenchmarkError` naming the other run's pid (lock
+  file ``.lock``, released by the OS when its owner dies, so a killed run's folder resumes).
 
 Layout of ``out_dir``
 ---------------------
 ::
 
+    .lock                      pid, host and start time of the run using the folder (flock)
     spec.yaml                  the BenchmarkSpec (BenchmarkSpec.from_file reads it back)
     episodes/<key>.json        one per finished task: {"format", "key", "task", "rows", "error",
                                "wall_time_s"}; rows = metric dicts, one per ego (Python JSON: NaN
@@ -35,6 +38,7 @@ Layout of ``out_dir``
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import difflib
 import json
@@ -53,7 +57,13 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from trustcbf_highway.analysis.files import atomic_write, write_text
+from trustcbf_highway.analysis.files import (
+    LOCK_NAME,
+    FolderLock,
+    atomic_write,
+    remove_stale_temp_files,
+    write_text,
+)
 from trustcbf_highway.analysis.metrics import (
     EGO_STEP_DTYPES,
     METRIC_DOCS,
@@ -685,7 +695,7 @@ def _prepare_out_dir(out: Path, spec: BenchmarkSpec, overwrite: bool) -> None:
             _clear(out)
         elif overwrite:
             _clear(out)
-    elif out.is_dir() and any(out.iterdir()):
+    elif out.is_dir() and any(p.name != LOCK_NAME for p in out.iterdir()):
         if not overwrite:
             raise BenchmarkError(
                 f"out_dir {str(out)!r} is not empty and holds no spec.yaml; use a new folder, "
@@ -696,10 +706,8 @@ def _prepare_out_dir(out: Path, spec: BenchmarkSpec, overwrite: bool) -> None:
     if spec.record_steps:
         (out / "steps").mkdir(exist_ok=True)
         (out / "pairs").mkdir(exist_ok=True)
-    for sub in ("episodes", "steps", "pairs"):
-        if (out / sub).is_dir():
-            for stale in (out / sub).glob(".*.tmp"):  # left by a killed run
-                stale.unlink(missing_ok=True)
+    for sub in (".", "episodes", "steps", "pairs"):
+        remove_stale_temp_files(out / sub)  # left by killed runs; a live writer's are kept
     if not spec_path.exists():
         _write_spec(spec_path, spec)
 
@@ -896,6 +904,30 @@ def run_benchmark(
     out = Path(out_dir) if out_dir is not None else None
     records: dict[int, dict[str, Any]] = {}
     frames: dict[int, tuple[pd.DataFrame | None, pd.DataFrame | None]] = {}
+    with contextlib.ExitStack() as owned:
+        if out is not None:  # one run per folder: BenchmarkError naming the other run's pid
+            owned.enter_context(FolderLock(out, "benchmark output folder"))
+        return _run_locked(
+            spec, tasks, out, records, frames, n_jobs, backend, episode_fn, progress,
+            dask_client, overwrite, retry_errors,
+        )  # fmt: skip
+
+
+def _run_locked(
+    spec: BenchmarkSpec,
+    tasks: Sequence[EpisodeTask],
+    out: Path | None,
+    records: dict[int, dict[str, Any]],
+    frames: dict[int, tuple[pd.DataFrame | None, pd.DataFrame | None]],
+    n_jobs: int,
+    backend: str,
+    episode_fn: Callable[[EpisodeTask], Any],
+    progress: bool,
+    dask_client: Any,
+    overwrite: bool,
+    retry_errors: bool,
+) -> BenchmarkResult:
+    """The body of :func:`run_benchmark`, with ``out`` (if any) locked by this process."""
     if out is not None:
         _prepare_out_dir(out, spec, overwrite)
         for index, task in enumerate(tasks):
