@@ -802,15 +802,7 @@ def _ray_outcomes(
 
     started = not ray.is_initialized()
     if started:
-        cpus = n_jobs if n_jobs > 0 else (os.cpu_count() or 1)
-        ray.init(
-            num_cpus=cpus,
-            include_dashboard=False,
-            log_to_driver=False,
-            configure_logging=False,
-            # the driver's import path, so workers find episode functions of its modules
-            runtime_env={"env_vars": {"PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}},
-        )
+        _start_ray(ray, n_jobs if n_jobs > 0 else (os.cpu_count() or 1))
     try:
         remote = ray.remote(num_cpus=1, max_retries=0)(_run_task)
         limit = 2 * max(1, int(ray.available_resources().get("CPU", 1)))
@@ -825,6 +817,30 @@ def _ray_outcomes(
     finally:
         if started:
             ray.shutdown()
+
+
+def _start_ray(ray: Any, cpus: int, attempts: int = 3) -> None:
+    """``ray.init`` of a local instance with ``cpus`` CPUs; retried, since ray gives its node
+    30 s to register and a busy machine can miss that; BenchmarkError if it never starts."""
+    for attempt in range(1, attempts + 1):
+        try:
+            ray.init(
+                num_cpus=cpus,
+                include_dashboard=False,
+                log_to_driver=False,
+                configure_logging=False,
+                # the driver's import path, so workers find episode functions of its modules
+                runtime_env={"env_vars": {"PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}},
+            )
+            return
+        except Exception as exc:  # ray raises bare Exceptions for start-up time-outs
+            ray.shutdown()
+            if attempt == attempts:
+                raise BenchmarkError(
+                    f"backend='ray' could not start a local ray instance ({attempts} attempts): "
+                    f"{type(exc).__name__}: {exc}; start one yourself (ray.init() or "
+                    "`ray start --head`) and run again"
+                ) from exc
 
 
 def _check_scenarios(scenarios: Iterable[str]) -> None:

@@ -508,17 +508,31 @@ class TrustCBFVehicle(_EgoMixin, ControlledVehicle):
         return ControlledVehicle.predict_trajectory_constant_speed(self, times)
 
 
-class _IDMReference:
-    """IDM parameters used for the ego's reference (highway-env's defaults, fixed δ = 4)."""
+#: The ego's own IDM/MOBIL parameters: highway-env 1.12's class defaults as literals, never read
+#: from ``IDMVehicle`` (highway-env's intersection-v0 rewrites its class attributes for the whole
+#: process, which must not change our egos).
+IDM_PARAMETERS: dict[str, float] = {
+    "ACC_MAX": 6.0,  # [m/s²]
+    "COMFORT_ACC_MAX": 3.0,  # [m/s²]
+    "COMFORT_ACC_MIN": -5.0,  # [m/s²]
+    "DISTANCE_WANTED": 10.0,  # [m] jam distance (5 m + vehicle length), centre to centre
+    "TIME_WANTED": 1.5,  # [s]
+    "DELTA": 4.0,
+    "POLITENESS": 0.0,
+    "LANE_CHANGE_MIN_ACC_GAIN": 0.2,  # [m/s²]
+    "LANE_CHANGE_MAX_BRAKING_IMPOSED": 2.0,  # [m/s²]
+    "LANE_CHANGE_DELAY": 1.0,  # [s]
+}
 
-    COMFORT_ACC_MAX = IDMVehicle.COMFORT_ACC_MAX
-    COMFORT_ACC_MIN = IDMVehicle.COMFORT_ACC_MIN
-    DISTANCE_WANTED = IDMVehicle.DISTANCE_WANTED
-    TIME_WANTED = IDMVehicle.TIME_WANTED
-    DELTA = IDMVehicle.DELTA
+
+class _IDMReference:
+    """IDM parameters used for the ego's reference (:data:`IDM_PARAMETERS`, fixed δ = 4)."""
+
     desired_gap = IDMVehicle.desired_gap
 
 
+for _name, _value in IDM_PARAMETERS.items():
+    setattr(_IDMReference, _name, _value)
 _IDM_REFERENCE = _IDMReference()
 
 
@@ -526,6 +540,8 @@ class IDMEgoVehicle(_EgoMixin, IDMVehicle):
     """highway-env's IDM/MOBIL driver as an ego (controller ``"idm"``), with the same diagnostics.
 
     Like our traffic it never reverses (:func:`~trustcbf_highway.vehicles.behaviors.no_reverse`).
+    Its IDM/MOBIL constants are its own (:data:`IDM_PARAMETERS`, set on the class below), not
+    ``IDMVehicle``'s.
     """
 
     def __init__(self, road, position, heading=0.0, speed=0.0, target_lane_index=None,
@@ -565,6 +581,10 @@ class IDMEgoVehicle(_EgoMixin, IDMVehicle):
             "slack": 0.0, "neighbours": self._neighbour_records(others, h),
         }  # fmt: skip
         self.time += self.sim_dt
+
+
+for _name, _value in IDM_PARAMETERS.items():  # shadow IDMVehicle's process-global attributes
+    setattr(IDMEgoVehicle, _name, _value)
 
 
 def make_ego_vehicle(
