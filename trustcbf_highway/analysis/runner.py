@@ -591,10 +591,48 @@ def _as_outcome(task: EpisodeTask, result: Any) -> EpisodeOutcome:
     return outcome
 
 
+_WATCHED: list[int] = []  # the parent pid a worker process watches (set once per process)
+
+
+def _watch_parent(pid: int, period_s: float = 0.5) -> None:
+    """In a worker process: exit as soon as process ``pid`` (the run's main process) is gone.
+
+    The main process may die without any clean-up (SIGKILL, the OOM killer); loky's workers
+    would then idle for minutes, each keeping its resource tracker alive. A daemon thread polls
+    ``pid`` every ``period_s`` seconds and ends the worker with ``os._exit`` when it has died
+    (or when the worker was re-parented away from it). Started once per process; a no-op in the
+    main process itself.
+    """
+    if pid == os.getpid() or _WATCHED:
+        return
+    _WATCHED.append(pid)
+    import threading
+
+    from trustcbf_highway.analysis.files import pid_alive
+
+    child_of_main = os.getppid() == pid
+
+    def watch() -> None:
+        while True:
+            time.sleep(period_s)
+            if not pid_alive(pid) or (child_of_main and os.getppid() != pid):
+                os._exit(70)  # EX_SOFTWARE: the parent run is gone
+
+    threading.Thread(target=watch, name="trustcbf-parent-watch", daemon=True).start()
+
+
 def _run_task(
-    index: int, task: EpisodeTask, episode_fn: Callable[[EpisodeTask], Any]
+    index: int,
+    task: EpisodeTask,
+    episode_fn: Callable[[EpisodeTask], Any],
+    parent_pid: int | None = None,
 ) -> tuple[int, EpisodeOutcome]:
-    """Worker side: run one task and never raise (an Exception becomes the outcome's error)."""
+    """Worker side: run one task and never raise (an Exception becomes the outcome's error).
+
+    With ``parent_pid`` (loky: workers on this machine), the worker exits when that process
+    dies (:func:`_watch_parent`)."""
+    if parent_pid is not None:
+        _watch_parent(parent_pid)
     start = time.perf_counter()
     try:
         outcome = _as_outcome(task, episode_fn(task))
@@ -760,7 +798,8 @@ def _iter_outcomes(
         return
     from joblib import Parallel, delayed, parallel_config
 
-    calls = (delayed(_run_task)(index, task, episode_fn) for index, task in pending)
+    main = os.getpid() if backend == "loky" else None  # loky workers die with this process
+    calls = (delayed(_run_task)(index, task, episode_fn, main) for index, task in pending)
     return_as = _joblib_return_as()
     if backend == "loky":
         yield from Parallel(n_jobs=n_jobs, backend="loky", return_as=return_as)(calls)
