@@ -542,6 +542,7 @@ def write_report(
         lines += _results_section(derived, scenario)
         lines += _paired_section(paired, scenario)
     lines += ["## Trust classification", ""]
+    lines += _unreadable_lines(result)
     for scenario in scenarios:
         lines += _trust_section(result, scenario, classified)
     if plots:
@@ -551,6 +552,22 @@ def write_report(
     if notes:
         lines += ["## Notes", "", *(f"- {n}" for n in notes), ""]
     return write_text(out / "report.md", "\n".join(lines).rstrip() + "\n")
+
+
+def _unreadable_lines(result: BenchmarkResult) -> list[str]:
+    """The per-step files that could not be read (left out of the classification and plots)."""
+    bad = getattr(result, "unreadable", None) or {}
+    if not bad:
+        return []
+    lines = [
+        f"**{len(bad)} per-step file(s) could not be read**; their episodes are left out of the "
+        "classification below and of the per-step plots (the per-episode tables are complete):",
+        "",
+    ]
+    lines += [
+        f"- `{name}`: {error.splitlines()[0] if error else ''}" for name, error in bad.items()
+    ]
+    return lines + [""]
 
 
 def load_and_report(

@@ -1121,6 +1121,10 @@ class BenchmarkResult:
         Keys of tasks without a stored result (:meth:`load` of an interrupted run).
     resumed : int
         Episodes :func:`run_benchmark` took from ``out_dir`` instead of running them.
+    unreadable : dict of str to str
+        Per-step files of ``out_dir`` that could not be read when :attr:`steps` / :attr:`pairs`
+        were loaded (e.g. truncated by a full disk): path relative to ``out_dir`` → error. They
+        are left out of those frames, and reports name them.
     """
 
     spec: BenchmarkSpec | None
@@ -1130,6 +1134,7 @@ class BenchmarkResult:
     _pairs: pd.DataFrame | None = field(default=None, repr=False)
     missing: tuple[str, ...] = ()
     resumed: int = 0
+    unreadable: dict[str, str] = field(default_factory=dict)
 
     # -- frames ---------------------------------------------------------------------------------
     def _load_steps(self, sub: str, dtypes: Mapping[str, str | None]) -> pd.DataFrame | None:
@@ -1140,7 +1145,10 @@ class BenchmarkResult:
         for key in dict.fromkeys(self.episodes["episode"]):
             path = self.out_dir / sub / f"{key}{suffix}"
             if path.exists():
-                frames.append(_read_frame(path, self.spec.steps_format, dtypes))
+                try:
+                    frames.append(_read_frame(path, self.spec.steps_format, dtypes))
+                except Exception as exc:  # one bad file must not hide all the others
+                    self.unreadable[f"{sub}/{path.name}"] = f"{type(exc).__name__}: {exc}"
         return _concat(frames, dtypes)
 
     @property
