@@ -42,6 +42,9 @@ RL_ENV_IDS: Mapping[str, str] = {
 }
 
 FILTER_CONTROLLERS = ("trust", "fixed")
+#: Scenarios where the filter owns the steering (the policy's steering is replaced by the route
+#: follower's; see the class docstring, "Steering at the intersection").
+ROUTE_STEERING_SCENARIOS = ("intersection",)
 DEFAULT_META_ACCELERATION_MPS2 = 2.0
 
 #: How a DiscreteMetaAction becomes a reference (acceleration; steering), see the class docstring.
@@ -70,11 +73,13 @@ class _FrameHook:
     A plain object (not a closure) so that deep copies of the road re-bind it to the copied ego.
     """
 
-    def __init__(self, ego: Any, norm: _Normaliser, meta: bool) -> None:
+    def __init__(self, ego: Any, norm: _Normaliser, meta: bool, route_steering: bool) -> None:
         self.ego = ego
         self.norm = norm
         self.meta_mode = meta
+        self.route_steering = route_steering
         self.meta: str | None = None
+        self.policy_ref: dict[str, float] | None = None
         self.frames: list[dict[str, Any]] = []
         self.decided = False
 
@@ -84,7 +89,12 @@ class _FrameHook:
             ego.reference_action = _meta_reference(ego, self.meta, self.norm)
         crashed = bool(ego.crashed)
         speed = float(ego.speed)
-        ref = dict(ego.reference_action or {"acceleration": 0.0, "steering": 0.0})
+        if self.route_steering and self.policy_ref is not None:
+            ref = dict(self.policy_ref)
+            if not crashed:
+                ego.reference_action = _route_reference(ego, ref, self.norm)
+        else:
+            ref = dict(ego.reference_action or {"acceleration": 0.0, "steering": 0.0})
         type(ego).act(ego, action)
         self.frames.append(self.norm.frame_record(ego, ref, speed, crashed))
         self.decided = self.decided or not crashed
@@ -152,6 +162,14 @@ def _meta_reference(ego: Any, name: str, norm: _Normaliser) -> dict[str, float]:
     delta = float(np.clip(delta, *norm.steer_range))
     acc = {"FASTER": 1.0, "SLOWER": -1.0}.get(name, 0.0) * norm.meta_acceleration
     return {"acceleration": float(np.clip(acc, *norm.acc_range)), "steering": delta}
+
+
+def _route_reference(ego: Any, policy_ref: dict[str, float], norm: _Normaliser) -> dict[str, float]:
+    """The policy's reference projected onto the ego's route: its acceleration, the route
+    follower's steering (highway-env's lane-following law toward the route's next lane)."""
+    ego.follow_road()
+    delta = float(np.clip(ego.steering_control(ego.target_lane_index), *norm.steer_range))
+    return {"acceleration": float(policy_ref["acceleration"]), "steering": delta}
 
 
 def _change_lane(ego: Any, name: str) -> None:
@@ -398,7 +416,8 @@ class TrustCBFSafetyFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
         alpha = self.alpha if self.alpha is not None else cfg.alpha
         if cfg.mode != self.mode or cfg.alpha != alpha:
             ego.controller.config = cfg.replace(mode=self.mode, alpha=alpha)
-        hook = _FrameHook(ego, self._norm, self._kind == "meta")
+        route = self.filter and getattr(ego, "scenario", None) in ROUTE_STEERING_SCENARIOS
+        hook = _FrameHook(ego, self._norm, self._kind == "meta", route)
         ego.act = hook
         self._ego, self._hook = ego, hook
         return ego
@@ -427,6 +446,9 @@ class TrustCBFSafetyFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
             if not ego.crashed:
                 ref = _meta_reference(ego, meta, self._norm)
         ego.reference_action = ref
+        # the hook projects it onto the route on every frame (the env's reference mode writes
+        # the raw action into reference_action at the start of the step)
+        hook.policy_ref = None if meta is not None else dict(ref)
         obs, reward, terminated, truncated, info = self.env.step(action if self._ours else None)
         info = dict(info)
         info["safety_filter"] = self._report(action, ego, hook)
@@ -510,6 +532,7 @@ class TrustCBFSafetyFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return {
             "filter": self.filter,
             "controller": self.mode,
+            "route_steering": bool(hook.route_steering and not self._kind == "meta"),
             "action": action,
             "reference": reference,
             "filtered_action": filtered,

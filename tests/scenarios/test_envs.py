@@ -24,7 +24,7 @@ from trustcbf_highway.scenarios.config import SCENARIO_KEYS
 EGO_KEYS = {
     "ego", "controller", "x_m", "y_m", "heading_rad", "speed_mps", "u", "u_ref", "qp_status",
     "solve_time_us", "fallback", "slack", "goal_reached", "crashed", "collision_with",
-    "collision_label", "ego_at_fault", "neighbours",
+    "collision_label", "ego_at_fault", "failure", "blocked_by", "neighbours",
 }  # fmt: skip
 NEIGHBOUR_KEYS = {
     "id", "label", "h", "alpha", "rho", "rho_d", "rho_theta", "d", "gap_m", "ttc_s", "acting",
@@ -101,7 +101,7 @@ def test_info_follows_the_contract(env_id, make_env):
     for key in ("speed", "crashed", "action", "rewards"):  # highway-env's own keys stay
         assert key in info
     tc = info["trustcbf"]
-    assert set(tc) == {"time_s", "egos", "collisions"}
+    assert set(tc) == {"time_s", "egos", "collisions", "traffic_collisions"}
     assert tc["time_s"] == pytest.approx(1 / env.unwrapped.config["policy_frequency"])
     (ego,) = tc["egos"]
     assert set(ego) == EGO_KEYS

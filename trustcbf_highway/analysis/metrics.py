@@ -121,6 +121,9 @@ EGO_STEP_DTYPES: dict[str, str | None] = {
     "collision_label": "object",
     "ego_at_fault": "boolean",
     "controller": "object",
+    "failure": "object",
+    "blocked_by": "object",
+    "traffic_collisions": "Int64",
 }
 PAIR_STEP_DTYPES: dict[str, str | None] = {
     "episode": None,
@@ -245,6 +248,9 @@ def step_records(
                 "collision_label": entry.get("collision_label"),
                 "ego_at_fault": None if at_fault is None else bool(at_fault),
                 "controller": entry.get("controller"),
+                "failure": entry.get("failure"),
+                "blocked_by": entry.get("blocked_by"),
+                "traffic_collisions": info.get("traffic_collisions"),
             }
             for c, v in row.items():
                 ego_cols[c].append(v)
@@ -620,9 +626,35 @@ def ego_at_fault(ep: EgoEpisode) -> bool | None:
     return bool(row["ego_at_fault"])
 
 
+def _first_flag(ep: EgoEpisode, column: str) -> str | None:
+    if column not in ep.steps.columns:  # records written before the column existed
+        return None
+    values = ep.steps[column].dropna()
+    return str(values.iloc[0]) if len(values) else None
+
+
+def failure(ep: EgoEpisode) -> str | None:
+    """How the episode failed without a crash: ``"wrong_way"`` / ``"off_road"`` for > 1 s; None."""
+    return _first_flag(ep, "failure")
+
+
 def success(ep: EgoEpisode) -> bool:
-    """Goal reached, and no crash in the episode."""
-    return bool(ep.steps["goal_reached"].any()) and not collided(ep)
+    """Goal reached, and no crash and no failure (wrong way / off road) in the episode."""
+    return bool(ep.steps["goal_reached"].any()) and not collided(ep) and failure(ep) is None
+
+
+def blocked_by(ep: EgoEpisode) -> str | None:
+    """Why the ego's path was blocked before its goal: ``"wreck"``, ``"gridlock"`` or None."""
+    return _first_flag(ep, "blocked_by")
+
+
+def traffic_collisions(ep: EgoEpisode) -> float | int:
+    """Traffic–traffic crashes in the episode [count] (the last step's running count; NA if
+    the records do not have it)."""
+    if "traffic_collisions" not in ep.steps.columns:
+        return pd.NA  # type: ignore[return-value]
+    counts = ep.steps["traffic_collisions"].dropna()
+    return int(counts.max()) if len(counts) else pd.NA  # type: ignore[return-value]
 
 
 def time_to_goal_s(ep: EgoEpisode) -> float:
@@ -759,6 +791,9 @@ EPISODE_METRICS: dict[str, MetricFn] = {
     "collision_label": collision_label,
     "ego_at_fault": ego_at_fault,
     "success": success,
+    "failure": failure,
+    "blocked_by": blocked_by,
+    "traffic_collisions": traffic_collisions,
     "time_to_goal_s": time_to_goal_s,
     "min_h": min_h,
     "min_ttc_s": min_ttc_s,
@@ -782,7 +817,13 @@ METRIC_DOCS: dict[str, str] = {
     "collided": "the ego crashed (bool)",
     "collision_label": "label of what the ego first crashed into; 'obstacle' = static object",
     "ego_at_fault": "the ego was at fault in its first crash (bool; NA without crash)",
-    "success": "goal reached and no crash in the episode (bool)",
+    "success": "goal reached (at the intersection: the ego's own exit) and no crash or failure (bool)",
+    "failure": "'wrong_way' (on lanes only against their direction) or 'off_road' (on no lane) "
+    "for > 1 s, which ends the episode; None otherwise",
+    "blocked_by": "'wreck' (crashed traffic on the ego's remaining route within 30 m) or "
+    "'gridlock' (traffic not acting toward the ego standing < 0.5 m/s for >= 3 s in the conflict "
+    "zone on its path) before its goal; None = winnable episode",
+    "traffic_collisions": "traffic-traffic crashes in the episode [count]",
     "time_to_goal_s": "simulation time when the goal was first reached [s]; NaN if never",
     "min_h": "smallest barrier value h (high-order: h = dh0/dt + kappa h0) over relevant neighbours and steps [m/s for the road ellipse]; < 0 = violated",
     "min_ttc_s": "smallest time to collision over neighbours and steps [s]; inf = never closing",
@@ -809,6 +850,9 @@ METRIC_DTYPES: dict[str, str | None] = {
     "collision_label": "object",
     "ego_at_fault": "boolean",
     "success": "boolean",
+    "failure": "object",
+    "blocked_by": "object",
+    "traffic_collisions": "Int64",
     "time_to_goal_s": "float64",
     "min_h": "float64",
     "min_ttc_s": "float64",

@@ -65,6 +65,8 @@ from highway_env.vehicle.objects import RoadObject
 from trustcbf_highway.config import check_keys
 from trustcbf_highway.errors import ConfigError
 from trustcbf_highway.scenarios.config import SCENARIO_KEYS, ScenarioConfig
+from trustcbf_highway.scenarios.failures import FailureMonitor, road_status
+from trustcbf_highway.scenarios.wrecks import PathBlockMonitor, WreckClearer
 from trustcbf_highway.vehicles.behaviors import TrafficVehicle, make_traffic_vehicle
 
 __all__ = [
@@ -435,6 +437,10 @@ class TrustCBFEnv:
         self._ego_collision: dict[int, tuple[int, str, bool]] = {}
         self._step_collisions: list[dict[str, Any]] = []
         self._all_done_s: float | None = None  # when every ego had crashed or reached its goal
+        self._failures: dict[int, FailureMonitor] = {}
+        self._blocks: dict[int, PathBlockMonitor] = {}
+        self._traffic_collisions = 0
+        self._wrecks = WreckClearer(self.scenario_config.wreck_clear_s)
         self._attacks = self.scenario_config.attacks_for(self.SCENARIO)
         self.controlled_vehicles = []
         self._make_road()
@@ -495,6 +501,8 @@ class TrustCBFEnv:
         ego.trustcbf_route = tuple(route)
         self._labels[ego.vid] = "ego"
         self._goal[ego.vid] = False
+        self._failures[ego.vid] = FailureMonitor()
+        self._blocks[ego.vid] = PathBlockMonitor(conflict=self._conflict_lane)
         self.road.vehicles.append(ego)
         self.controlled_vehicles.append(ego)
         return ego
@@ -549,6 +557,7 @@ class TrustCBFEnv:
         for frame in range(frames):
             self.road.act()
             self.road.step(self.dt)
+            self._wrecks.update(self.road, self.time_s, self._is_ego)
             self.steps += 1  # type: ignore[attr-defined]
             if frame < frames - 1:
                 self._automatic_rendering()  # type: ignore[attr-defined]
@@ -570,10 +579,33 @@ class TrustCBFEnv:
                 "steering": float(ref["steering"]),
             }
 
+    def _is_ego(self, vehicle: Any) -> bool:
+        return any(vehicle is e for e in self.controlled_vehicles)
+
+    def _conflict_lane(self, lane_index: LaneIndex) -> bool:
+        """Whether a lane is a conflict zone for the gridlock flag (scenarios/wrecks.py)."""
+        return False
+
     def _update_goals(self) -> None:
+        t = self.time_s
+        network = self.road.network
+        traffic = [v for v in self.road.vehicles if not self._is_ego(v)]
         for ego in self.controlled_vehicles:
-            if not self._goal[ego.vid] and not ego.crashed and self._goal_reached(ego):
-                self._goal[ego.vid] = True
+            vid = ego.vid
+            if self._goal[vid] or ego.crashed:
+                continue
+            if self._failures[vid].failure is None:
+                status = road_status(network, ego.position, ego.heading)
+                if self._failures[vid].update(status, t) is not None:
+                    continue
+            else:
+                continue
+            if self._goal_reached(ego):
+                self._goal[vid] = True
+                continue
+            route = getattr(ego, "trustcbf_route", None)
+            if route:
+                self._blocks[vid].update(network, ego, route, traffic, t)
         if self._all_done_s is None and all(self._ego_done(e) for e in self.controlled_vehicles):
             self._all_done_s = self.time_s
 
@@ -581,6 +613,13 @@ class TrustCBFEnv:
         self._step_collisions.append(
             {"a": _vid(a), "b": _vid(b), "label_a": _label(a), "label_b": _label(b)}
         )
+        if (
+            isinstance(a, Vehicle)
+            and isinstance(b, Vehicle)
+            and not self._is_ego(a)
+            and not self._is_ego(b)
+        ):
+            self._traffic_collisions += 1
         for ego, other in ((a, b), (b, a)):
             if (
                 any(ego is e for e in self.controlled_vehicles)
@@ -598,11 +637,15 @@ class TrustCBFEnv:
                 )
 
     # -- termination ------------------------------------------------------------------------------
+    def _failure(self, ego: Vehicle) -> str | None:
+        monitor = self._failures.get(ego.vid)
+        return None if monitor is None else monitor.failure
+
     def _ego_done(self, ego: Vehicle) -> bool:
-        return bool(ego.crashed or self._goal[ego.vid])
+        return bool(ego.crashed or self._goal[ego.vid] or self._failure(ego) is not None)
 
     def _is_terminated(self) -> bool:
-        if all(ego.crashed for ego in self.controlled_vehicles):
+        if all(ego.crashed or self._failure(ego) for ego in self.controlled_vehicles):
             done = True
         else:
             settle = float(self.scenario_config.settle_time)
@@ -641,6 +684,7 @@ class TrustCBFEnv:
             "time_s": self.time_s,
             "egos": egos,
             "collisions": [dict(c) for c in self._step_collisions],
+            "traffic_collisions": int(self._traffic_collisions),
         }
 
     def _ego_info(self, ego: Vehicle, present: Mapping[int, Vehicle]) -> dict[str, Any]:
@@ -677,6 +721,8 @@ class TrustCBFEnv:
                 "collision_with": collision[0] if collision else None,
                 "collision_label": collision[1] if collision else None,
                 "ego_at_fault": bool(collision[2]) if collision else None,
+                "failure": self._failure(ego),
+                "blocked_by": self._blocks[ego.vid].blocked_by,
                 "neighbours": neighbours,
             }
         )

@@ -92,6 +92,12 @@ class ScenarioConfig(ConfigBase):
         choices=ALL_ATTACKS,
         doc="attacks aggressive cars draw from (empty: all of the scenario's)",
     )
+    wreck_clear_s: float | None = param(
+        5.0,
+        gt=0.0,
+        doc="[s] a crashed traffic car is removed from the road this long after its crash "
+        "(None: wrecks stay, highway-env's behaviour)",
+    )
     indifferent_behaviors: tuple[str, ...] = param(
         ("idm",),
         choices=INDIFFERENT_BEHAVIORS,

@@ -13,12 +13,13 @@ from typing import Any, ClassVar
 
 import numpy as np
 from highway_env.envs.intersection_env import IntersectionEnv
-from highway_env.road.road import Route
+from highway_env.road.road import LaneIndex, Route
 from highway_env.vehicle.kinematics import Vehicle
 
 from trustcbf_highway.errors import ConfigError
 from trustcbf_highway.scenarios.base import TrustCBFEnv
 from trustcbf_highway.scenarios.config import ScenarioConfig
+from trustcbf_highway.scenarios.goals import EXIT_DISTANCE_M, own_exit_reached
 from trustcbf_highway.vehicles.behaviors import TrafficVehicle
 
 __all__ = ["TrustIntersectionEnv", "INTERSECTION_IDM_PARAMS"]
@@ -51,8 +52,16 @@ class TrustIntersectionEnv(TrustCBFEnv, IntersectionEnv):
     Traffic uses highway-env intersection-v0's IDM parameters (jam distance 7 m, comfortable
     acceleration 6 / −3 m/s²) per instance.
 
-    Goal: *crossed* — on an ``il* → o*`` exit lane at least 25 m in (highway-env's ``has_arrived``).
-    The episode ends when every ego crossed or crashed and is truncated after ``duration``.
+    Goal: *its own exit* — at least 25 m into the exit lane of the ego's route, on it and heading
+    along it (:func:`~trustcbf_highway.scenarios.goals.own_exit_reached`). highway-env's
+    ``has_arrived`` accepted any exit (and read the heading-weighted ``lane_index``, which keeps
+    naming the ego's own lane while it drives on the oncoming one): here ``has_arrived`` is the
+    own-exit test too, so highway-env's ``arrived_reward`` pays only for the ego's exit, and its
+    ``collision_reward`` term also counts a wrong-way / off-road failure. The episode ends when
+    every ego reached its exit, crashed or failed, and is truncated after ``duration``.
+
+    Gridlock (``blocked_by = "gridlock"``, scenarios/wrecks.py): the conflict zone is the junction
+    lanes ``ir* → il*``.
     """
 
     SCENARIO: ClassVar[str] = "intersection"
@@ -151,4 +160,19 @@ class TrustIntersectionEnv(TrustCBFEnv, IntersectionEnv):
         )
 
     def _goal_reached(self, ego: Vehicle) -> bool:
-        return bool(self.has_arrived(ego))
+        return own_exit_reached(self.road, ego)
+
+    def has_arrived(self, vehicle: Vehicle, exit_distance: float = EXIT_DISTANCE_M) -> bool:
+        """The own-exit test for egos (see the class docstring); highway-env's test for traffic."""
+        if getattr(vehicle, "trustcbf_route", None):
+            return own_exit_reached(self.road, vehicle, exit_distance_m=exit_distance)
+        return bool(IntersectionEnv.has_arrived(self, vehicle, exit_distance))
+
+    def _agent_rewards(self, action: Any, vehicle: Vehicle) -> dict[str, float]:
+        rewards = dict(IntersectionEnv._agent_rewards(self, action, vehicle))
+        failed = self._failure(vehicle) is not None if hasattr(vehicle, "vid") else False
+        rewards["collision_reward"] = float(bool(vehicle.crashed) or failed)
+        return rewards
+
+    def _conflict_lane(self, lane_index: LaneIndex) -> bool:
+        return str(lane_index[0]).startswith("ir")

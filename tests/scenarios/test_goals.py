@@ -1,0 +1,92 @@
+"""The intersection goal is the ego's own exit (scenarios/goals.py)."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from trustcbf_highway.errors import ConfigError
+from trustcbf_highway.scenarios.goals import EXIT_DISTANCE_M, exit_lane_index, own_exit_reached
+
+EXITS = ("o0", "o1", "o2", "o3")
+
+
+def _at(road, lane_index, s, reverse=False, lateral=0.0):
+    lane = road.network.get_lane(lane_index)
+    heading = float(lane.heading_at(s)) + (np.pi if reverse else 0.0)
+    return SimpleNamespace(position=lane.position(s, lateral), heading=heading)
+
+
+def _exit_lane(exit_node):
+    k = exit_node[1]
+    return (f"il{k}", exit_node, 0)
+
+
+def _drive_onto(env, lane_index, s):
+    """Put the env's ego on ``lane_index`` at ``s`` along it, heading along it, and step once."""
+    u = env.unwrapped
+    ego = u.controlled_vehicles[0]
+    lane = u.road.network.get_lane(lane_index)
+    ego.position = lane.position(s, 0.0)
+    ego.heading = float(lane.heading_at(s))
+    ego.speed = 1.0
+    _, _, terminated, _, info = env.step(np.zeros(2))
+    return info["trustcbf"]["egos"][0], terminated
+
+
+@pytest.mark.parametrize("destination", ["o1", "o2", "o3"])
+def test_only_the_egos_own_exit_is_its_goal(make_env, destination):
+    env = make_env("trustcbf/intersection-v0", vehicles_count=0, destination=destination,
+                   controller="none", action_mode="reference", duration=5.0)  # fmt: skip
+    for exit_node in EXITS:
+        env.reset(seed=0)
+        ego = env.unwrapped.controlled_vehicles[0]
+        assert ego.trustcbf_route[-1] == _exit_lane(destination)
+        entry, terminated = _drive_onto(env, _exit_lane(exit_node), EXIT_DISTANCE_M + 10.0)
+        own = exit_node == destination
+        assert entry["goal_reached"] is own, exit_node
+        assert terminated is own
+        assert bool(env.unwrapped.has_arrived(ego)) is own  # highway-env's reward test too
+
+
+def test_own_exit_geometry(make_env):
+    env = make_env("trustcbf/intersection-v0", vehicles_count=0, destination="o1")
+    env.reset(seed=0)
+    road = env.unwrapped.road
+    route = env.unwrapped.controlled_vehicles[0].trustcbf_route
+    lane = ("il1", "o1", 0)
+    assert own_exit_reached(road, _at(road, lane, 25.0), route)
+    assert not own_exit_reached(road, _at(road, lane, 24.0), route)  # not far enough in
+    assert not own_exit_reached(road, _at(road, lane, 40.0, reverse=True), route)  # backwards
+    assert not own_exit_reached(road, _at(road, lane, 40.0, lateral=2.5), route)  # beside it
+    assert not own_exit_reached(road, _at(road, ("il0", "o0", 0), 40.0), route)  # oncoming exit
+    # the same test from the destination node alone, and on the bare network
+    assert own_exit_reached(road.network, _at(road, lane, 30.0), destination="o1")
+    assert exit_lane_index(road, destination="o1") == lane
+
+
+def test_exit_lane_errors_name_the_problem(make_env):
+    env = make_env("trustcbf/intersection-v0", vehicles_count=0)
+    env.reset(seed=0)
+    road = env.unwrapped.road
+    with pytest.raises(ConfigError, match="route or a destination"):
+        exit_lane_index(road)
+    with pytest.raises(ConfigError, match="route is empty"):
+        exit_lane_index(road, route=[])
+    with pytest.raises(ConfigError, match="'il1' must be a node exactly one lane.*found 3"):
+        exit_lane_index(road, destination="il1")
+    with pytest.raises(ConfigError, match="'o9' must be a node.*found 0; nodes are: il0"):
+        exit_lane_index(road, destination="o9")
+
+
+def test_merge_goals_are_unchanged(make_env):
+    env = make_env("trustcbf/merge-v0", vehicles_count=0)
+    env.reset(seed=0)
+    u = env.unwrapped
+    ego = u.controlled_vehicles[0]
+    ego.lane_index = ("b", "c", 1)
+    assert u._goal_reached(ego)
+    ego.lane_index = ("b", "c", 2)
+    assert not u._goal_reached(ego)
