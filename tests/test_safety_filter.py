@@ -298,3 +298,74 @@ def test_package_export() -> None:
     if not hasattr(trustcbf_highway, "TrustCBFSafetyFilter"):
         pytest.skip("trustcbf_highway/__init__.py does not export TrustCBFSafetyFilter yet")
     assert trustcbf_highway.TrustCBFSafetyFilter is TrustCBFSafetyFilter
+
+
+# -- the filter owns the steering at the intersection (route projection) -------------------------
+def _towards_oncoming_lane(env) -> np.ndarray:
+    """Full throttle, steering at a point 10 m ahead on the oncoming exit lane beside the start."""
+    u = env.unwrapped
+    ego = u.controlled_vehicles[0]
+    lane = u.road.network.get_lane(("il0", "o0", 0))
+    s, _ = lane.local_coordinates(ego.position)
+    d = lane.position(max(s - 10.0, 0.0), 0.0) - ego.position
+    err = (np.arctan2(d[1], d[0]) - ego.heading + np.pi) % (2 * np.pi) - np.pi
+    return np.array([1.0, float(np.clip(3.0 * err, -1.0, 1.0))])
+
+
+INTERSECTION_POLICIES = {
+    "random": lambda env, rng: rng.uniform(-1.0, 1.0, 2),
+    "full_left": lambda env, rng: np.array([1.0, -1.0]),
+    "full_right": lambda env, rng: np.array([1.0, 1.0]),
+    "toward_oncoming": lambda env, rng: _towards_oncoming_lane(env),
+}
+
+
+@pytest.mark.parametrize("policy", sorted(INTERSECTION_POLICIES))
+def test_no_policy_leaves_its_route_or_reaches_another_exit(policy: str) -> None:
+    from trustcbf_highway.scenarios.goals import own_exit_reached
+
+    for seed, cars, duration in ((0, 0, 10.0), (1, 4, 5.0)):  # empty road: to the exit
+        env = gym.make("trustcbf/intersection-rl-v0",
+                       config={"vehicles_count": cars, "duration": duration})  # fmt: skip
+        env.reset(seed=seed)
+        u = env.unwrapped
+        net = u.road.network
+        route = u.controlled_vehicles[0].trustcbf_route
+        others = [(f"il{k}", f"o{k}", 0) for k in range(4) if (f"il{k}", f"o{k}", 0) != route[-1]]
+        rng, done, info = np.random.default_rng(seed), False, {}
+        while not done:
+            _, _, terminated, truncated, info = env.step(INTERSECTION_POLICIES[policy](env, rng))
+            done = terminated or truncated
+            ego = u.controlled_vehicles[0]
+            off = min(abs(net.get_lane(li).local_coordinates(ego.position)[1]) for li in route)
+            assert off < 1.0, (policy, seed, ego.position)  # on its route, near the centre line
+            for li in others:
+                assert not own_exit_reached(net, ego, [li]), (policy, seed, li)
+            assert info["safety_filter"]["route_steering"]
+        entry = info["trustcbf"]["egos"][0]
+        assert entry["failure"] is None
+        assert entry["goal_reached"] == own_exit_reached(net, u.controlled_vehicles[0], route)
+        if cars == 0 and policy != "random":  # full throttle on an empty road: at its exit
+            assert entry["goal_reached"] and terminated
+        env.close()
+
+
+def test_route_steering_replaces_only_the_steering() -> None:
+    env = gym.make("trustcbf/intersection-rl-v0", config={"vehicles_count": 0, "duration": 2.0})
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([0.2, -1.0]))
+    sf = info["safety_filter"]
+    np.testing.assert_allclose(sf["reference"], [0.2, -1.0], atol=1e-6)  # the policy's, reported
+    assert abs(sf["filtered_action"][1]) < 0.1  # the route's (straight approach), not -1
+    assert sf["filtered_action"][0] == pytest.approx(0.2, abs=1e-6)  # its acceleration passes
+    assert sf["intervention_max"] > 0.9 and sf["cbf_intervention_max"] < 1e-6
+    env.close()
+    # the policy keeps its steering on the merge roads and without the filter
+    merge = gym.make("trustcbf/merge-rl-v0", config={"vehicles_count": 0, "duration": 2.0})
+    merge.reset(seed=0)
+    assert not merge.step(np.zeros(2))[4]["safety_filter"]["route_steering"]
+    merge.close()
+    raw = TrustCBFSafetyFilter(gym.make("trustcbf/intersection-v0"), filter=False)
+    raw.reset(seed=0)
+    assert not raw.step(np.zeros(2))[4]["safety_filter"]["route_steering"]
+    raw.close()

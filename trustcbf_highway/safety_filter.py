@@ -45,6 +45,7 @@ FILTER_CONTROLLERS = ("trust", "fixed")
 #: Scenarios where the filter owns the steering (the policy's steering is replaced by the route
 #: follower's; see the class docstring, "Steering at the intersection").
 ROUTE_STEERING_SCENARIOS = ("intersection",)
+SPEED_GOVERNOR_TIME_S = 0.5  # [s] time constant of the speed-limit cap of route steering
 DEFAULT_META_ACCELERATION_MPS2 = 2.0
 
 #: How a DiscreteMetaAction becomes a reference (acceleration; steering), see the class docstring.
@@ -165,11 +166,19 @@ def _meta_reference(ego: Any, name: str, norm: _Normaliser) -> dict[str, float]:
 
 
 def _route_reference(ego: Any, policy_ref: dict[str, float], norm: _Normaliser) -> dict[str, float]:
-    """The policy's reference projected onto the ego's route: its acceleration, the route
-    follower's steering (highway-env's lane-following law toward the route's next lane)."""
+    """The policy's reference projected onto the ego's route: the route follower's steering
+    (highway-env's lane-following law toward the route's next lane) and the policy's
+    acceleration, capped so that the speed settles at the lane's speed limit,
+    ``a ≤ (v_limit − v) / SPEED_GOVERNOR_TIME_S`` (the turns can be followed at that speed with
+    the ego's turn-rate bound; 10 m/s at the intersection)."""
     ego.follow_road()
     delta = float(np.clip(ego.steering_control(ego.target_lane_index), *norm.steer_range))
-    return {"acceleration": float(policy_ref["acceleration"]), "steering": delta}
+    lane = ego.road.network.get_lane(ego.lane_index)
+    limit = getattr(lane, "speed_limit", None)
+    a = float(policy_ref["acceleration"])
+    if limit is not None:
+        a = min(a, (float(limit) - float(ego.speed)) / SPEED_GOVERNOR_TIME_S)
+    return {"acceleration": a, "steering": delta}
 
 
 def _change_lane(ego: Any, name: str) -> None:
