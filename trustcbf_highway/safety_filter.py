@@ -235,8 +235,25 @@ class TrustCBFSafetyFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
     The ego's input box (applied with and without the filter, by the QP or by mode ``"none"``):
     a ∈ [a_min, a_max] ([-6, 4] m/s², EgoConfig defaults), no reversing (a ≥ -v/dt), |ω| ≤ ω_max (0.3 rad/s on
     merges, 1.5 at intersections; at 20 m/s, 0.3 rad/s is |δ| ≈ 0.075 rad ≈ 0.1 of the
-    normalised steering range). At intersections the route follower's place is taken by the
-    policy's steering: the QP filters the acceleration only (DESIGN §2).
+    normalised steering range).
+
+    Steering at the intersection
+    ----------------------------
+    With the filter on, at the intersection (:data:`ROUTE_STEERING_SCENARIOS`) the policy's
+    steering is **projected onto the ego's route**: on every frame the steering reference is
+    the route follower's (highway-env's lane-following law toward the next lane of the ego's
+    route, the same the autonomous CBF egos use), the policy's acceleration is kept but capped
+    at ``(v_limit − v) / 0.5 s`` (the speed settles at the lane's limit, 10 m/s, at which the
+    turns can be followed with |ω| ≤ 1.5 rad/s), and the QP filters the acceleration only. The
+    policy chooses *when* to go, not *where*: it cannot leave its route, drive onto the
+    oncoming lane or take another exit. The alternative, lane-keeping barriers on a free
+    steering input, was rejected: the CBF prototype at this intersection gave 0–3/20 successes
+    with them (steering lets the QP swerve instead of brake, and the barrier set of a turning
+    lane is not convex), while drivers — and our CBF egos — avoid crossing traffic by braking.
+    ``info["safety_filter"]["route_steering"]`` says whether it is on; ``reference`` stays the
+    policy's action, so ``intervention_*`` includes the projection and ``cbf_intervention_*``
+    only the barriers. On the merge roads the policy keeps its steering (bounded by |ω| ≤ 0.3
+    rad/s and the road-edge barriers); with ``filter=False`` nothing is projected.
 
     How the controller is set
     -------------------------

@@ -936,6 +936,9 @@ def episode_metrics(
 #: Derived per-episode columns the report adds (name -> definition with unit).
 DERIVED_METRIC_DOCS: dict[str, str] = {
     "at_fault_collision": "the ego crashed and was at fault in its first crash (bool)",
+    "failed": "the episode ended in a failure (wrong_way / off_road) (bool)",
+    "winnable": "the ego's path was never blocked (blocked_by is None) (bool)",
+    "success_winnable": "success over the winnable episodes only (bool; NA when blocked)",
 }
 
 
@@ -950,4 +953,19 @@ def with_derived_metrics(episodes: pd.DataFrame) -> pd.DataFrame:
         if "error" in out.columns:
             derived[out["error"].notna().to_numpy()] = pd.NA
         out["at_fault_collision"] = derived
+    errored = out["error"].notna().to_numpy() if "error" in out.columns else None
+    if "failure" in out.columns:
+        failed = out["failure"].notna().astype("boolean")
+        if errored is not None:
+            failed[errored] = pd.NA
+        out["failed"] = failed
+    if "blocked_by" in out.columns:
+        winnable = out["blocked_by"].isna().astype("boolean")
+        if errored is not None:
+            winnable[errored] = pd.NA
+        out["winnable"] = winnable
+        if "success" in out.columns:
+            out["success_winnable"] = out["success"].astype("boolean").where(
+                winnable.fillna(False).to_numpy(dtype=bool), pd.NA
+            )
     return out

@@ -65,6 +65,8 @@ DEFAULT_TITLE = "trustcbf-highway benchmark"
 #: Columns of the per-scenario results tables: metric -> header.
 REPORT_METRICS: dict[str, str] = {
     "success": "success",
+    "success_winnable": "success (winnable)",
+    "failed": "failed (wrong way / off road)",
     "collided": "collision",
     "at_fault_collision": "ego-at-fault collision",
     "time_to_goal_s": "time to goal [s]",
@@ -322,7 +324,29 @@ def _results_section(derived: BenchmarkResult, scenario: str) -> list[str]:
         cells = [row["controller"], row["mix"], int(row["n"]), int(row["n_errors"])]
         cells += [format_mean_ci(row[f"{m}_mean"], row[f"{m}_ci95"]) for m in metrics]
         rows.append(cells)
-    return [f"### Results — {scenario}", "", *_md_table(header, rows), ""]
+    return [f"### Results — {scenario}", "", *_md_table(header, rows), "",
+            *_winnable_lines(derived.episodes, scenario)]  # fmt: skip
+
+
+def _winnable_lines(episodes: pd.DataFrame, scenario: str) -> list[str]:
+    """"Winnable episodes: k of n (blocked by a wreck a, gridlock b; c traffic crashes)"."""
+    if "blocked_by" not in episodes.columns:
+        return []
+    ep = episodes[episodes["scenario"] == scenario]
+    if "error" in ep.columns:
+        ep = ep[ep["error"].isna()]
+    blocked = ep["blocked_by"].value_counts()
+    crashes = ""
+    if "traffic_collisions" in ep.columns:
+        total = ep["traffic_collisions"].dropna()
+        crashes = f"; {int(total.sum())} traffic–traffic crashes in {int((total > 0).sum())} episodes"
+    return [
+        f"Winnable episodes (ego path never blocked): {int(ep['blocked_by'].isna().sum())} of "
+        f"{len(ep)} (blocked by a wreck: {int(blocked.get('wreck', 0))}, by gridlock: "
+        f"{int(blocked.get('gridlock', 0))}{crashes}); `success (winnable)` is the success rate "
+        "over the winnable ones.",
+        "",
+    ]
 
 
 def _diff_cell(row: pd.Series, digits: int = 2) -> str:

@@ -41,9 +41,17 @@ Info values
     compares equal to any other timing, and not-applicable NaNs are :data:`NAN`, a NaN that
     compares equal to NaN: info dicts of identical runs compare equal (gymnasium's determinism
     check), everything else in them being deterministic.
+Failures, wrecks, blocked paths
+    Once per policy step every ego still driving is checked for wrong-way / off-road driving
+    (:mod:`~trustcbf_highway.scenarios.failures`): more than 1 s of it sets the ego's ``failure``
+    (it counts as done, never reaches its goal afterwards). After every frame crashed traffic is
+    cleared ``wreck_clear_s`` after its crash (:mod:`~trustcbf_highway.scenarios.wrecks`);
+    ``info["trustcbf"]["traffic_collisions"]`` counts traffic–traffic contacts and each ego's
+    ``blocked_by`` tells whether a wreck or gridlock blocked its remaining route before its goal
+    (scenarios give the conflict zone by ``_conflict_lane``).
 Termination
-    ``terminated`` once every ego has crashed, or every ego has crashed or reached its goal and
-    ``settle_time`` seconds have passed since (the others keep driving meanwhile; a crashed ego
+    ``terminated`` once every ego has crashed or failed, or every ego has crashed, failed or
+    reached its goal and ``settle_time`` seconds have passed since (the others keep driving meanwhile; a crashed ego
     brakes to a stop, highway-env's crash handling); ``truncated`` once the simulated time reaches
     ``duration``. Goals are latched: once reached, ``goal_reached`` stays True (also if the ego
     crashes afterwards, e.g. into a brake-checker during the settle time).
