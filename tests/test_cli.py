@@ -65,7 +65,10 @@ def test_python_dash_m():
         (["bench", "--scenarios", "merge", "--mixes", "mxed"], "unknown traffic mix 'mxed'; did you mean 'mixed'?"),
         (["bench", "--preset", "quik"], "invalid choice: 'quik'"),
         (["bench", "--scenarios", "merge", "--seeds", "0"], "expected a positive integer"),
-        (["bench", "--scenarios", "merge", "--seed-list", "1,x"], "seeds must be integers"),
+        (["bench", "--scenarios", "merge", "--seed-list", "1,x"], "cannot read seeds 'x'"),
+        (["bench", "--scenarios", "merge", "--seeds", "100,...,139"], "cannot read seeds '...'"),
+        (["bench", "--scenarios", "merge", "--seeds", "9-3"], "runs backwards"),
+        (["bench", "--scenarios", "merge", "--env", "intersection.destination=o2"], "not in this grid"),
         (["bench", "--scenarios", "merge", "--backend", "spark"], "invalid choice: 'spark'"),
         (["bench", "--config", "missing.yaml"], "config file 'missing.yaml' does not exist"),
         (["bench"], "no scenarios: give --scenarios, --preset or a --config file"),
@@ -129,7 +132,42 @@ def test_different_spec_in_out_dir_names_the_flag(tmp_path, capsys):
     assert "--overwrite" in one_error_line(capsys.readouterr().err)
 
 
+def test_version(capsys):
+    from trustcbf_highway import __version__
+
+    with pytest.raises(SystemExit) as exc:
+        build_parser().parse_args(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.strip() == f"trustcbf-highway {__version__}"
+    assert main(["--version"]) == 0
+
+
+def test_runtime_failure_exits_1(monkeypatch, capsys):
+    from trustcbf_highway import cli
+    from trustcbf_highway.errors import SolverError
+
+    def broken(args):
+        raise SolverError("daqp exploded")
+
+    monkeypatch.setattr(cli, "_cmd_envs", broken)
+    assert main(["envs"]) == 1
+    assert "daqp exploded" in one_error_line(capsys.readouterr().err)
+
+
 # -- spec building -------------------------------------------------------------------------------
+def test_seed_sets_on_the_command_line():
+    assert spec_of(["--scenarios", "merge", "--seeds", "100-102"]).seeds == (100, 101, 102)
+    assert spec_of(["--scenarios", "merge", "--seeds", "3"]).seeds == (0, 1, 2)
+    assert spec_of(["--scenarios", "merge", "--seed-list", "0-1,7"]).seeds == (0, 1, 7)
+
+
+def test_scoped_env_key_on_the_command_line():
+    spec = spec_of(["--scenarios", "merge,intersection", "--env", "intersection.destination=o2"])
+    configs = {t.scenario: t.env_config for t in spec.tasks()}
+    assert configs["trustcbf/intersection-v0"]["destination"] == "o2"
+    assert "destination" not in configs["trustcbf/merge-v0"]
+
+
 def spec_of(argv):
     from trustcbf_highway.cli import bench_spec
 

@@ -13,9 +13,16 @@ Commands
 ``paper``
     Reproduce the paper's simulation (trust, fixed α = 0.8, fixed α = 5; both layouts).
 
-Errors in what the user typed (unknown controller, scenario, mix or preset, a missing folder, a
-bad config file) end the program with exit code 2 and one line on stderr,
-``trustcbf-highway: error: ...``; there is no traceback for them.
+Exit codes
+----------
+* ``0`` — done (a benchmark in which some episodes failed still exits 0: they are recorded with
+  their error in the tables and re-run by ``--retry-errors``).
+* ``2`` — bad input: an unknown controller, scenario, mix, preset or config key, a missing
+  folder, a bad config file, a folder made by another spec. One line on stderr,
+  ``trustcbf-highway: error: ...``, no traceback.
+* ``1`` — a runtime failure that is not the input's fault: every episode of a benchmark failed,
+  a solver or simulation error, a disk that cannot be written. One line on stderr as well.
+* ``130`` — interrupted (Ctrl-C or SIGTERM); the same command resumes.
 
 Examples
 --------
@@ -34,18 +41,26 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import re
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-from trustcbf_highway.errors import BenchmarkError, ConfigError, TrustCBFError
+from trustcbf_highway.errors import (
+    BenchmarkError,
+    ConfigError,
+    ScenarioError,
+    SolverError,
+    TrustCBFError,
+)
 
 __all__ = ["main", "build_parser", "bench_spec"]
 
 PROG = "trustcbf-highway"
 EXIT_USAGE = 2
+EXIT_RUNTIME = 1
 EXIT_INTERRUPTED = 130
 PAPER_RUNS = (("trust", 0.8), ("fixed", 0.8), ("fixed", 5.0))
 PAPER_LAYOUTS = ("head_on", "behind")
@@ -67,24 +82,31 @@ class _Parser(argparse.ArgumentParser):
         raise _UsageError(f"{message} (see '{self.prog} --help')")
 
 
+def _version() -> str:
+    from trustcbf_highway import __version__
+
+    return __version__
+
+
 # -- parsing -------------------------------------------------------------------------------------
 def _csv(text: str) -> list[str]:
     return [part.strip() for part in text.split(",") if part.strip()]
 
 
 def _seed_list(text: str) -> list[int]:
-    seeds = []
-    for part in _csv(text):
-        try:
-            seed = int(part)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"seeds must be integers >= 0, got {part!r}") from None
-        if seed < 0:
-            raise argparse.ArgumentTypeError(f"seeds must be integers >= 0, got {part!r}")
-        seeds.append(seed)
-    if not seeds:
-        raise argparse.ArgumentTypeError("give at least one seed, e.g. --seed-list 0,1,2")
-    return seeds
+    from trustcbf_highway.analysis.seeds import parse_seeds
+
+    try:
+        return list(parse_seeds(text))
+    except ConfigError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _seeds(text: str) -> int | list[int]:
+    """``--seeds``: a bare N means seeds 0..N-1; anything with ``-`` or ``,`` is a seed set."""
+    if re.fullmatch(r"\s*\d+\s*", text):
+        return _positive_int(text)
+    return _seed_list(text)
 
 
 def _positive_int(text: str) -> int:
@@ -141,6 +163,7 @@ def build_parser() -> argparse.ArgumentParser:
         "list environments, run benchmarks, build reports, reproduce the paper.",
         epilog="Run 'trustcbf-highway COMMAND --help' for the options of a command.",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
     envs = sub.add_parser(
@@ -186,8 +209,15 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"comma list of traffic mixes: {', '.join(MIX_PRESETS)}",
     )
     seeds = grid.add_mutually_exclusive_group()
-    seeds.add_argument("--seeds", type=_positive_int, metavar="N", help="seeds 0..N-1")
-    seeds.add_argument("--seed-list", type=_seed_list, metavar="LIST", help="e.g. 0,1,2")
+    seeds.add_argument(
+        "--seeds",
+        type=_seeds,
+        metavar="N|SET",
+        help="N = seeds 0..N-1; or a seed set with inclusive ranges, e.g. 100-139 or 0-4,10",
+    )
+    seeds.add_argument(
+        "--seed-list", type=_seed_list, metavar="SET", help="a seed set, e.g. 0,1,2 or 100-139"
+    )
     grid.add_argument("--duration", type=_positive_float, metavar="S", help="episode length [s]")
     grid.add_argument("--vehicles", type=_positive_int, metavar="N", help="traffic vehicles")
     grid.add_argument(
@@ -298,7 +328,10 @@ def bench_spec(args: argparse.Namespace) -> Any:
         for name in args.mixes:
             resolve_mix(name)
         data["mixes"] = args.mixes
-    if args.seeds is not None:
+    if isinstance(args.seeds, list):
+        data.pop("episodes", None)
+        data["seeds"] = args.seeds
+    elif args.seeds is not None:
         data.pop("seeds", None)
         data["episodes"] = args.seeds
     if args.seed_list is not None:
@@ -337,10 +370,14 @@ def _check_env_keys(spec: Any) -> None:
     from trustcbf_highway.config import check_keys
     from trustcbf_highway.scenarios.registry import ENV_IDS, describe_env
 
+    from trustcbf_highway.analysis.runner import scenario_env_config
+
     for scenario in spec.scenarios:
         if scenario in ENV_IDS:
             valid = [key for key, _, _ in describe_env(scenario)]
-            check_keys(spec.env_config, valid, f"the env config of {scenario} (--env)")
+            keys = scenario_env_config(spec.env_config, scenario, spec.scenarios)
+            check_keys(keys, valid, f"the env config of {scenario} (--env; scope a key to one "
+                       "scenario with --env <scenario>.<key>=<value>)")
 
 
 def _headline(result: Any) -> str:
@@ -569,7 +606,8 @@ def _fail(message: str) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line ``argv`` (default ``sys.argv[1:]``); returns the exit code.
 
-    0 on success, 2 for bad input (one line on stderr), 130 when interrupted.
+    0 on success, 2 for bad input, 1 for a runtime failure (one line on stderr), 130 when
+    interrupted (see the module docstring).
     """
     parser = build_parser()
     try:
@@ -581,6 +619,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(exc.code or 0) if not isinstance(exc.code, str) else EXIT_USAGE
     try:
         return int(args.func(args))
+    except (SolverError, ScenarioError) as exc:
+        _fail(str(exc))
+        return EXIT_RUNTIME
     except TrustCBFError as exc:
         _fail(str(exc))
         return EXIT_USAGE
@@ -589,7 +630,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INTERRUPTED
     except OSError as exc:
         _fail(f"{exc.strerror or exc}: {exc.filename}" if exc.filename else str(exc))
-        return 1
+        return EXIT_RUNTIME
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -491,3 +491,27 @@ def test_spec_file_is_accepted(tmp_path, reference):
     )
     result = run(str(path), backend="sequential")
     pd.testing.assert_frame_equal(result.episodes, reference.episodes)
+
+
+# -- env keys scoped to one scenario -------------------------------------------------------------
+def test_scoped_env_keys_apply_to_their_scenario_only():
+    from trustcbf_highway.analysis.runner import scenario_env_config
+
+    grid = ("trustcbf/merge-v0", "trustcbf/intersection-v0")
+    cfg = {"intersection.destination": "o2", "vehicles_density": 1.5,
+           "trustcbf/merge-v0.vehicles_density": 2.0}
+    assert scenario_env_config(cfg, grid[1], grid) == {"destination": "o2", "vehicles_density": 1.5}
+    assert scenario_env_config(cfg, grid[0], grid) == {"vehicles_density": 2.0}
+    spec = BenchmarkSpec(scenarios=grid, controllers=("none",), seeds=(0,), env_config=cfg)
+    by_scenario = {t.scenario: t.env_config for t in spec.tasks()}
+    assert by_scenario[grid[1]]["destination"] == "o2"
+    assert "destination" not in by_scenario[grid[0]]
+
+
+def test_scoped_env_key_outside_the_grid_is_refused():
+    with pytest.raises(ConfigError, match="scoped to 'trustcbf/intersection-v0', which is not in"):
+        BenchmarkSpec(scenarios=("trustcbf/merge-v0",), controllers=("none",), seeds=(0,),
+                      env_config={"intersection.destination": "o2"})
+    with pytest.raises(ConfigError, match="unknown scenario 'intersectoin'"):
+        BenchmarkSpec(scenarios=("trustcbf/merge-v0",), controllers=("none",), seeds=(0,),
+                      env_config={"intersectoin.destination": "o2"})

@@ -53,6 +53,7 @@ import numpy as np
 import pandas as pd
 
 from trustcbf_highway.analysis.files import atomic_write, write_text
+from trustcbf_highway.analysis.seeds import parse_seeds
 from trustcbf_highway.analysis.metrics import (
     EGO_STEP_DTYPES,
     METRIC_DOCS,
@@ -72,6 +73,7 @@ __all__ = [
     "BACKENDS",
     "ControllerChoice",
     "parse_controller",
+    "scenario_env_config",
     "resolve_mix",
     "resolve_mixes",
     "BenchmarkSpec",
@@ -277,6 +279,17 @@ class BenchmarkSpec(ConfigBase):
         "csv.gz", choices=("csv.gz", "parquet"), doc="per-step file format (parquet needs pyarrow)"
     )
 
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any] | None = None, **overrides: Any) -> BenchmarkSpec:
+        """As :meth:`ConfigBase.from_dict`; ``seeds`` may also be a seed set such as
+        ``"100-139"`` or ``[0, "10-12"]`` (:func:`~trustcbf_highway.analysis.seeds.parse_seeds`)."""
+        if not isinstance(data, Mapping) or isinstance(data, ConfigBase):
+            return super().from_dict(data, **overrides)
+        merged = {**dict(data), **overrides}
+        if "seeds" in merged and merged["seeds"] not in ((), []):
+            merged["seeds"] = parse_seeds(merged["seeds"])
+        return super().from_dict(merged)
+
     def validate(self) -> None:
         if not self.scenarios:
             raise ConfigError("BenchmarkSpec.scenarios must name at least one env ID")
@@ -296,7 +309,9 @@ class BenchmarkSpec(ConfigBase):
         elif self.episodes is not None and self.seeds != tuple(range(self.episodes)):
             raise ConfigError("give BenchmarkSpec.seeds or BenchmarkSpec.episodes, not both")
         _no_duplicates(self.seeds, "seeds")
-        for key in self.env_config:
+        for scenario in self.scenarios:
+            scenario_env_config(self.env_config, scenario, self.scenarios)
+        for key in (k.rpartition(".")[2] for k in self.env_config):
             if key in RESERVED_ENV_KEYS:
                 raise ConfigError(
                     f"BenchmarkSpec.env_config may not set {key!r}: the runner sets it from "
@@ -325,7 +340,7 @@ class BenchmarkSpec(ConfigBase):
                 seed=seed,
                 duration_s=self.duration_s,
                 vehicles_count=self.vehicles_count,
-                env_config=dict(self.env_config),
+                env_config=scenario_env_config(self.env_config, scenario, self.scenarios),
                 record_steps=self.record_steps,
             )
             for scenario in self.scenarios
@@ -337,6 +352,38 @@ class BenchmarkSpec(ConfigBase):
     def __len__(self) -> int:
         assert isinstance(self.mixes, dict)
         return len(self.scenarios) * len(self.controllers) * len(self.mixes) * len(self.seeds)
+
+
+def scenario_env_config(
+    env_config: Mapping[str, Any], scenario: str, scenarios: Sequence[str] = ()
+) -> dict[str, Any]:
+    """The env config keys of ``env_config`` that apply to ``scenario``.
+
+    A plain key (``"destination"``) applies to every scenario of the grid; a scoped key
+    ``"<scenario>.<key>"`` (``"intersection.destination"``, or with the full ID,
+    ``"trustcbf/intersection-v0.destination"``) only to that scenario, and wins over a plain key of
+    the same name. A scope that names no scenario of the grid raises :class:`ConfigError`.
+    """
+    from trustcbf_highway.analysis.presets import resolve_scenario
+
+    plain: dict[str, Any] = {}
+    scoped: dict[str, Any] = {}
+    for key, value in env_config.items():
+        scope, dot, name = key.rpartition(".")
+        if not dot:
+            plain[key] = value
+            continue
+        if not scope or not name:
+            raise ConfigError(f"env config key {key!r}: write a scoped key as '<scenario>.<key>'")
+        target = resolve_scenario(scope)
+        if scenarios and target not in scenarios:
+            raise ConfigError(
+                f"env config key {key!r} is scoped to {target!r}, which is not in this grid "
+                f"(scenarios: {', '.join(scenarios)})"
+            )
+        if target == scenario:
+            scoped[name] = value
+    return {**plain, **scoped}
 
 
 def _no_duplicates(values: Sequence[Any], what: str, names: Sequence[Any] | None = None) -> None:
