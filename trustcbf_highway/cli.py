@@ -367,17 +367,20 @@ def _check_env_keys(spec: Any) -> None:
     episode would fail with the same error)."""
     if not spec.env_config:
         return
+    from trustcbf_highway.analysis.runner import scenario_env_config
     from trustcbf_highway.config import check_keys
     from trustcbf_highway.scenarios.registry import ENV_IDS, describe_env
-
-    from trustcbf_highway.analysis.runner import scenario_env_config
 
     for scenario in spec.scenarios:
         if scenario in ENV_IDS:
             valid = [key for key, _, _ in describe_env(scenario)]
             keys = scenario_env_config(spec.env_config, scenario, spec.scenarios)
-            check_keys(keys, valid, f"the env config of {scenario} (--env; scope a key to one "
-                       "scenario with --env <scenario>.<key>=<value>)")
+            check_keys(
+                keys,
+                valid,
+                f"the env config of {scenario} (--env; scope a key to one "
+                "scenario with --env <scenario>.<key>=<value>)",
+            )
 
 
 def _headline(result: Any) -> str:

@@ -53,7 +53,6 @@ import numpy as np
 import pandas as pd
 
 from trustcbf_highway.analysis.files import atomic_write, write_text
-from trustcbf_highway.analysis.seeds import parse_seeds
 from trustcbf_highway.analysis.metrics import (
     EGO_STEP_DTYPES,
     METRIC_DOCS,
@@ -64,6 +63,7 @@ from trustcbf_highway.analysis.metrics import (
     episode_metrics,
     step_records,
 )
+from trustcbf_highway.analysis.seeds import parse_seeds
 from trustcbf_highway.config import ConfigBase, did_you_mean, param
 from trustcbf_highway.errors import BenchmarkError, ConfigError
 

@@ -42,7 +42,9 @@ def _expand(part: str) -> list[int]:
     if span:
         lo, hi = _check(int(span.group(1)), part.strip()), _check(int(span.group(2)), part.strip())
         if hi < lo:
-            raise ConfigError(f"seed range {part.strip()!r} runs backwards; write it as '{hi}-{lo}'")
+            raise ConfigError(
+                f"seed range {part.strip()!r} runs backwards; write it as '{hi}-{lo}'"
+            )
         if hi - lo + 1 > MAX_SEEDS:
             raise ConfigError(
                 f"seed range {part.strip()!r} holds {hi - lo + 1} seeds; at most {MAX_SEEDS} allowed"
