@@ -159,7 +159,8 @@ def test_save_plots_records_skips(tmp_path):
     assert by_name["outcome_rates"].path.exists()
     assert by_name["trust_over_time"].path is None
     assert "record_steps" in by_name["trust_over_time"].reason
-    assert by_name["example_trajectory"].path is None
+    assert by_name["example_trajectory_merge-v0"].path is None
+    assert "record_steps" in by_name["example_trajectory_merge-v0"].reason
     assert not (tmp_path / "trust_over_time.png").exists()
 
 
@@ -169,3 +170,32 @@ def test_save_plots_never_raises_for_a_broken_frame(result, tmp_path):
     broken.steps = broken.pairs = None
     files = {f.name: f for f in save_plots(broken, tmp_path)}
     assert files["outcome_rates"].reason.startswith("failed: KeyError")
+
+
+def test_trust_bands_stay_inside_the_range_of_rho(result):
+    fig = plot_trust_over_time(result)
+    rho_ax = fig.axes[0]
+    assert rho_ax.get_ylim() == (-1.05, 1.05)
+    for band in rho_ax.collections:  # the CI bands
+        for path in band.get_paths():
+            y = path.vertices[:, 1]
+            assert y.min() >= -1.0 - 1e-9 and y.max() <= 1.0 + 1e-9
+    legend = rho_ax.get_legend()
+    assert legend.get_bbox_to_anchor().x0 > rho_ax.get_window_extent().x1 - 1  # right of the data
+
+
+def test_collision_panel_says_when_there_are_none(result):
+    calm = result.episodes.assign(collided=False)
+    fig = plot_outcome_rates(calm)
+    texts = [t.get_text() for ax in fig.axes for t in ax.texts]
+    assert texts.count("no collisions in this grid") == 2  # one per scenario
+    crashy = result.episodes.assign(collided=True)
+    assert not [t for ax in plot_outcome_rates(crashy).axes for t in ax.texts]
+
+
+def test_save_plots_draws_one_example_per_scenario(result, tmp_path):
+    files = {p.name: p for p in save_plots(result, tmp_path)}
+    for short in ("merge-v0", "cross-v0"):
+        p = files[f"example_trajectory_{short}"]
+        assert p.path is not None and p.path.exists(), p.reason
+        assert short in p.title

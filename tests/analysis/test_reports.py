@@ -55,7 +55,9 @@ def test_files_are_written(run_dir):
         assert (out / name).stat().st_size > 0
     pytest.importorskip("pyarrow")
     assert (out / "episodes.parquet").exists()
-    for name in ("outcome_rates", "trust_over_time", "min_h", "example_trajectory"):
+    names = ("outcome_rates", "trust_over_time", "min_h", "example_trajectory_merge-v0",
+             "example_trajectory_cross-v0")  # fmt: skip
+    for name in names:  # one example trajectory per scenario
         assert (out / "plots" / f"{name}.png").stat().st_size > 1000
     assert not list(out.rglob("*.tmp"))  # atomic writes leave no temporary files
 

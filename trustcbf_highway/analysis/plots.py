@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -172,6 +173,9 @@ def _draw_outcome_rates(episodes: pd.DataFrame | None) -> Figure:
                 )
             ax.set_xticks(x, [str(c) for c in controllers], rotation=30, ha="right")
             ax.set_ylim(0.0, 1.05)
+            if metric == "collided" and not sub[metric].fillna(False).astype(bool).any():
+                ax.text(0.5, 0.5, "no collisions in this grid", transform=ax.transAxes,
+                        ha="center", va="center", fontsize=10, color="0.3")  # fmt: skip
             ax.set_title(f"{_short(scenario)}: {title}")
             ax.set_xlabel("controller")
             ax.set_ylabel(f"{title} [fraction of episodes]")
@@ -229,6 +233,10 @@ def _trust_frame(pairs: pd.DataFrame | None, episodes: pd.DataFrame | None) -> p
     )
 
 
+#: The range each trust-plot quantity can take: its CI band is clipped to it (ρ ∈ [-1, 1], α ≥ 0).
+_BAND_RANGE = {"rho": (-1.0, 1.0), "alpha": (0.0, np.inf)}
+
+
 def _draw_trust_over_time(pairs: pd.DataFrame | None, episodes: pd.DataFrame | None) -> Figure:
     frame = _trust_frame(pairs, episodes)
     scenarios = list(dict.fromkeys(frame["scenario"]))
@@ -265,14 +273,20 @@ def _draw_trust_over_time(pairs: pd.DataFrame | None, episodes: pd.DataFrame | N
                     ls=styles[controller],
                     label=f"{name_c}{label} (n={n_inter})",
                 )
-                ax.fill_between(t, mean - half, mean + half, color=color, alpha=0.15, lw=0)
+                lo_band, hi_band = _BAND_RANGE[column]
+                ax.fill_between(t, np.clip(mean - half, lo_band, hi_band),
+                                np.clip(mean + half, lo_band, hi_band), color=color, alpha=0.15,
+                                lw=0)  # fmt: skip
             if column == "rho":
                 ax.axhline(0.0, color="k", lw=0.7, ls="--")
             ax.set_title(f"{_short(scenario)}: mean {name.split(' [')[0]}")
             ax.set_xlabel("time since first seen [s]")
             ax.set_ylabel(name)
+            if column == "rho":
+                ax.set_ylim(-1.05, 1.05)
             if ax.get_legend_handles_labels()[0]:
-                ax.legend(title="ground truth", fontsize=7, title_fontsize=7)
+                ax.legend(title="ground truth", fontsize=7, title_fontsize=7,
+                          loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)  # fmt: skip
     fig.suptitle(
         "Trust ρ and CBF rate α per ground-truth label\n"
         "(trust-tuned egos; mean ± 95 % CI over interactions; line style = controller)",
@@ -354,7 +368,8 @@ def _draw_min_h(episodes: pd.DataFrame | None) -> Figure:
         ax.set_title(f"{_short(scenario)}: smallest barrier value per episode")
         ax.set_xlabel("controller")
         ax.set_ylabel("min h [barrier units]")
-        ax.legend(fontsize=7, loc="best")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles[-1:], labels[-1:], loc="outside lower center", fontsize=7)
     fig.suptitle(
         "Distribution of min h by controller\n(box: quartiles and median; dots: episodes)",
         fontsize=11,
@@ -394,11 +409,21 @@ def pick_example_episode(episodes: pd.DataFrame | None, steps: pd.DataFrame | No
     return next(e for e in order if e in have)
 
 
+def _file_part(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", text)
+
+
 def _draw_example_trajectory(
-    steps: pd.DataFrame | None, pairs: pd.DataFrame | None, episode: Any, ego: int | None
+    steps: pd.DataFrame | None,
+    pairs: pd.DataFrame | None,
+    episode: Any,
+    ego: int | None,
+    missing: str | None = None,
 ) -> Figure:
     if steps is None or not len(steps):
         raise _NoData("no per-step ego records (run with record_steps=True)")
+    if episode is None and missing is not None:
+        raise _NoData(f"no {_short(missing)} episode has recorded ego positions")
     if episode is None:
         episode = pick_example_episode(None, steps)
         if episode is None:
@@ -469,7 +494,7 @@ def _draw_example_trajectory(
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m] (pointing down, as highway-env draws it)")
     ax.set_title(f"Example trajectory: {episode}, ego {ego}{note}", fontsize=9)
-    ax.legend(fontsize=7, loc="best")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.25, 1.0), borderaxespad=0.0)
     return fig
 
 
@@ -524,8 +549,7 @@ def save_plots(result: Any, directory: str | os.PathLike[str]) -> list[PlotFile]
         step_error: str | None = f"per-step records unreadable: {type(exc).__name__}: {exc}"
     else:
         step_error = None
-    example = pick_example_episode(episodes, steps)
-    jobs: Sequence[tuple[str, str, Callable[[], Figure]]] = (
+    jobs: list[tuple[str, str, Callable[[], Figure]]] = [
         ("outcome_rates", "Success and collision rates", lambda: _draw_outcome_rates(episodes)),
         (
             "trust_over_time",
@@ -533,16 +557,33 @@ def save_plots(result: Any, directory: str | os.PathLike[str]) -> list[PlotFile]
             lambda: _draw_trust_over_time(pairs, episodes),
         ),
         ("min_h", "Distribution of min h", lambda: _draw_min_h(episodes)),
-        (
-            "example_trajectory",
-            "Example trajectory",
-            lambda: _draw_example_trajectory(steps, pairs, example, None),
-        ),
+    ]
+    # one example trajectory per scenario: a merge path says nothing about the intersection
+    scenarios = (
+        list(dict.fromkeys(episodes["scenario"]))
+        if episodes is not None and len(episodes) and "scenario" in episodes.columns
+        else [None]
     )
+    for scenario in scenarios:
+        ep_rows = episodes if scenario is None else episodes[episodes["scenario"] == scenario]
+        example = pick_example_episode(ep_rows, steps) if scenario is not None else None
+        if example is None and scenario is None:
+            example = pick_example_episode(episodes, steps)
+        suffix = "" if scenario is None else f"_{_file_part(_short(scenario))}"
+        title = "Example trajectory" + ("" if scenario is None else f" ({_short(scenario)})")
+        jobs.append(
+            (
+                f"example_trajectory{suffix}",
+                title,
+                lambda example=example, scenario=scenario: _draw_example_trajectory(
+                    steps, pairs, example, None, missing=scenario
+                ),
+            )
+        )
     out = []
     for name, title, draw in jobs:
         path = directory / f"{name}.png"
-        if step_error and name in ("trust_over_time", "example_trajectory"):
+        if step_error and (name == "trust_over_time" or name.startswith("example_trajectory")):
             out.append(PlotFile(name, title, None, step_error))
             continue
         try:
