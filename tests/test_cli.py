@@ -291,3 +291,24 @@ def test_bench_real_env(tmp_path, capsys):
     # again: everything is on disk, so the run resumes and only the report is rebuilt
     assert main(argv) == 0
     assert "(0 failed, 2 of them resumed from" in capsys.readouterr().out
+
+
+def test_sigterm_stops_like_ctrl_c(tmp_path):
+    import signal
+    import time
+
+    code = (
+        "import time, trustcbf_highway.cli as c\n"
+        "def slow(args):\n"
+        "    print('started', flush=True); time.sleep(60); return 0\n"
+        "c._cmd_envs = slow\n"
+        "raise SystemExit(c.main(['envs']))\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+    assert proc.stdout.readline().strip() == "started"
+    time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130
+    assert "interrupted; run the same command again to resume" in one_error_line(err)

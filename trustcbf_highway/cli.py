@@ -22,7 +22,8 @@ Exit codes
   ``trustcbf-highway: error: ...``, no traceback.
 * ``1`` — a runtime failure that is not the input's fault: every episode of a benchmark failed,
   a solver or simulation error, a disk that cannot be written. One line on stderr as well.
-* ``130`` — interrupted (Ctrl-C or SIGTERM); the same command resumes.
+* ``130`` — interrupted (Ctrl-C or SIGTERM, which is handled like Ctrl-C); the same command
+  resumes.
 
 Examples
 --------
@@ -42,6 +43,7 @@ import argparse
 import math
 import os
 import re
+import signal
 import sys
 import time
 from collections.abc import Sequence
@@ -620,6 +622,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     except SystemExit as exc:  # --help
         return int(exc.code or 0) if not isinstance(exc.code, str) else EXIT_USAGE
+    previous = _sigterm_as_interrupt()
     try:
         return int(args.func(args))
     except (SolverError, ScenarioError) as exc:
@@ -634,6 +637,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:
         _fail(f"{exc.strerror or exc}: {exc.filename}" if exc.filename else str(exc))
         return EXIT_RUNTIME
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _raise_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
+def _sigterm_as_interrupt() -> Any:
+    """Make SIGTERM (``kill``, a batch scheduler's time limit) stop a command the way Ctrl-C does:
+    finished episodes stay on disk and the same command resumes. Returns the previous handler
+    (``None`` where signals cannot be set, e.g. outside the main thread)."""
+    try:
+        return signal.signal(signal.SIGTERM, _raise_interrupt)
+    except ValueError:  # not the main thread
+        return None
 
 
 if __name__ == "__main__":  # pragma: no cover
