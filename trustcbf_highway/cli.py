@@ -25,6 +25,9 @@ Exit codes
 * ``130`` — interrupted (Ctrl-C or SIGTERM, which is handled like Ctrl-C); the same command
   resumes.
 
+Environment: ``TRUSTCBF_HIGHWAY_SMOKE=N`` shrinks ``bench`` and ``paper`` to a smoke run (the
+first N seeds, episodes of at most 1 s); the tests use it to run every documented command.
+
 Examples
 --------
 ::
@@ -416,11 +419,41 @@ def _dask_client(args: argparse.Namespace) -> Any:
     return Client(args.scheduler)
 
 
+#: Environment variable that shrinks every ``bench`` and ``paper`` run to a smoke test: the first
+#: N seeds of the grid and episodes of at most :data:`SMOKE_DURATION_S`. The tests that run every
+#: command of the README and docs set it; a run in this mode says so on stderr.
+SMOKE_ENV = "TRUSTCBF_HIGHWAY_SMOKE"
+SMOKE_DURATION_S = 1.0
+
+
+def _smoke_seeds() -> int | None:
+    raw = os.environ.get(SMOKE_ENV, "").strip()
+    if not raw:
+        return None
+    try:
+        n = int(raw)
+    except ValueError:
+        raise ConfigError(f"{SMOKE_ENV} must be a positive number of seeds, got {raw!r}") from None
+    if n < 1:
+        raise ConfigError(f"{SMOKE_ENV} must be a positive number of seeds, got {raw!r}")
+    return n
+
+
+def _smoke(spec: Any) -> Any:
+    n = _smoke_seeds()
+    if n is None:
+        return spec
+    duration = min(spec.duration_s or SMOKE_DURATION_S, SMOKE_DURATION_S)
+    print(f"{PROG}: {SMOKE_ENV}={n}: smoke run, first {n} seed(s), {duration:g} s episodes",
+          file=sys.stderr)  # fmt: skip
+    return spec.replace(seeds=spec.seeds[:n], episodes=None, duration_s=duration)
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from trustcbf_highway.analysis.reports import write_report
     from trustcbf_highway.analysis.runner import run_benchmark
 
-    spec = bench_spec(args)
+    spec = _smoke(bench_spec(args))
     out = args.out if args.out is not None else Path("runs") / (args.preset or "bench")
     client = _dask_client(args)
     n_tasks = len(spec)
@@ -532,6 +565,9 @@ def _cmd_paper(args: argparse.Namespace) -> int:
             overrides: dict[str, Any] = {"mode": mode, "alpha": alpha, "layout": layout}
             if args.duration is not None:
                 overrides["duration"] = args.duration
+            if _smoke_seeds() is not None:
+                overrides["duration"] = min(overrides.get("duration", SMOKE_DURATION_S),
+                                            SMOKE_DURATION_S)  # fmt: skip
             start = time.perf_counter()
             res = run_paper_scenario(**overrides)
             wall = time.perf_counter() - start
