@@ -549,3 +549,27 @@ def test_one_run_per_out_dir_and_a_dead_runs_lock_and_temp_files_are_taken_over(
     # the holder died without clean-up: its lock is free; its pid is dead, so its temp file goes
     again = run(spec, out_dir=tmp_path, backend="sequential")
     assert again.resumed == len(spec) and not live_tmp.exists()
+
+
+# -- env keys scoped to one scenario -------------------------------------------------------------
+def test_scoped_env_keys_apply_to_their_scenario_only():
+    from trustcbf_highway.analysis.runner import scenario_env_config
+
+    grid = ("trustcbf/merge-v0", "trustcbf/intersection-v0")
+    cfg = {"intersection.destination": "o2", "vehicles_density": 1.5,
+           "trustcbf/merge-v0.vehicles_density": 2.0}
+    assert scenario_env_config(cfg, grid[1], grid) == {"destination": "o2", "vehicles_density": 1.5}
+    assert scenario_env_config(cfg, grid[0], grid) == {"vehicles_density": 2.0}
+    spec = BenchmarkSpec(scenarios=grid, controllers=("none",), seeds=(0,), env_config=cfg)
+    by_scenario = {t.scenario: t.env_config for t in spec.tasks()}
+    assert by_scenario[grid[1]]["destination"] == "o2"
+    assert "destination" not in by_scenario[grid[0]]
+
+
+def test_scoped_env_key_outside_the_grid_is_refused():
+    with pytest.raises(ConfigError, match="scoped to 'trustcbf/intersection-v0', which is not in"):
+        BenchmarkSpec(scenarios=("trustcbf/merge-v0",), controllers=("none",), seeds=(0,),
+                      env_config={"intersection.destination": "o2"})
+    with pytest.raises(ConfigError, match="unknown scenario 'intersectoin'"):
+        BenchmarkSpec(scenarios=("trustcbf/merge-v0",), controllers=("none",), seeds=(0,),
+                      env_config={"intersectoin.destination": "o2"})
