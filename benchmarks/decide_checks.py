@@ -91,12 +91,10 @@ def main(argv: list[str] | None = None) -> None:
                         t0 = time.perf_counter()
                         ctrl.decide(x, u_ref, nb, DT, lb=lb)
                         times[checked].append(time.perf_counter() - t0)
-                _use(True)
-                u[True].append(ctrl.decide(x, u_ref, nb, DT, lb=lb).u)
-                ctrl.reset()
-                _use(False)
-                u[False].append(ctrl.decide(x, u_ref, nb, DT, lb=lb).u)
-                ctrl.reset()
+                for checked in (True, False):  # the same decision from the same memory
+                    _use(checked)
+                    ctrl.reset()
+                    u[checked].append(ctrl.decide(x, u_ref, nb, DT, lb=lb).u)
             _use(True)
             med = {k: 1e6 * float(np.median(v)) for k, v in times.items()}
             p90 = {k: 1e6 * float(np.percentile(v, 90)) for k, v in times.items()}

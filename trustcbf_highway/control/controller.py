@@ -629,18 +629,21 @@ def _checked_neighbours(nb: Neighbours, where: str) -> tuple[np.ndarray, int]:
             f"{where}: Neighbours.uncertain must have shape ({n_j},), got {np.shape(nb.uncertain)}"
         )
     radius = arrays[2]
-    if m and bool((radius < 0.0).any()):
+    if m and (min(radius.tolist()) if m <= 32 else float(radius.min())) < 0.0:
         k = int(np.flatnonzero(radius < 0.0)[0])
         raise ProblemError(
             f"{where}: the uncertainty radius of neighbour {ids[k]} is {float(radius[k])!r}; radii "
             "must be >= 0 (a negative radius would switch its barrier off)"
         )
-    if not m or _finite(*arrays):
+    if not m:
+        return ids, 0
+    flat = np.concatenate([a.ravel() for a in arrays])  # one dot product: finite or not
+    if math.isfinite(flat.dot(flat)):
         return ids, 0
     bad = np.zeros(m, dtype=bool)
     for arr in arrays:
         bad |= ~np.isfinite(arr.reshape(m, -1)).all(axis=1)
-    return ids, int(bad.sum())
+    return ids, int(bad.sum())  # 0 when the dot product merely overflowed
 
 
 def _finite(*arrays: np.ndarray) -> bool:
