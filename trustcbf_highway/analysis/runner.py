@@ -262,7 +262,7 @@ def _plain(value: Any, where: str) -> Any:
 
 
 def _safe(text: str) -> str:
-    return _SAFE.sub("-", text).strip("-") or "x"
+    return _SAFE.sub("-", text).lstrip(".-").rstrip("-") or "x"  # no hidden or ".." names
 
 
 # -- the grid ------------------------------------------------------------------------------------
