@@ -356,7 +356,7 @@ class TrustCBFController:
 
         if cfg.mode == "none":
             nan = np.full(m, np.nan)
-            u = np.minimum(np.maximum(u_ref, lb), ub)  # np.clip, without its overhead
+            u = u_ref.copy()  # already clipped to [lb, ub] by _checked_inputs
             self.t += dt
             return Decision(
                 u=u, u_ref=u_ref, mode="none", status="none", slack=0.0,
