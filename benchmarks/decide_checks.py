@@ -13,8 +13,10 @@ alternately, state by state, so that load on the machine hits both alike:
     (the array conversions, the ``u_ref`` shape and finiteness test, the bound intersection; no
     verification).
 
-Prints the median and p90 wall time per decision [µs] of each variant and their ratio for every
-mode and neighbour count, and checks that both variants decide the same (max |Δu|).
+Prints, for every mode and neighbour count, the median over states of each variant's fastest of
+``--repeat`` decisions per state [µs] (robust to other jobs preempting single calls on a shared
+machine), their ratio, the plain medians over all calls, and checks that both variants decide
+the same (max |Δu|).
 
 Usage::
 
@@ -73,8 +75,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     rng = np.random.default_rng(args.seed)
-    print("| mode | m | checked median | unchecked median | ratio | checked p90 | unchecked p90 "
-          "| max abs du |")  # fmt: skip
+    print("| mode | m | checked | unchecked | ratio | checked median (all) | unchecked median "
+          "(all) | max abs du |")  # fmt: skip
     print("|---|--:|--:|--:|--:|--:|--:|--:|")
     for m in COUNTS:
         states = make_states(m, args.states, rng)
@@ -96,13 +98,19 @@ def main(argv: list[str] | None = None) -> None:
                     ctrl.reset()
                     u[checked].append(ctrl.decide(x, u_ref, nb, DT, lb=lb).u)
             _use(True)
+            best = {
+                k: 1e6 * float(np.median(np.min(np.reshape(v, (len(states), -1)), axis=1)))
+                for k, v in times.items()
+            }
             med = {k: 1e6 * float(np.median(v)) for k, v in times.items()}
-            p90 = {k: 1e6 * float(np.percentile(v, 90)) for k, v in times.items()}
             du = float(np.max(np.abs(np.array(u[True]) - np.array(u[False]))))
-            print(f"| {mode} | {m} | {med[True]:.0f} | {med[False]:.0f} | "
-                  f"{med[True] / med[False]:.3f} | {p90[True]:.0f} | {p90[False]:.0f} | "
+            print(f"| {mode} | {m} | {best[True]:.1f} | {best[False]:.1f} | "
+                  f"{best[True] / best[False]:.3f} | {med[True]:.0f} | {med[False]:.0f} | "
                   f"{du:.1e} |")  # fmt: skip
-    print("times in µs per decision (wall), both variants in this process, alternated")
+    print(
+        "µs per decision (wall); checked/unchecked: median over states of the fastest of "
+        "--repeat calls; both variants in this process, alternated call by call"
+    )
 
 
 if __name__ == "__main__":
