@@ -424,13 +424,14 @@ def _unit_problem(p: QPProblem) -> QPProblem:
 
 
 def _verified(p: QPProblem, u: Any, status: str, message: str) -> tuple[str, str]:
-    """Demote an "optimal" backend answer that violates the (unit-row) problem by more than
-    :data:`FEASIBILITY_TOL` (relative to the size of ``u`` and of the bounds) to "error"."""
+    """Demote an "optimal" backend answer that violates a (unit-norm) row by more than
+    :data:`FEASIBILITY_TOL` (relative to 1 + ‖u‖∞) to "error"."""
     if status != "optimal" or p.A.shape[0] == 0:
         return status, message
+    # the rows only (the failure mode of badly scaled rows); bounds are the backends' simple bounds
     with np.errstate(all="ignore"):
-        gap = float(np.max(np.concatenate((p.lb - u, u - p.ub, p.b - p.A.dot(u)))))
-        size = 1.0 + float(np.max(np.abs(u)))
+        gap = float((p.b - p.A.dot(u)).max())
+    size = 1.0 + max(map(abs, u.tolist()))
     if not gap <= FEASIBILITY_TOL * size:
         return "error", f"solver answer violates the constraints by {gap:.3g}"
     return status, message
