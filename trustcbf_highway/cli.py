@@ -10,6 +10,9 @@ Commands
     and flags, each overriding the one before. Re-running the same command resumes.
 ``report DIR``
     Rebuild the report of a run folder.
+``verdict DIR``
+    Paired verdicts of every non-fixed controller against one fixed α per road
+    (``--against best-fixed|safest-fixed|fixed:<α>``); writes verdict.md and verdict.csv.
 ``paper``
     Reproduce the paper's simulation (trust, fixed α = 0.8, fixed α = 5; both layouts).
 
@@ -242,6 +245,26 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("--no-plots", action="store_true", help="tables and report only")
     report.set_defaults(func=_cmd_report)
 
+    verdict = sub.add_parser(
+        "verdict",
+        help="paired verdicts against one fixed alpha per road",
+        description="For each scenario of a benchmark folder, compare every controller that is "
+        "not a fixed alpha with one fixed-alpha baseline chosen across mixes, paired over seeds: "
+        "delta success, ego-at-fault collision rate and time to goal with 95 %% intervals "
+        "(Newcombe's hybrid score interval for the rates), pooled over mixes and per mix, and a "
+        "verdict per target (better / not worse / worse / inconclusive, with the seeds needed). "
+        "Prints the table and writes verdict.md and verdict.csv into DIR (docs/verdict.md).",
+    )
+    verdict.add_argument("dir", type=Path, metavar="DIR", help="a benchmark folder")
+    verdict.add_argument(
+        "--against",
+        default="best-fixed",
+        metavar="BASELINE",
+        help="best-fixed (default: highest pooled success among the fixed alphas whose "
+        "ego-at-fault rate is non-inferior to the safest), safest-fixed, or fixed:<alpha>",
+    )
+    verdict.set_defaults(func=_cmd_verdict)
+
     paper = sub.add_parser(
         "paper",
         help="reproduce the paper's simulation",
@@ -466,6 +489,18 @@ def _cmd_report(args: argparse.Namespace) -> int:
         raise BenchmarkError(f"no such directory: {str(args.dir)!r}")
     path = load_and_report(args.dir, title=args.title, plots=not args.no_plots)
     print(f"report: {path}")
+    return 0
+
+
+def _cmd_verdict(args: argparse.Namespace) -> int:
+    from trustcbf_highway.analysis.verdict import check_against, verdict_markdown, write_verdict
+
+    check_against(args.against)
+    if not args.dir.is_dir():
+        raise BenchmarkError(f"no such directory: {str(args.dir)!r}")
+    table, md_path, csv_path = write_verdict(args.dir, args.against)
+    print("\n".join(verdict_markdown(table)).rstrip())
+    print(f"\nverdict: {md_path}\nrows: {csv_path}")
     return 0
 
 

@@ -5,15 +5,16 @@
     episodes.csv          one row per (episode, ego): ids, metrics, error
     episodes.parquet      the same, typed (only when pyarrow imports)
     summary.csv           BenchmarkResult.summary() by scenario, controller, mix (+ at_fault_collision)
-    paired.csv            paired_comparison() against "best-fixed" and "safest-fixed" (column
-                          baseline_rule; grids with a fixed:<α> controller and another one)
+    paired.csv            paired_comparison() against "best-fixed" and "safest-fixed", per mix
+                          and pooled (column baseline_rule; grids with a fixed:<α> controller
+                          and another one)
     report.md             the report (sections below)
     plots/*.png           the figures of analysis.plots (skipped figures are named in the report)
 
 ``report.md`` sections: run (grid and counts); results per scenario (success, collision and
 ego-at-fault collision rates, time to goal, min h, min TTC, intervention, decision time p50/p99,
-as ``mean ± 95 % CI``, and each controller's paired difference by seed against the best and the
-safest fixed α, :func:`~trustcbf_highway.analysis.compare.paired_comparison`); trust classification per scenario (3×3 confusion matrix of
+as ``mean ± 95 % CI``, and each non-fixed controller's paired verdict against the best fixed α
+of the road, :func:`~trustcbf_highway.analysis.verdict.verdict_table`); trust classification per scenario (3×3 confusion matrix of
 :func:`~trustcbf_highway.analysis.metrics.classify_interactions` and the accuracy, false-alarm and
 time-to-classify figures, for controllers whose ρ is finite); figures; failed episodes; metric
 definitions (:data:`~trustcbf_highway.analysis.metrics.METRIC_DOCS`).
@@ -35,7 +36,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from trustcbf_highway.analysis.compare import paired_comparison
+from trustcbf_highway.analysis.compare import fixed_alpha, paired_comparison
 from trustcbf_highway.analysis.files import atomic_write, write_text
 from trustcbf_highway.analysis.metrics import (
     DEFAULT_AGGR_THRESHOLD,
@@ -49,6 +50,7 @@ from trustcbf_highway.analysis.metrics import (
 )
 from trustcbf_highway.analysis.plots import PlotFile, save_plots
 from trustcbf_highway.analysis.runner import BenchmarkResult
+from trustcbf_highway.analysis.verdict import verdict_markdown, verdict_table
 from trustcbf_highway.errors import BenchmarkError
 
 __all__ = [
@@ -325,68 +327,37 @@ def _results_section(derived: BenchmarkResult, scenario: str) -> list[str]:
     return [f"### Results — {scenario}", "", *_md_table(header, rows), ""]
 
 
-def _diff_cell(row: pd.Series, digits: int = 2) -> str:
-    if not row["n_pairs"]:
-        return "–"
-    ci = (
-        f" [{row['ci_low']:+.{digits}f}, {row['ci_high']:+.{digits}f}]"
-        if np.isfinite(row["ci_low"])
-        else ""
-    )
-    return f"{row['diff']:+.{digits}f}{ci} ({row['wins']}/{row['losses']}, n={row['n_pairs']})"
-
-
 def _paired_tables(episodes: pd.DataFrame) -> pd.DataFrame | None:
+    """paired.csv: :func:`paired_comparison` against the best and the safest fixed α (one per
+    road, chosen across mixes), per mix and pooled; None without a fixed α and another controller."""
     controllers = set(episodes["controller"]) if "controller" in episodes.columns else set()
-    fixed = {c for c in controllers if str(c).startswith("fixed:")}
+    fixed = {c for c in controllers if fixed_alpha(c) is not None}
     if not fixed or not controllers - fixed or "success" not in episodes.columns:
         return None
     metrics = [m for m in ("success", "at_fault_collision", "time_to_goal_s") if m in episodes]
     tables = [
-        paired_comparison(episodes, b, metrics=metrics).assign(baseline_rule=b)
+        paired_comparison(episodes, b, metrics=metrics, pooled=True).assign(baseline_rule=b)
         for b in ("best-fixed", "safest-fixed")
     ]
     return pd.concat(tables, ignore_index=True)
 
 
-def _paired_section(paired: pd.DataFrame | None, scenario: str) -> list[str]:
-    """Each non-fixed controller against the best and the safest fixed α, paired by seed
-    (rows of :func:`_paired_tables`)."""
+def _verdicts(episodes: pd.DataFrame, paired: pd.DataFrame | None) -> pd.DataFrame | None:
+    """The verdict table against the best fixed α (:mod:`~trustcbf_highway.analysis.verdict`)."""
     if paired is None:
+        return None
+    return verdict_table(episodes, "best-fixed")
+
+
+def _paired_section(
+    verdicts: pd.DataFrame | None, scenario: str, episodes: pd.DataFrame | None = None
+) -> list[str]:
+    """Each non-fixed controller against the best fixed α of the road, paired by seed, with the
+    verdict per target: :func:`~trustcbf_highway.analysis.verdict.verdict_markdown`."""
+    if verdicts is None or not (verdicts["scenario"] == scenario).any():
         return []
-    sub = paired[paired["scenario"] == scenario]
-    sub = sub[~sub["controller"].astype(str).str.startswith("fixed:")]  # baselines, not rows
-    rows = []
-    for (mix, c), g in sub.groupby(["mix", "controller"], sort=False):
-        best = g[g["metric"].isin(["success", "time_to_goal_s"])]
-        best = best[best["baseline_rule"] == "best-fixed"].set_index("metric")
-        safe = g[(g["metric"] == "at_fault_collision") & (g["baseline_rule"] == "safest-fixed")]
-        if not len(best):
-            continue
-        rows.append([
-            c, mix, best.iloc[0]["baseline"],
-            _diff_cell(best.loc["success"]) if "success" in best.index else "–",
-            _diff_cell(best.loc["time_to_goal_s"], 1) if "time_to_goal_s" in best.index else "–",
-            safe.iloc[0]["baseline"] if len(safe) else "–",
-            _diff_cell(safe.iloc[0]) if len(safe) else "–",
-        ])  # fmt: skip
-    if not rows:
-        return []
-    header = [
-        "controller", "mix", "best fixed α", "Δ success", "Δ time to goal [s]",
-        "safest fixed α", "Δ ego-at-fault collision",
-    ]  # fmt: skip
-    return [
-        f"### Paired comparison — {scenario}",
-        "",
-        "Controller minus the best fixed α (highest success) and the safest fixed α (fewest "
-        "ego-at-fault collisions) of the same traffic, paired by seed: mean difference, "
-        "bootstrap 95 % interval over seeds, (wins/losses, pairs). Time to goal over pairs where "
-        "both reached the goal. The baselines are picked on these same seeds, which favours them.",
-        "",
-        *_md_table(header, rows),
-        "",
-    ]
+    lines = verdict_markdown(verdicts, episodes, heading="###", scenarios=[scenario])
+    return [lines[0].replace("Verdict — ", "Paired comparison — ", 1), *lines[1:]]
 
 
 def _plots_section(plots: Sequence[PlotFile], out: Path) -> list[str]:
@@ -538,9 +509,10 @@ def write_report(
     lines += ["## Results", ""]
     if not len(summary):
         lines += ["No episodes.", ""]
+    verdicts = _verdicts(derived.episodes, paired)
     for scenario in scenarios:
         lines += _results_section(derived, scenario)
-        lines += _paired_section(paired, scenario)
+        lines += _paired_section(verdicts, scenario, derived.episodes)
     lines += ["## Trust classification", ""]
     for scenario in scenarios:
         lines += _trust_section(result, scenario, classified)
