@@ -239,19 +239,22 @@ def test_at_fault_collision():
     assert with_derived_metrics(unknown)["at_fault_collision"].isna().iloc[3]
 
 
-def test_paired_comparison_section_matches_paired_comparison(run_dir, text):
-    from trustcbf_highway.analysis.compare import paired_comparison
+def test_paired_comparison_section_is_the_verdict_table(run_dir, text):
+    from trustcbf_highway.analysis.verdict import verdict_table
 
     _, result, _ = run_dir
-    block = text.split("### Paired comparison — toy/merge-v0")[1].split("###")[0]
-    ep = result.episodes[result.episodes["scenario"] == "toy/merge-v0"]
-    table = paired_comparison(ep, "best-fixed", metrics=["success"])
-    row = table[(table["controller"] == "trust") & (table["mix"] == "mixed")].iloc[0]
+    block = text.split("### Paired comparison — toy/merge-v0")[1].split("\n### ")[0]
+    table = verdict_table(with_derived_metrics(result.episodes))
+    row = table[
+        (table["scenario"] == "toy/merge-v0") & (table["controller"] == "trust")
+        & (table["mix"] == "(pooled)") & (table["metric"] == "success")
+    ].iloc[0]  # fmt: skip
     assert row["baseline"] == "fixed:5"  # the only fixed α of the grid
-    line = next(x for x in block.splitlines() if x.startswith("| trust | mixed |"))
-    assert f"| fixed:5 | {row['diff']:+.2f}" in line
-    assert f"({row['wins']}/{row['losses']}, n={row['n_pairs']})" in line
-    assert "| idm | mixed |" in block
+    assert "against best-fixed = `fixed:5`" in block
+    line = next(x for x in block.splitlines() if x.startswith("| **trust** | (pooled) |"))
+    assert f"{100 * row['diff']:+.1f} [{100 * row['ci_low']:+.1f}, {100 * row['ci_high']:+.1f}]" in line
+    assert f"**{row['verdict']}" in line
+    assert "| idm | mixed |" in block and "| **idm** | (pooled) |" in block
     assert "| fixed:5 | mixed |" not in block  # a fixed α is a baseline, not a row
 
 
@@ -261,13 +264,14 @@ def test_paired_csv_holds_both_baselines(run_dir):
     assert {"controller", "baseline", "metric", "diff", "ci_low", "ci_high"} <= set(paired.columns)
     assert set(paired["baseline"]) == {"fixed:5"}
     assert set(paired["metric"]) == {"success", "at_fault_collision", "time_to_goal_s"}
+    assert set(paired["mix"]) == {"mixed", "mostly_aggressive", "(pooled)"}
     assert (
-        len(paired) == 2 * len(SCENARIOS) * 2 * 2 * 3
-    )  # baselines × scenarios × ctrls × mixes × metrics
+        len(paired) == 2 * len(SCENARIOS) * 2 * 3 * 3
+    )  # baselines × scenarios × ctrls × (mixes + pooled) × metrics
 
 
 def test_paired_section_lists_only_the_controllers_compared_with_fixed_alphas():
-    from trustcbf_highway.analysis.reports import _paired_section, _paired_tables
+    from trustcbf_highway.analysis.reports import _paired_section, _paired_tables, _verdicts
 
     rows = []
     for ctrl, succ in (("fixed:1", [1, 0, 0]), ("fixed:3", [1, 1, 0]), ("trust-road", [1, 1, 1])):
@@ -277,9 +281,12 @@ def test_paired_section_lists_only_the_controllers_compared_with_fixed_alphas():
                 "success": bool(s), "collided": not s, "ego_at_fault": ctrl == "fixed:1",
                 "time_to_goal_s": 10.0 if s else math.nan, "error": None,
             })  # fmt: skip
-    paired = _paired_tables(pd.DataFrame(rows))
+    frame = pd.DataFrame(rows)
+    paired = _paired_tables(frame)
     assert set(paired["baseline_rule"]) == {"best-fixed", "safest-fixed"}
-    lines = _paired_section(paired, "s")
-    table = [x for x in lines if x.startswith("| ")][1:]
-    assert len(table) == 1 and table[0].startswith("| trust-road | m | fixed:3 | +0.33")
-    assert "| fixed:3 |" in table[0]  # safest: fixed:3 has no at-fault crash, fixed:1 has two
+    lines = _paired_section(_verdicts(frame, paired), "s", frame)
+    assert lines[0] == "### Paired comparison — s: against best-fixed = `fixed:3`"
+    table = [x for x in lines if x.startswith("| **trust-road**")]
+    # safest = best: fixed:3 has no at-fault crash, fixed:1 has two
+    assert len(table) == 1 and table[0].startswith("| **trust-road** | (pooled) = m | +33.3 [")
+    assert "| fixed:3 | 66.7 % | 0.00 % | – | yes | safest, best |" in lines
