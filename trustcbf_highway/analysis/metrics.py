@@ -40,6 +40,13 @@ Definitions chosen here (where the design left a choice)
   its lane change rather than the speed adjustment before it, for a brake-check its braking, for a
   fake-yield its acceleration. Set-up phases are, by design, what a cooperative or indifferent
   driver does too; both verdicts are reported. For cooperative cars the two are the same.
+* **Flagged before harm.** For an aggressive interaction that reached its decisive phase
+  (:func:`harm_table`): *harm* is the first step from ``attack_onset_s`` on at which the ego brakes
+  harder than :data:`HARM_BRAKE_MPS2` (applied ``a_mps2 < −2``) or the pair reaches its closest
+  approach (the smallest finite ``gap_m`` from the onset on), whichever comes first. The car is
+  *flagged before harm* when ρ of the last step before that moment (any step of the interaction,
+  set-up included) is below :data:`DEFAULT_AGGR_THRESHOLD` (−0.1); with no step before it, it was
+  not. The ego's braking is not attributed to the car: any hard braking from the onset on counts.
 
 Timing metrics (``solve_time_us_*``) are the only ones that are not determined by the episode seed.
 """
@@ -78,6 +85,8 @@ __all__ = [
     "classify_interactions",
     "confusion_matrix",
     "scene_trust_counts",
+    "HARM_BRAKE_MPS2",
+    "harm_table",
     "cast_frame",
     "DERIVED_METRIC_DOCS",
     "with_derived_metrics",
@@ -89,6 +98,7 @@ _TARGET_SIGN = {"cooperative": 1.0, "aggressive": -1.0}
 STUCK_SPEED_MPS = 0.5  # [m/s] below this the ego counts as standing
 STUCK_DURATION_S = 3.0  # [s] standing this long (without goal) makes the episode `stuck`
 ONSET_WINDOW_S = 2.0  # [s] evidence window after a behaviour's onset for `correct_within_2s`
+HARM_BRAKE_MPS2 = 2.0  # [m/s²] ego braking harder than this counts as harm (`harm_table`)
 # Dead band of the three-class prediction: ρ ∈ [-1, 1] for the default trust maps, and a mean |ρ|
 # below 0.1 is what a car gets that gave no evidence either way.
 DEFAULT_COOP_THRESHOLD = 0.1
@@ -449,6 +459,98 @@ def classify_interactions(
         the car never acted).
     """
     return interaction_table(pair_steps, coop_threshold, aggr_threshold)
+
+
+_HARM_DTYPES: dict[str, str | None] = {
+    "episode": None,
+    "ego": "int64",
+    "neighbour": "int64",
+    "harm_t_s": "float64",
+    "harm_cause": "object",
+    "rho_before_harm": "float64",
+    "flagged_before_harm": "boolean",
+}
+
+
+def _harm_row(
+    t_s: np.ndarray, rho: np.ndarray, gap: np.ndarray, attacking: np.ndarray, brake: np.ndarray,
+    aggr_threshold: float,
+) -> tuple[float, str | None, float, bool | None]:
+    """(harm time, cause, ρ before it, flagged) of one attacked interaction (module docstring)."""
+    onset = float(t_s[np.argmax(attacking)])
+    after = t_s >= onset - _TIME_EPS_S
+    hard = after & brake
+    t_brake = float(t_s[np.argmax(hard)]) if hard.any() else math.inf
+    finite_gap = after & np.isfinite(gap)
+    t_close = math.inf
+    if finite_gap.any():
+        idx = np.flatnonzero(finite_gap)
+        t_close = float(t_s[idx[np.argmin(gap[idx])]])
+    t_harm = min(t_brake, t_close)
+    if not math.isfinite(t_harm):  # neither happened (no gap recorded): judged at the last step
+        t_harm, cause = float(t_s[-1]) + _TIME_EPS_S, None
+    else:
+        cause = "brake" if t_brake <= t_close else "closest_approach"
+    before = (t_s < t_harm - _TIME_EPS_S) & np.isfinite(rho)
+    if not before.any():
+        return t_harm, cause, math.nan, False
+    rho_before = float(rho[np.flatnonzero(before)[-1]])
+    return t_harm, cause, rho_before, rho_before < aggr_threshold
+
+
+def harm_table(
+    pair_steps: pd.DataFrame,
+    ego_steps: pd.DataFrame,
+    aggr_threshold: float = DEFAULT_AGGR_THRESHOLD,
+    brake_mps2: float = HARM_BRAKE_MPS2,
+) -> pd.DataFrame:
+    """"Flagged before harm" per interaction (module docstring, "Flagged before harm").
+
+    Parameters
+    ----------
+    pair_steps, ego_steps
+        The frames of :func:`step_records` (``ego_steps`` gives the ego's applied ``a_mps2``).
+    aggr_threshold
+        ρ below it flags the car (default −0.1, the classification's threshold).
+    brake_mps2
+        Ego braking harder than this [m/s²] is harm (default 2).
+
+    Returns
+    -------
+    DataFrame
+        One row per (episode, ego, neighbour): ``harm_t_s`` [s], ``harm_cause`` (``"brake"``,
+        ``"closest_approach"`` or None when neither could be found), ``rho_before_harm`` and
+        ``flagged_before_harm`` — NaN/NA for interactions that are not aggressive or never
+        reached their decisive phase (no ``attacking`` step).
+    """
+    if not (math.isfinite(brake_mps2) and brake_mps2 > 0):
+        raise ConfigError(f"brake_mps2 must be a positive number [m/s^2], got {brake_mps2!r}")
+    rows = []
+    if len(pair_steps):
+        accel = ego_steps[["episode", "ego", "t_s", "a_mps2"]].drop_duplicates(
+            ["episode", "ego", "t_s"]
+        )
+        merged = pair_steps.merge(accel, on=["episode", "ego", "t_s"], how="left")
+        merged = merged.sort_values(["t_s"], kind="stable")
+        flags = merged["attacking"] if "attacking" in merged.columns else merged["acting"]
+        merged = merged.assign(_attacking=flags.to_numpy(dtype=bool))
+        for (episode, ego, neighbour), g in merged.groupby(
+            ["episode", "ego", "neighbour"], sort=False
+        ):
+            row: dict[str, Any] = {"episode": episode, "ego": ego, "neighbour": neighbour}
+            attacking = g["_attacking"].to_numpy(dtype=bool)
+            if g["label"].iloc[0] == "aggressive" and attacking.any():
+                a = g["a_mps2"].to_numpy(dtype=float, na_value=np.nan)
+                harm = _harm_row(
+                    g["t_s"].to_numpy(dtype=float), g["rho"].to_numpy(dtype=float),
+                    g["gap_m"].to_numpy(dtype=float, na_value=np.nan), attacking,
+                    np.nan_to_num(a, nan=0.0) < -brake_mps2, aggr_threshold,
+                )  # fmt: skip
+                row.update(zip(list(_HARM_DTYPES)[3:], harm))
+            rows.append(row)
+    frame = pd.DataFrame(rows, columns=list(_HARM_DTYPES))
+    frame = cast_frame(frame, _HARM_DTYPES)
+    return frame.sort_values(["episode", "ego", "neighbour"], kind="stable", ignore_index=True)
 
 
 def confusion_matrix(classified: pd.DataFrame, *, normalize: bool = False) -> pd.DataFrame:

@@ -46,6 +46,7 @@ from trustcbf_highway.analysis.metrics import (
     TRAFFIC_LABELS,
     classify_interactions,
     confusion_matrix,
+    harm_table,
     with_derived_metrics,
 )
 from trustcbf_highway.analysis.plots import PlotFile, save_plots
@@ -127,13 +128,18 @@ def _derived_result(result: BenchmarkResult) -> BenchmarkResult:
 
 # -- trust ---------------------------------------------------------------------------------------
 def trust_classification(result: BenchmarkResult) -> pd.DataFrame | None:
-    """:func:`classify_interactions` of ``result.pairs`` joined with the episode ids
+    """:func:`classify_interactions` of ``result.pairs`` with the "flagged before harm" columns of
+    :func:`~trustcbf_highway.analysis.metrics.harm_table`, joined with the episode ids
     (``scenario``, ``controller``, ``mix``, ``seed``); only interactions with a prediction
     (finite ρ). ``None`` without per-step records."""
     pairs = result.pairs
     if pairs is None:
         return None
     classified = classify_interactions(pairs)
+    steps = result.steps
+    if steps is not None:
+        harm = harm_table(pairs, steps)
+        classified = classified.merge(harm, on=["episode", "ego", "neighbour"], how="left")
     ids = result.episodes[["episode", "scenario", "controller", "mix", "seed"]].drop_duplicates(
         "episode"
     )
@@ -159,26 +165,33 @@ def _trust_measures(inter: pd.DataFrame) -> list[str]:
     ttc_mean, ttc_ci, ttc_n = _mean_ci(ca["time_to_classify_s"])
     window = inter["correct_within_2s"].dropna()
     decisive = inter["correct_within_2s_of_attack"].dropna()
+    harm = (
+        inter["flagged_before_harm"].dropna()
+        if "flagged_before_harm" in inter.columns
+        else pd.Series([], dtype=bool)
+    )
     return [
         str(len(inter)),
+        _proportion(decisive.astype(bool)),
+        _proportion(window.astype(bool)),
+        _proportion(harm.astype(bool)),
+        _proportion(indiff["mean_rho"].astype(float) < 0),
         _proportion(_sign_correct(acted)),
         _proportion(_sign_correct(ca)),
-        _proportion(indiff["mean_rho"].astype(float) < 0),
         f"{format_mean_ci(ttc_mean, ttc_ci)} (n={ttc_n})",
-        _proportion(window.astype(bool)),
-        _proportion(decisive.astype(bool)),
     ]
 
 
 _TRUST_HEADER = [
     "controller",
     "interactions",
+    "3-class correct 2 s after the decisive phase",
+    "3-class correct 2 s after onset",
+    "aggressive flagged before harm",
+    "indifferent false-alarm rate",
     "coop-vs-aggr accuracy (acted)",
     "coop-vs-aggr accuracy (all)",
-    "indifferent false-alarm rate",
     "time to classify [s]",
-    "3-class correct within 2 s of onset",
-    "3-class correct within 2 s of the decisive phase",
 ]
 _TRUST_EPISODE_METRICS = (
     "trust_accuracy_acted",
@@ -248,7 +261,11 @@ def _trust_section(
     lines += [
         "",
         "Pooled over mixes, seeds and egos; one interaction = one (episode, ego, neighbour). "
-        "Accuracy: sign of the interaction's mean ρ matches the label (cooperative > 0, "
+        "Decisive phase (the primary figure): ρ 2 s after the first `attacking` step, put "
+        "through the ±0.1 thresholds, gives the label; onset: the same from the first acting "
+        "step. Flagged before harm: aggressive interactions whose ρ was below −0.1 before the "
+        "attack first made the ego brake harder than 2 m/s² or reached its closest approach, "
+        "whichever came first. Accuracy: sign of the interaction's mean ρ matches the label (cooperative > 0, "
         "aggressive < 0), over cooperative/aggressive interactions — *acted* = those whose "
         "behaviour acted on its intent. False alarm: indifferent interactions with mean ρ < 0. "
         "Time to classify: until the running mean of ρ has the label's sign for good (correct "
