@@ -10,7 +10,7 @@ Commands
     and flags, each overriding the one before. Re-running the same command resumes.
 ``report DIR``
     Rebuild the report of a run folder.
-``verdict DIR``
+``verdict DIR [DIR ...]``
     Paired verdicts of every non-fixed controller against one fixed α per road
     (``--against best-fixed|safest-fixed|fixed:<α>``); writes verdict.md and verdict.csv.
 ``paper``
@@ -287,7 +287,16 @@ def build_parser() -> argparse.ArgumentParser:
         "verdict per target (better / not worse / worse / inconclusive, with the seeds needed). "
         "Prints the table and writes verdict.md and verdict.csv into DIR (docs/verdict.md).",
     )
-    verdict.add_argument("dir", type=Path, metavar="DIR", help="a benchmark folder")
+    verdict.add_argument(
+        "dirs",
+        type=Path,
+        nargs="+",
+        metavar="DIR",
+        help="a benchmark folder; several are pooled (e.g. one run per traffic mix; needs --out)",
+    )
+    verdict.add_argument(
+        "--out", type=Path, metavar="DIR", help="where to write verdict.md/.csv (default: DIR)"
+    )
     verdict.add_argument(
         "--against",
         default="best-fixed",
@@ -538,9 +547,10 @@ def _cmd_verdict(args: argparse.Namespace) -> int:
     from trustcbf_highway.analysis.verdict import check_against, verdict_markdown, write_verdict
 
     check_against(args.against)
-    if not args.dir.is_dir():
-        raise BenchmarkError(f"no such directory: {str(args.dir)!r}")
-    table, md_path, csv_path = write_verdict(args.dir, args.against)
+    for d in args.dirs:
+        if not d.is_dir():
+            raise BenchmarkError(f"no such directory: {str(d)!r}")
+    table, md_path, csv_path = write_verdict(args.dirs, args.against, args.out)
     print("\n".join(verdict_markdown(table)).rstrip())
     print(f"\nverdict: {md_path}\nrows: {csv_path}")
     return 0

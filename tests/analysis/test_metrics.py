@@ -483,3 +483,45 @@ def test_scene_trust_counts_grow_with_time_and_stay_within_the_rated(rows):
     assert (counts["n_trusted"] <= counts["n_rated"]).all()
     assert (counts["n_distrusted"] <= counts["n_rated"]).all()
     assert counts["n_rated"].iloc[-1] == len({n for n, _, _ in rows})
+
+
+def _harm_frames(rho, a, gap, attacking, label="aggressive"):
+    t = [0.5 * (k + 1) for k in range(len(rho))]
+    pairs = pd.DataFrame({
+        "episode": "e", "ego": 0, "t_s": t, "neighbour": 1, "label": label, "rho": rho,
+        "gap_m": gap, "acting": attacking, "attacking": attacking,
+    })  # fmt: skip
+    steps = pd.DataFrame({"episode": "e", "ego": 0, "t_s": t, "a_mps2": a})
+    return pairs, steps
+
+
+def test_flagged_before_harm_by_hand():
+    from trustcbf_highway.analysis.metrics import harm_table
+
+    # attack from step 2 (t = 1.5); the ego brakes at -3 m/s^2 at t = 2.5; closest approach later
+    rho = [0.0, -0.05, -0.2, -0.4, -0.5, -0.5]
+    a = [0.0, 0.0, -1.0, -3.0, -1.0, 0.0]
+    gap = [20.0, 15.0, 10.0, 8.0, 5.0, 9.0]
+    attacking = [False, False, True, True, True, True]
+    row = harm_table(*_harm_frames(rho, a, gap, attacking)).iloc[0]
+    assert row["harm_t_s"] == 2.0 and row["harm_cause"] == "brake"
+    assert row["rho_before_harm"] == -0.2 and bool(row["flagged_before_harm"])
+    # flagged one step too late: the last rho before the braking is -0.05
+    late = harm_table(*_harm_frames([0, -0.05, -0.05, -0.4, -0.5, -0.5], a, gap, attacking))
+    assert not bool(late.iloc[0]["flagged_before_harm"])
+    # no hard braking: harm is the closest approach (t = 2.5); rho before it -0.4
+    soft = harm_table(*_harm_frames(rho, [0.0] * 6, gap, attacking)).iloc[0]
+    assert soft["harm_cause"] == "closest_approach" and soft["harm_t_s"] == 2.5
+    assert soft["rho_before_harm"] == -0.4
+    # a car that never attacked, or a non-aggressive one, is not scored
+    never = harm_table(*_harm_frames(rho, a, gap, [False] * 6)).iloc[0]
+    assert pd.isna(never["flagged_before_harm"])
+    coop = harm_table(*_harm_frames(rho, a, gap, attacking, label="cooperative")).iloc[0]
+    assert pd.isna(coop["flagged_before_harm"])
+
+
+def test_harm_table_rejects_a_bad_brake_threshold():
+    from trustcbf_highway.analysis.metrics import harm_table
+
+    with pytest.raises(ConfigError, match="brake_mps2 must be a positive number"):
+        harm_table(*_harm_frames([0.0], [0.0], [1.0], [True]), brake_mps2=0)

@@ -162,3 +162,16 @@ def test_cli_verdict_without_fixed_rows_exits_2(tmp_path, capsys):
     frame[frame["controller"] == "tactical"].to_csv(tmp_path / "episodes.csv", index=False)
     assert main(["verdict", str(tmp_path)]) == 2
     assert "no scenario of this run has a fixed:<alpha> controller" in capsys.readouterr().err
+
+
+def test_cli_verdict_pools_several_folders(tmp_path, capsys):
+    frame = _frame(n_seeds=30)
+    for mix in ("mixed", "mostly_aggressive"):
+        (tmp_path / mix).mkdir()
+        frame[frame["mix"] == mix].to_csv(tmp_path / mix / "episodes.csv", index=False)
+    dirs = [str(tmp_path / "mixed"), str(tmp_path / "mostly_aggressive")]
+    assert main(["verdict", *dirs]) == 2
+    assert "need an output folder (--out DIR)" in capsys.readouterr().err
+    assert main(["verdict", *dirs, "--out", str(tmp_path / "both")]) == 0
+    back = pd.read_csv(tmp_path / "both" / "verdict.csv")
+    assert set(back["mix"]) == {"(pooled)", "mixed", "mostly_aggressive"}

@@ -18,7 +18,7 @@ target                     *better* when the 95 % interval  *not worse* when
 otherwise *inconclusive*, with :func:`~trustcbf_highway.analysis.stats.seeds_needed`: the paired
 seeds per mix at which, with the observed rates, the interval would reach the first conclusive
 label its point estimate supports (*not worse* when the estimate lies inside the margin, *worse*
-when beyond it; none when the estimate sits on the margin).
+when on or beyond it).
 
 The **pooled** row (equal weight per mix) carries the verdict; the per-mix rows are secondary.
 :func:`verdict_table` returns the rows, :func:`verdict_markdown` the report text, and
@@ -312,6 +312,8 @@ def verdict_markdown(
     from trustcbf_highway.analysis.reports import _md_table
 
     lines: list[str] = []
+    if not len(table):
+        return ["No controller other than a fixed α to compare in this run.", ""]
     frame = prepare_episodes(episodes) if episodes is not None else None
     names = list(dict.fromkeys(table["scenario"])) if scenarios is None else list(scenarios)
     for scenario in names:
@@ -362,19 +364,31 @@ def verdict_markdown(
 
 
 def write_verdict(
-    run_dir: str | os.PathLike[str], against: str = "best-fixed"
+    run_dir: str | os.PathLike[str] | Sequence[str | os.PathLike[str]],
+    against: str = "best-fixed",
+    out_dir: str | os.PathLike[str] | None = None,
 ) -> tuple[pd.DataFrame, Path, Path]:
-    """Compute the verdict of a benchmark folder and write ``verdict.md`` and ``verdict.csv``
-    into it (atomically). Returns the table and the two paths."""
+    """Compute the verdict of one benchmark folder — or of several, whose episode tables are
+    concatenated (e.g. the same grid run once per traffic mix, so that the fixed α is chosen
+    across them) — and write ``verdict.md`` and ``verdict.csv`` atomically into ``out_dir``
+    (default: the single ``run_dir``). Returns the table and the two paths."""
     check_against(against)
-    out = Path(run_dir)
-    episodes = load_episodes(out)
+    dirs = [Path(run_dir)] if isinstance(run_dir, (str, os.PathLike)) else [Path(d) for d in run_dir]
+    if not dirs:
+        raise BenchmarkError("give at least one benchmark folder")
+    if out_dir is None and len(dirs) > 1:
+        raise BenchmarkError("several benchmark folders need an output folder (--out DIR)")
+    out = Path(out_dir) if out_dir is not None else dirs[0]
+    episodes = pd.concat([load_episodes(d) for d in dirs], ignore_index=True)
     table = verdict_table(episodes, against)
+    out.mkdir(parents=True, exist_ok=True)
+    command = " ".join(d.as_posix() for d in dirs)
+    if out_dir is not None:
+        command += f" --out {out.as_posix()}"
     lines = [
-        f"# Verdict: {out.name}",
+        f"# Verdict: {', '.join(d.name for d in dirs)}",
         "",
-        f"`trustcbf-highway verdict {out.as_posix()} --against {against}`; rows also in "
-        "`verdict.csv`.",
+        f"`trustcbf-highway verdict {command} --against {against}`; rows also in `verdict.csv`.",
         "",
         *verdict_markdown(table, episodes),
     ]
