@@ -254,7 +254,10 @@ def test_paired_comparison_section_is_the_verdict_table(run_dir, text):
     assert row["baseline"] == "fixed:5"  # the only fixed α of the grid
     assert "against best-fixed = `fixed:5`" in block
     line = next(x for x in block.splitlines() if x.startswith("| **trust** | (pooled) |"))
-    assert f"{100 * row['diff']:+.1f} [{100 * row['ci_low']:+.1f}, {100 * row['ci_high']:+.1f}]" in line
+    assert (
+        f"{100 * row['diff']:+.1f} [{100 * row['ci_low']:+.1f}, {100 * row['ci_high']:+.1f}]"
+        in line
+    )
     assert f"**{row['verdict']}" in line
     assert "| idm | mixed |" in block and "| **idm** | (pooled) |" in block
     assert "| fixed:5 | mixed |" not in block  # a fixed α is a baseline, not a row

@@ -68,7 +68,9 @@ def test_newcombe_matches_published_examples():
     # Fagerland, Lydersen & Laake (2014, "Recommended tests and confidence intervals for paired
     # binomial proportions", Stat. Med.), the Newcombe square-and-add interval of their examples
     cavo = newcombe_paired_interval(PairedCounts(59, 6, 16, 80))
-    assert (cavo.estimate, cavo.low, cavo.high) == pytest.approx((-0.0621, -0.1186, -0.0046), abs=1e-4)
+    assert (cavo.estimate, cavo.low, cavo.high) == pytest.approx(
+        (-0.0621, -0.1186, -0.0046), abs=1e-4
+    )
     bentur = newcombe_paired_interval(PairedCounts(1, 1, 7, 12))
     assert (bentur.low, bentur.high) == pytest.approx((-0.5069, -0.0256), abs=1e-4)
 
@@ -153,7 +155,9 @@ def test_pooling_one_part_is_the_part_and_equal_parts_shrink():
 def test_paired_mean_interval_by_hand():
     iv = paired_mean_interval([1.0, 2.0, 3.0])
     # mean 2, sd 1, se 1/sqrt(3), t(0.975, 2) = 4.3027
-    assert (iv.low, iv.high) == pytest.approx((2 - 4.30265 / math.sqrt(3), 2 + 4.30265 / math.sqrt(3)), abs=1e-4)
+    assert (iv.low, iv.high) == pytest.approx(
+        (2 - 4.30265 / math.sqrt(3), 2 + 4.30265 / math.sqrt(3)), abs=1e-4
+    )
     assert math.isnan(paired_mean_interval([1.0]).low)
     assert paired_mean_interval([np.nan, 1.0, 1.0]).n == 2
     pooled = combine_mean_intervals([iv, iv])

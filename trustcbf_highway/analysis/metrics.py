@@ -473,7 +473,11 @@ _HARM_DTYPES: dict[str, str | None] = {
 
 
 def _harm_row(
-    t_s: np.ndarray, rho: np.ndarray, gap: np.ndarray, attacking: np.ndarray, brake: np.ndarray,
+    t_s: np.ndarray,
+    rho: np.ndarray,
+    gap: np.ndarray,
+    attacking: np.ndarray,
+    brake: np.ndarray,
     aggr_threshold: float,
 ) -> tuple[float, str | None, float, bool | None]:
     """(harm time, cause, ρ before it, flagged) of one attacked interaction (module docstring)."""
@@ -504,7 +508,7 @@ def harm_table(
     aggr_threshold: float = DEFAULT_AGGR_THRESHOLD,
     brake_mps2: float = HARM_BRAKE_MPS2,
 ) -> pd.DataFrame:
-    """"Flagged before harm" per interaction (module docstring, "Flagged before harm").
+    """The "flagged before harm" figure per interaction (module docstring).
 
     Parameters
     ----------

@@ -331,7 +331,10 @@ def verdict_markdown(
                 continue
             cells = {m: g[g["metric"] == m] for m in _BY_METRIC}
             only = sub.loc[sub["mix"] != POOLED, "mix"].iloc[0] if single_mix else mix
-            out = [f"**{ctrl}**" if mix == POOLED else ctrl, f"{mix} = {only}" if single_mix else mix]
+            out = [
+                f"**{ctrl}**" if mix == POOLED else ctrl,
+                f"{mix} = {only}" if single_mix else mix,
+            ]
             for metric, digits, scale in (
                 ("success", 1, True), ("at_fault_collision", 2, True), ("time_to_goal_s", 2, False),
             ):  # fmt: skip
@@ -373,7 +376,9 @@ def write_verdict(
     across them) — and write ``verdict.md`` and ``verdict.csv`` atomically into ``out_dir``
     (default: the single ``run_dir``). Returns the table and the two paths."""
     check_against(against)
-    dirs = [Path(run_dir)] if isinstance(run_dir, (str, os.PathLike)) else [Path(d) for d in run_dir]
+    dirs = (
+        [Path(run_dir)] if isinstance(run_dir, (str, os.PathLike)) else [Path(d) for d in run_dir]
+    )
     if not dirs:
         raise BenchmarkError("give at least one benchmark folder")
     if out_dir is None and len(dirs) > 1:
