@@ -455,6 +455,33 @@ def _policy_dt_s(env: Any) -> float | None:
     return 1.0 / float(frequency) if frequency else None
 
 
+#: Env config key that switches highway-env's observation off (scenarios.config.ScenarioConfig).
+OBSERVATION_KEY = "compute_observation"
+
+
+def _without_observation(env_id: str, config: dict[str, Any]) -> dict[str, Any]:
+    """``config`` with ``compute_observation=False`` when ``env_id``'s env has that key.
+
+    The runner's policy is the zero action, which reads no observation; envs without the key
+    (other gymnasium IDs) and an explicit ``env_config`` value are left alone.
+    """
+    if OBSERVATION_KEY in config:
+        return config
+    import gymnasium as gym
+    from gymnasium.envs.registration import load_env_creator
+
+    try:
+        creator = gym.spec(env_id).entry_point
+        if isinstance(creator, str):
+            creator = load_env_creator(creator)
+        defaults = creator.default_config()  # type: ignore[union-attr]
+    except Exception:  # not a highway-env style env: keep its observation
+        return config
+    if isinstance(defaults, Mapping) and OBSERVATION_KEY in defaults:
+        return {**config, OBSERVATION_KEY: False}
+    return config
+
+
 def run_episode(task: EpisodeTask) -> EpisodeOutcome:
     """Run one episode of a registered env and compute its metrics (the default ``episode_fn``).
 
@@ -463,6 +490,9 @@ def run_episode(task: EpisodeTask) -> EpisodeOutcome:
     (``docs/contracts.md``); metrics by
     :func:`~trustcbf_highway.analysis.metrics.episode_metrics` with ``dt_s = 1/policy_frequency``.
     Never raises: any exception becomes :attr:`EpisodeOutcome.error`.
+
+    Our envs run with ``compute_observation=False`` unless ``env_config`` sets it: the zero action
+    reads no observation, and the episode is the same without it (tested).
     """
     start = time.perf_counter()
     try:
@@ -470,7 +500,8 @@ def run_episode(task: EpisodeTask) -> EpisodeOutcome:
 
         import trustcbf_highway  # noqa: F401  (registers the env IDs)
 
-        env = gym.make(task.scenario, config=task.make_config())
+        config = _without_observation(task.scenario, task.make_config())
+        env = gym.make(task.scenario, config=config)
         try:
             env.reset(seed=task.seed)
             action = zero_action(env.action_space)

@@ -27,7 +27,8 @@ Egos
     written to ``ego.reference_action`` at the start of every policy step; autonomous egos ignore it.
 Control loop
     Every simulation frame runs ``road.act()`` then ``road.step(dt)`` (DESIGN §6); the observation
-    is computed once per policy step (highway-env's ``step``). ``policy_frequency`` defaults to
+    is computed once per policy step (highway-env's ``step``) — or not at all with
+    ``compute_observation=False`` (:class:`SkippedObservation`). ``policy_frequency`` defaults to
     5 Hz (highway-env: 1 Hz) so that the per-step info resolves the interactions; the action
     space is highway-env's ``ContinuousAction`` (ignored by autonomous egos).
 Collisions
@@ -56,7 +57,9 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any, ClassVar
 
 import numpy as np
+from gymnasium import spaces
 from highway_env.envs.common.action import ContinuousAction, MultiAgentAction
+from highway_env.envs.common.observation import ObservationType
 from highway_env.road.regulation import RegulatedRoad
 from highway_env.road.road import LaneIndex, Road, Route
 from highway_env.vehicle.kinematics import Vehicle
@@ -76,6 +79,8 @@ __all__ = [
     "NaN",
     "NAN",
     "HIGHWAY_KEY_DOCS",
+    "SkippedObservation",
+    "zero_observation",
 ]
 
 FAULT_SPEED_TOL_MPS = 0.1  # [m/s] closing speeds closer than this do not decide a fault
@@ -328,6 +333,60 @@ def _rehost_road(road: Road, cls: type[ContactRecordingRoad]) -> ContactRecordin
     return new
 
 
+def zero_observation(space: spaces.Space) -> Any:
+    """The all-zero element of an observation space (zeros clipped into a Box's bounds).
+
+    Box → ``zeros`` of its shape and dtype clipped to ``[low, high]``; Discrete → ``start``;
+    MultiBinary → zeros; MultiDiscrete → ``start`` (zeros); Tuple / Dict → element-wise.
+    """
+    if isinstance(space, spaces.Box):
+        return np.clip(np.zeros(space.shape, dtype=space.dtype), space.low, space.high)
+    if isinstance(space, spaces.Discrete):
+        return np.int64(space.start)
+    if isinstance(space, spaces.MultiBinary):
+        return np.zeros(space.shape, dtype=space.dtype)
+    if isinstance(space, spaces.MultiDiscrete):
+        return np.array(getattr(space, "start", np.zeros_like(space.nvec)), dtype=space.dtype)
+    if isinstance(space, spaces.Tuple):
+        return tuple(zero_observation(s) for s in space.spaces)
+    if isinstance(space, spaces.Dict):
+        return {k: zero_observation(s) for k, s in space.spaces.items()}
+    raise ConfigError(f"compute_observation=False: no zero observation for space {space!r}")
+
+
+class SkippedObservation(ObservationType):
+    """Stands in for highway-env's observation when ``compute_observation=False``.
+
+    ``space()`` is the configured observation's space (so ``observation_space`` is unchanged);
+    ``observe()`` computes nothing and returns a fresh copy of :func:`zero_observation` of that
+    space — never a stale real observation. ``inner`` is the configured observation type (not
+    used for observing). The simulation does not depend on the observation, so trajectories and
+    ``info`` are identical either way (tested).
+    """
+
+    def __init__(self, env: Any, inner: ObservationType) -> None:
+        super().__init__(env)
+        self.inner = inner
+        self._space = inner.space()
+        self._zero = zero_observation(self._space)
+
+    def space(self) -> spaces.Space:
+        return self._space
+
+    def observe(self) -> Any:
+        return _copy_zero(self._zero)
+
+
+def _copy_zero(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.copy()
+    if isinstance(value, tuple):
+        return tuple(_copy_zero(v) for v in value)
+    if isinstance(value, dict):
+        return {k: _copy_zero(v) for k, v in value.items()}
+    return value
+
+
 class TrustCBFEnv:
     """Mixin for our highway-env environments (module docstring)."""
 
@@ -426,6 +485,12 @@ class TrustCBFEnv:
                     f"{name}: action_mode='reference' with {sc.controlled_vehicles} egos needs "
                     "action type 'MultiAgentAction' (one ContinuousAction per ego)"
                 )
+
+    def define_spaces(self) -> None:
+        """highway-env's spaces; with ``compute_observation=False`` a :class:`SkippedObservation`."""
+        super().define_spaces()  # type: ignore[misc]
+        if not self.config["compute_observation"]:
+            self.observation_type = SkippedObservation(self, self.observation_type)
 
     # -- episode ----------------------------------------------------------------------------------
     def _reset(self) -> None:

@@ -97,6 +97,11 @@ class ScenarioConfig(ConfigBase):
         choices=INDIFFERENT_BEHAVIORS,
         doc="behaviours indifferent cars draw from: idm (IDM/MOBIL) or constant (speed)",
     )
+    compute_observation: bool = param(
+        True,
+        doc="compute highway-env's observation in reset/step; False: an all-zero observation "
+        "of observation_space instead (the benchmark runner's setting: autonomous egos read none)",
+    )
 
     def validate(self) -> None:
         mix = self.traffic_mix
