@@ -63,7 +63,7 @@ from highway_env.envs.common.observation import ObservationType
 from highway_env.road.regulation import RegulatedRoad
 from highway_env.road.road import LaneIndex, Road, Route
 from highway_env.vehicle.kinematics import Vehicle
-from highway_env.vehicle.objects import RoadObject
+from highway_env.vehicle.objects import Landmark, RoadObject
 
 from trustcbf_highway.config import check_keys
 from trustcbf_highway.errors import ConfigError
@@ -276,6 +276,74 @@ class ContactRecordingRoad(Road):
         self.contact_callback: Callable[[RoadObject, RoadObject], None] | None = None
         self._contact_pairs: set[tuple[int, int]] = set()
         self._velocity_before: dict[int, np.ndarray] = {}
+        self._neighbour_memo: dict[tuple, tuple] | None = None
+        self._lane_tables: dict[LaneIndex, tuple[Any, list[tuple[Any, float]]]] = {}
+
+    def act(self) -> None:
+        """highway-env's ``Road.act`` with :meth:`neighbour_vehicles` memoised for its duration.
+
+        No vehicle moves while the vehicles decide, so within one ``act`` the leader/follower of a
+        (vehicle, lane) pair cannot change: the traffic's own IDM/MOBIL look-ups and the egos'
+        (reference input, the road-aware trust's nominal model of every observed car) share one
+        search per pair and frame. Results are the very objects highway-env's search returns.
+        """
+        self._neighbour_memo, self._lane_tables = {}, {}
+        try:
+            super().act()
+        finally:
+            self._neighbour_memo, self._lane_tables = None, {}
+
+    def neighbour_vehicles(
+        self, vehicle: Vehicle, lane_index: LaneIndex | None = None
+    ) -> tuple[Vehicle | None, Vehicle | None]:
+        """highway-env's leader/follower search; during :meth:`act` memoised per (vehicle, lane,
+        position) and run on a per-frame table of each lane's objects and their ``s`` (the same
+        loop and comparisons, so the same result). With ``neighbour_vehicles_connected_lanes``
+        highway-env's search runs unchanged."""
+        memo = getattr(self, "_neighbour_memo", None)
+        if memo is None or self.neighbour_vehicles_connected_lanes:
+            return super().neighbour_vehicles(vehicle, lane_index)
+        lane_index = lane_index or vehicle.lane_index
+        if not lane_index:
+            return None, None
+        p = vehicle.position
+        key = (id(vehicle), lane_index, float(p[0]), float(p[1]))
+        hit = memo.get(key)
+        if hit is not None and hit[0] is vehicle:  # the object too: ids of temporaries recur
+            return hit[1]
+        lane, on_lane = self._lane_table(lane_index)
+        s = lane.local_coordinates(vehicle.position)[0]
+        s_front = s_rear = None
+        v_front = v_rear = None
+        for v, s_v in on_lane:  # highway-env's loop, on the frame's table of the lane
+            if v is vehicle:
+                continue
+            if s <= s_v and (s_front is None or s_v <= s_front):
+                s_front = s_v
+                v_front = v
+            if s_v < s and (s_rear is None or s_v > s_rear):
+                s_rear = s_v
+                v_rear = v
+        found = (v_front, v_rear)
+        memo[key] = (vehicle, found)
+        return found
+
+    def _lane_table(self, lane_index: LaneIndex) -> tuple[Any, list[tuple[Any, float]]]:
+        """The lane and, in road order, every (object, s) on it (highway-env's on_lane test with
+        margin 1 m), computed once per lane during :meth:`act`."""
+        tables = self._lane_tables
+        entry = tables.get(lane_index)
+        if entry is None:
+            lane = self.network.get_lane(lane_index)
+            rows = []
+            for v in self.vehicles + self.objects:
+                if isinstance(v, Landmark):
+                    continue
+                s_v, lat_v = lane.local_coordinates(v.position)
+                if lane.on_lane(v.position, s_v, lat_v, margin=1):
+                    rows.append((v, s_v))
+            entry = tables[lane_index] = (lane, rows)
+        return entry
 
     def velocity_before(self, obj: RoadObject) -> np.ndarray:
         """``obj``'s velocity [m/s] at the start of the last simulated frame (now if unknown)."""

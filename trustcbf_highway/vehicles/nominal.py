@@ -36,6 +36,7 @@ behaviours or internal controller state.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -74,7 +75,7 @@ class IDMParams:
 
     def desired_gap(self, speed: float, closing_speed: float) -> float:
         """IDM s* [m]; ``closing_speed`` = (v − v_leader)·direction [m/s] (highway-env's form)."""
-        return self.s0 + speed * self.T + speed * closing_speed / (2.0 * np.sqrt(self.a * self.b))
+        return self.s0 + speed * self.T + speed * closing_speed / (2.0 * math.sqrt(self.a * self.b))
 
 
 HIGHWAY_IDM = IDMParams()
@@ -87,9 +88,10 @@ def idm_acceleration(
     """IDM acceleration [m/s²] (``gap`` centre to centre [m], inf: free road; ``closing_speed`` =
     (v − v_leader)·direction [m/s]), clipped to ±6."""
     acc = p.a * (1.0 - (max(speed, 0.0) / max(v0, 1e-2)) ** 4)
-    if np.isfinite(gap):
+    if math.isfinite(gap):
         acc -= p.a * (p.desired_gap(speed, closing_speed) / max(gap, 1e-3)) ** 2
-    return float(np.clip(acc, -ACC_MAX, ACC_MAX))
+    # min/max on floats: np.clip's value (NaN stays NaN) without its per-call overhead
+    return float(min(max(acc, -ACC_MAX), ACC_MAX))
 
 
 def idm_desired_speed(
@@ -101,7 +103,7 @@ def idm_desired_speed(
     when the car moves and the bracket is clearly inside (0, 1): near 0 the car accelerates at
     full IDM rate (v0 ≫ v, any large value fits), below 0 it brakes for its leader."""
     rest = 1.0 - accel / p.a
-    if np.isfinite(gap):
+    if math.isfinite(gap):
         rest -= (p.desired_gap(speed, closing_speed) / max(gap, 1e-3)) ** 2
     if speed < 1.0 or not 0.1 < rest < 1.5:
         return None
