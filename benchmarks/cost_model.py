@@ -69,7 +69,10 @@ CONTROLLERS: dict[str, dict[str, Any]] = {
 PARTS = ("observe", "traffic", "road_step", "ego_act", "info", "rest", "records")
 MIX = {"cooperative": 1 / 3, "aggressive": 1 / 3, "indifferent": 1 / 3}
 TARGETS = {"trust-road": 1.4, "fixed:5": 1.3}
-_clock = time.perf_counter
+#: Thread CPU time by default: unlike wall time it does not grow when the other jobs of a shared
+#: machine take the cores (``--clock wall`` for wall time).
+_CLOCKS = {"cpu": time.thread_time, "wall": time.perf_counter}
+_clock = _CLOCKS["cpu"]
 
 
 class Timers:
@@ -81,14 +84,14 @@ class Timers:
     def _wrap(self, obj: Any, name: str, key: str) -> None:
         current = vars(obj).get(name)  # an instance override (plain idm) or our own wrapper
         method = getattr(current, "__wrapped__", current) or getattr(type(obj), name).__get__(obj)
-        acc = self.acc
+        acc, clock = self.acc, _clock
 
         def timed(*args: Any, **kwargs: Any) -> Any:
-            t0 = _clock()
+            t0 = clock()
             try:
                 return method(*args, **kwargs)
             finally:
-                acc[key] += _clock() - t0
+                acc[key] += clock() - t0
 
         timed.__wrapped__ = method  # type: ignore[attr-defined]
         setattr(obj, name, timed)
@@ -146,7 +149,9 @@ def measure(
             _reset(envs[n], CONTROLLERS[n], seed)
             timers[n].install(envs[n])
         gc.collect()
-        for _ in range(steps):
+        for _ in range(steps or 10_000):  # 0: every episode to its end
+            if not any(live.values()):
+                break
             order = list(variants[k % len(variants) :]) + list(variants[: k % len(variants)])
             k += 1
             for n in order:
@@ -284,7 +289,9 @@ def plot(
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=2, help="episodes (seeds 0..n-1) per env")
-    parser.add_argument("--steps", type=int, default=30, help="timed env.steps per episode")
+    parser.add_argument(
+        "--steps", type=int, default=0, help="timed env.steps per episode (0: to its end)"
+    )
     parser.add_argument("--vehicles", type=int, default=8, help="vehicles_count of the split")
     parser.add_argument("--envs", default=",".join(SCENARIOS))
     parser.add_argument("--controllers", default=",".join(CONTROLLERS))
@@ -292,14 +299,18 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--egos", default="1,2,4", help="controlled_vehicles (intersection-v0)")
     parser.add_argument("--only", choices=("split", "cars", "egos"), action="append")
     parser.add_argument("--plot", default=None, help="PNG of the growth tables")
+    parser.add_argument("--clock", choices=tuple(_CLOCKS), default="cpu")
     args = parser.parse_args(argv)
+    global _clock
+    _clock = _CLOCKS[args.clock]
     only = set(args.only or ("split", "cars", "egos"))
     seeds = list(range(args.seeds))
-    t0 = _clock()
+    start = time.perf_counter()
     load0 = os.getloadavg()
     base = {"traffic_mix": MIX, "duration": 25.0}
     print(
-        f"seeds {seeds} (timing only; no result is scored), {args.steps} steps each, "
+        f"{args.clock} time; seeds {seeds} (timing only; no result is scored), "
+        f"{args.steps or 'all'} steps each, "
         f"{os.cpu_count()} CPUs, load before {load0[0]:.2f}/{load0[1]:.2f}\n"
     )
     if "split" in only:
@@ -345,7 +356,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.plot:
         plot(cars, egos, args.plot)
     load1 = os.getloadavg()
-    print(f"load after {load1[0]:.2f}/{load1[1]:.2f}; {_clock() - t0:.0f} s")
+    print(f"load after {load1[0]:.2f}/{load1[1]:.2f}; {time.perf_counter() - start:.0f} s wall")
 
 
 if __name__ == "__main__":

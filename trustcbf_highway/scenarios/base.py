@@ -354,13 +354,35 @@ class ContactRecordingRoad(Road):
         self._velocity_before = {id(v): np.array(v.velocity, float) for v in self.vehicles}
         for vehicle in self.vehicles:
             vehicle.step(dt)
-        for i, vehicle in enumerate(self.vehicles):
-            for other in self.vehicles[i + 1 :]:
-                self._collide(vehicle, other, dt)
-            for other in self.objects:
-                self._collide(vehicle, other, dt)
+        for a, b in self._pairs_in_reach(dt):
+            self._collide(a, b, dt)
         self.sim_steps += 1
         self.time_s = self.sim_steps * dt
+
+    def _pairs_in_reach(self, dt: float) -> list[tuple[RoadObject, RoadObject]]:
+        """highway-env's collision pairs (each vehicle with the later vehicles, then with every
+        object; same order) less those its own spherical pre-check rejects for sure.
+
+        ``handle_collisions`` does nothing when ``|p_b - p_a| > (diag_a + diag_b)/2 + v_a dt``;
+        the pairs dropped here miss that bound by more than 1e-6 (1 + bound) m, far beyond
+        rounding, and every other pair goes through highway-env's exact check — one vectorised
+        distance matrix instead of a Python call per pair, with the same contacts.
+        """
+        vehicles, objects = self.vehicles, self.objects
+        n = len(vehicles)
+        everything = vehicles + objects
+        if n == 0 or len(everything) < 2:
+            return []
+        pos = np.array([o.position for o in everything], dtype=float)
+        diag = np.array([o.diagonal for o in everything], dtype=float)
+        reach = np.array([v.speed for v in vehicles], dtype=float) * dt
+        dist = np.hypot(
+            pos[None, :, 0] - pos[:n, None, 0], pos[None, :, 1] - pos[:n, None, 1]
+        )  # (n, n + objects)
+        bound = (diag[:n, None] + diag[None, :]) / 2 + reach[:, None]
+        near = dist <= bound + 1e-6 * (1.0 + np.abs(bound))
+        near[:, :n] &= np.triu(np.ones((n, n), dtype=bool), k=1)  # vehicle pairs a < b
+        return [(everything[i], everything[j]) for i, j in zip(*np.nonzero(near))]
 
     def _collide(self, a: RoadObject, b: RoadObject, dt: float) -> None:
         before = (a.crashed, b.crashed, getattr(a, "impact", None), getattr(b, "impact", None))
@@ -680,6 +702,9 @@ class TrustCBFEnv:
         ):
             self._apply_reference(action)
         for frame in range(frames):
+            # info["trustcbf"] reports the last frame: the egos skip their diagnostics before it
+            for ego in self.controlled_vehicles:
+                ego.record_info = frame == frames - 1
             self.road.act()
             self.road.step(self.dt)
             self.steps += 1  # type: ignore[attr-defined]

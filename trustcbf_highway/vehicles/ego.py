@@ -177,6 +177,9 @@ class _EgoMixin:
     """Observation, barrier geometry and diagnostics shared by the trust and IDM egos."""
 
     label = "ego"
+    #: Build the ``step_info`` diagnostics in ``act`` (the env clears it on the frames of a policy
+    #: step whose info nobody reads: all but the last; the decision is computed either way).
+    record_info = True
     vid: int
     scenario: str
     ego_config: EgoConfig
@@ -460,18 +463,20 @@ class TrustCBFVehicle(_EgoMixin, ControlledVehicle):
         delta = float(steering_from_omega(omega, self.speed, self.LENGTH))
         delta = float(np.clip(delta, -self.MAX_STEERING_ANGLE, self.MAX_STEERING_ANGLE))
         self.action = {"steering": delta, "acceleration": a}
-        extra = {k: r for k, r in enumerate(dec.neighbour_records())}
-        # diagnostics for all observed cars (the ignored followers get h from the same barrier)
-        rel_ids = {int(i): k for k, i in enumerate(ids)}
-        h_all, merged = self._diagnostic_h(others_all, keep, dec.h), {}
-        for k, v in enumerate(others_all):
-            j = rel_ids.get(int(getattr(v, "vid", -1)))
-            if j is not None:
-                rec = dict(extra[j])
-                rec.pop("id", None)
-                rec.pop("h0", None)
-                merged[k] = rec
-        self.last_info = self._info_dict(dec, others_all, h_all, merged, time.perf_counter() - t0)
+        if self.record_info:
+            extra = {k: r for k, r in enumerate(dec.neighbour_records())}
+            # diagnostics for all observed cars (the ignored followers get h from the same barrier)
+            rel_ids = {int(i): k for k, i in enumerate(ids)}
+            h_all, merged = self._diagnostic_h(others_all, keep, dec.h), {}
+            for k, v in enumerate(others_all):
+                j = rel_ids.get(int(getattr(v, "vid", -1)))
+                if j is not None:
+                    rec = dict(extra[j])
+                    rec.pop("id", None)
+                    rec.pop("h0", None)
+                    merged[k] = rec
+            elapsed = time.perf_counter() - t0
+            self.last_info = self._info_dict(dec, others_all, h_all, merged, elapsed)
         self.time += dt
 
     def _diagnostic_h(self, others: list, keep: list, h_kept: np.ndarray) -> np.ndarray:
@@ -547,20 +552,21 @@ class IDMEgoVehicle(_EgoMixin, IDMVehicle):
         self.action["acceleration"] = no_reverse(
             self.action["acceleration"], self.speed, self.sim_dt
         )
-        others = self._observed()
-        h = np.zeros(0)
-        if others:
-            y = np.array([[*v.position, *v.velocity] for v in others])
-            h = pairwise_barrier(self._shape(others), self.dynamics, self.state_vector(), y).h
-        a = float(self.action.get("acceleration", 0.0))
-        omega = float(
-            omega_from_steering(self.action.get("steering", 0.0), self.speed, self.LENGTH)
-        )
-        self.last_info = {
-            "u": [a, omega], "u_ref": [a, omega], "qp_status": "none",
-            "solve_time_us": float((time.perf_counter() - t0) * 1e6), "fallback": False,
-            "slack": 0.0, "neighbours": self._neighbour_records(others, h),
-        }  # fmt: skip
+        if self.record_info:
+            others = self._observed()
+            h = np.zeros(0)
+            if others:
+                y = np.array([[*v.position, *v.velocity] for v in others])
+                h = pairwise_barrier(self._shape(others), self.dynamics, self.state_vector(), y).h
+            a = float(self.action.get("acceleration", 0.0))
+            omega = float(
+                omega_from_steering(self.action.get("steering", 0.0), self.speed, self.LENGTH)
+            )
+            self.last_info = {
+                "u": [a, omega], "u_ref": [a, omega], "qp_status": "none",
+                "solve_time_us": float((time.perf_counter() - t0) * 1e6), "fallback": False,
+                "slack": 0.0, "neighbours": self._neighbour_records(others, h),
+            }  # fmt: skip
         self.time += self.sim_dt
 
 
