@@ -5,6 +5,9 @@ Usage::
     python benchmarks/sweep.py                      # small grid, 1 vs 2 workers
     python benchmarks/sweep.py --seeds 4 --duration 10
     python benchmarks/sweep.py --standard           # + wall time of the 'standard' preset (2 workers)
+    python benchmarks/sweep.py --dask               # + the grid on a Dask LocalCluster of 2 workers
+    python benchmarks/sweep.py --no-sweep --standard --standard-seeds 0 --save eps.csv
+                                                    # the standard grid on seed 0 only (54 episodes)
 
 The small grid (default: merge-v0 × {trust, fixed:5, idm} × mixed × 8 seeds, 15 s, 8 vehicles) runs
 three times in one process: ``n_jobs=1`` (joblib runs it in this process), ``n_jobs=2`` cold (loky
@@ -102,11 +105,36 @@ def sweep(args: argparse.Namespace) -> None:
             f"{label}: {len(spec)} episodes in {wall:6.1f} s = "
             f"{len(spec) / wall:.2f} episodes/s ({failed} failed)"
         )
+    if args.dask:
+        # Dask LocalCluster of 2 workers (processes) through joblib, started outside the timing
+        from dask.distributed import Client, LocalCluster
+
+        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True) as cluster:
+            with Client(cluster) as client:
+                for label in ("dask 2 workers (cold)", "dask 2 workers (warm)"):
+                    start = time.perf_counter()
+                    result = run_benchmark(
+                        spec, n_jobs=2, backend="dask", dask_client=client, progress=False,
+                        episode_fn=cpu_timed_episode,
+                    )  # fmt: skip
+                    wall = time.perf_counter() - start
+                    rates[label] = len(spec) / wall
+                    same = _comparable(result.episodes).equals(_comparable(frames[1]))
+                    print(
+                        f"{label}: {len(spec)} episodes in {wall:6.1f} s = "
+                        f"{len(spec) / wall:.2f} episodes/s (same metrics as 1 worker: {same})"
+                    )
     one = rates["1 worker"]
     print(
         f"speed-up 2 vs 1 workers: {rates['2 workers (warm)'] / one:.2f}x warm, "
         f"{rates['2 workers (cold)'] / one:.2f}x cold (ideal 2.00x)"
     )
+    if args.dask:
+        print(
+            f"speed-up dask (2 workers) vs 1 worker: {rates['dask 2 workers (warm)'] / one:.2f}x "
+            f"warm; dask / loky (warm): "
+            f"{rates['dask 2 workers (warm)'] / rates['2 workers (warm)']:.2f}"
+        )
     print(_cpu_line(result, 2))
     a, b = _comparable(frames[1]), _comparable(frames[2])
     same = a.equals(b)
@@ -126,8 +154,12 @@ def sweep(args: argparse.Namespace) -> None:
     print(f"load average after: {_load()}")
 
 
-def standard(jobs: int) -> None:
+def standard(jobs: int, seeds: str | None = None, save: str | None = None) -> None:
     spec = preset_spec("standard")
+    if seeds:  # a representative subset: every scenario x controller x mix, fewer seeds
+        spec = BenchmarkSpec.from_dict(
+            {**spec.to_dict(), "seeds": [int(x) for x in seeds.split(",")], "episodes": None}
+        )
     print(
         f"\nstandard preset: {len(spec)} episodes, {spec.duration_s:g} s, "
         f"{spec.vehicles_count} vehicles, record_steps={spec.record_steps}, {jobs} workers"
@@ -155,6 +187,9 @@ def standard(jobs: int) -> None:
             f"{len(spec) / wall:.2f} episodes/s, {failed} failed; report {report_s:.1f} s"
         )
         print(_cpu_line(result, jobs))
+        if save:
+            result.episodes.to_csv(save, index=False)
+            print(f"episode table written to {save}")
         per = result.episodes.drop_duplicates("episode").groupby("scenario", sort=False)
         print(per["cpu_time_s"].mean().round(2).rename("CPU s per episode").to_string())
         if failed:
@@ -172,11 +207,18 @@ def main() -> None:
     parser.add_argument("--vehicles", type=int, default=8)
     parser.add_argument("--standard", action="store_true", help="also time the standard preset")
     parser.add_argument("--jobs", type=int, default=2, help="workers for --standard")
+    parser.add_argument(
+        "--standard-seeds", default=None, help="comma list: the standard grid on these seeds only"
+    )
+    parser.add_argument("--save", default=None, help="CSV of the standard run's episode table")
+    parser.add_argument("--no-sweep", action="store_true", help="skip the 1 vs 2 workers grid")
+    parser.add_argument("--dask", action="store_true", help="also a Dask LocalCluster of 2")
     args = parser.parse_args()
     warnings.filterwarnings("ignore", module="gymnasium")
-    sweep(args)
+    if not args.no_sweep:
+        sweep(args)
     if args.standard:
-        standard(args.jobs)
+        standard(args.jobs, args.standard_seeds, args.save)
 
 
 if __name__ == "__main__":
