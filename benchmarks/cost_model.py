@@ -24,7 +24,9 @@ variant. ``ratio`` = benchmark episode / floor.
 
 Growth: the same split for ``trust-road`` and ``floor`` with ``vehicles_count`` 4, 8, 16, 32
 (merge-v0) and with 1, 2, 4 egos (intersection-v0, its ``MAX_EGOS``), with the exponent b of
-``cost ∝ n^b`` fitted by least squares on log cost vs log n.
+``cost ∝ n^b`` fitted by least squares on log cost vs log n — n being the traffic actually placed
+at reset (column ``traffic``: merge-v0 has room for 13 cars, so 16 and 32 both give 13) for the
+car sweep and the number of egos for the ego sweep.
 
 Usage::
 
@@ -148,6 +150,8 @@ def measure(
         for n in variants:
             _reset(envs[n], CONTROLLERS[n], seed)
             timers[n].install(envs[n])
+            u = envs[n].unwrapped
+            sums[n]["cars"] += len(u.road.vehicles) - len(u.controlled_vehicles)
         gc.collect()
         for _ in range(steps or 10_000):  # 0: every episode to its end
             if not any(live.values()):
@@ -181,7 +185,8 @@ def measure(
         env.close()
     out = {}
     for n in variants:
-        mean = {p: v / counts[n] * 1e3 for p, v in sums[n].items()}
+        mean = {p: v / counts[n] * 1e3 for p, v in sums[n].items() if p != "cars"}
+        mean["cars"] = sums[n]["cars"] / len(seeds)  # traffic at reset (the envs cap it)
         mean.setdefault("observe", 0.0)
         mean["episode"] = mean["total"] - mean["observe"] + mean["records"]
         mean["steps"] = counts[n]
@@ -218,25 +223,31 @@ def growth_table(
     label: str, rows: dict[int, dict[str, dict[str, float]]], variants: Sequence[str]
 ) -> tuple[str, dict[str, dict[str, float]]]:
     ns = sorted(rows)
+    # the x of the fit: traffic actually placed at reset for the car sweep (the envs place fewer
+    # than vehicles_count when the road is full), the ego count for the ego sweep
+    xs = [rows[n][variants[0]]["cars"] if label == "cars" else n for n in ns]
     keys = ("ego_act", "traffic", "road_step", "info", "records", "observe", "episode")
     lines = [
-        f"| {label} | controller | " + " | ".join(keys) + " | floor | ratio |",
-        "|--:|---|" + "--:|" * (len(keys) + 2),
+        f"| {label} | traffic | controller | " + " | ".join(keys) + " | floor | ratio |",
+        "|--:|--:|---|" + "--:|" * (len(keys) + 2),
     ]
     for n in ns:
         for v in variants:
             r = rows[n][v]
             cells = " | ".join(f"{r.get(k, 0.0):.2f}" for k in keys)
-            lines.append(f"| {n} | {v} | {cells} | {r['floor']:.2f} | {r['ratio']:.2f} |")
+            lines.append(
+                f"| {n} | {r['cars']:g} | {v} | {cells} | {r['floor']:.2f} | {r['ratio']:.2f} |"
+            )
     exps: dict[str, dict[str, float]] = {}
     for v in variants:
         exps[v] = {
-            k: fit_exponent(ns, [max(rows[n][v].get(k, 0.0), 1e-6) for n in ns])
+            k: fit_exponent(xs, [max(rows[n][v].get(k, 0.0), 1e-6) for n in ns])
             for k in (*keys, "floor")
             if all(rows[n][v].get(k, 0.0) > 0 for n in ns)
         }
         cells = " | ".join(f"{exps[v][k]:.2f}" if k in exps[v] else "–" for k in keys)
-        lines.append(f"| exponent b | {v} | {cells} | {exps[v].get('floor', math.nan):.2f} | |")
+        floor_b = exps[v].get("floor", math.nan)
+        lines.append(f"| exponent b | | {v} | {cells} | {floor_b:.2f} | |")
     return "\n".join(lines), exps
 
 
