@@ -33,6 +33,7 @@ Usage::
     python benchmarks/cost_model.py                       # all three tables, default sizes
     python benchmarks/cost_model.py --seeds 2 --steps 20 --plot docs/img/cost_model.png
     python benchmarks/cost_model.py --only split          # split | cars | egos
+    python benchmarks/cost_model.py --profile 8,32 --seeds 2   # cProfile of the ego's act only
 """
 
 from __future__ import annotations
@@ -297,6 +298,58 @@ def plot(
     print(f"wrote {path}")
 
 
+def profile_ego(env_id: str, controller: str, cars: int, seeds: Sequence[int], top: int) -> str:
+    """cProfile of the egos' ``act`` only (enabled inside it), over whole episodes."""
+    import cProfile
+    import pstats
+
+    variant = CONTROLLERS[controller]
+    env = _make(env_id, {**variant, "off": True}, {"vehicles_count": cars, "traffic_mix": MIX})
+    profiler = cProfile.Profile()
+    acts, cpu = 0, 0.0
+    for seed in seeds:
+        _reset(env, variant, seed)
+        placed = len(env.unwrapped.road.vehicles) - len(env.unwrapped.controlled_vehicles)
+        for ego in env.unwrapped.controlled_vehicles:
+            method = ego.act
+
+            def act(*args: Any, _method: Any = method, **kwargs: Any) -> Any:
+                nonlocal acts, cpu
+                t0 = time.thread_time()
+                profiler.enable()
+                try:
+                    return _method(*args, **kwargs)
+                finally:
+                    profiler.disable()
+                    acts += 1
+                    cpu += time.thread_time() - t0
+
+            ego.act = act
+        done = False
+        while not done:
+            _, _, term, trunc, _ = env.step(np.zeros(env.action_space.shape))
+            done = term or trunc
+    env.close()
+    stats = pstats.Stats(profiler)
+    total = max(sum(v[3] for f, v in stats.stats.items() if f[2] == "act"), 1e-12)  # type: ignore[attr-defined]
+    rows = sorted(stats.stats.items(), key=lambda kv: kv[1][3], reverse=True)  # type: ignore[attr-defined]
+    lines = [
+        f"cProfile of the ego's act: {env_id} {controller}, vehicles_count {cars} ({placed} "
+        f"placed), seeds {list(seeds)}: {acts} acts, {cpu / max(acts, 1) * 1e3:.2f} ms CPU per act "
+        "(profiled; cProfile inflates small calls)",
+        "",
+        "| function | calls/act | cum ms/act | % of act |",
+        "|---|--:|--:|--:|",
+    ]
+    for (path, line, name), (_cc, nc, _tt, ct, _callers) in rows[: top + 1]:
+        where = path.split("site-packages/")[-1].split("trustcbf_highway/")[-1]
+        lines.append(
+            f"| {where}:{line}:{name} | {nc / acts:.1f} | {ct / acts * 1e3:.2f} | "
+            f"{ct / total:.0%} |"
+        )
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=2, help="episodes (seeds 0..n-1) per env")
@@ -311,9 +364,19 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--only", choices=("split", "cars", "egos"), action="append")
     parser.add_argument("--plot", default=None, help="PNG of the growth tables")
     parser.add_argument("--clock", choices=tuple(_CLOCKS), default="cpu")
+    parser.add_argument(
+        "--profile", default=None, help="comma list of vehicles_count: profile the ego's act only"
+    )
+    parser.add_argument("--profile-controller", default="trust-road", choices=tuple(CONTROLLERS))
     args = parser.parse_args(argv)
     global _clock
     _clock = _CLOCKS[args.clock]
+    if args.profile:
+        for cars in (int(x) for x in args.profile.split(",")):
+            env_id = args.envs.split(",")[0]
+            print(profile_ego(env_id, args.profile_controller, cars, range(args.seeds), 15))
+            print()
+        return
     only = set(args.only or ("split", "cars", "egos"))
     seeds = list(range(args.seeds))
     start = time.perf_counter()
