@@ -305,7 +305,7 @@ def profile_ego(env_id: str, controller: str, cars: int, seeds: Sequence[int], t
 
     variant = CONTROLLERS[controller]
     env = _make(env_id, {**variant, "off": True}, {"vehicles_count": cars, "traffic_mix": MIX})
-    profiler = cProfile.Profile()
+    profiler = cProfile.Profile(time.thread_time)  # CPU time: preemption by other jobs left out
     acts, cpu = 0, 0.0
     for seed in seeds:
         _reset(env, variant, seed)
@@ -336,7 +336,7 @@ def profile_ego(env_id: str, controller: str, cars: int, seeds: Sequence[int], t
     lines = [
         f"cProfile of the ego's act: {env_id} {controller}, vehicles_count {cars} ({placed} "
         f"placed), seeds {list(seeds)}: {acts} acts, {cpu / max(acts, 1) * 1e3:.2f} ms CPU per act "
-        "(profiled; cProfile inflates small calls)",
+        "(profiled, thread CPU time; cProfile inflates small calls)",
         "",
         "| function | calls/act | cum ms/act | % of act |",
         "|---|--:|--:|--:|",
