@@ -62,6 +62,8 @@ from trustcbf_highway.vehicles.dynamics import Dynamics
 __all__ = ["ControllerConfig", "Neighbours", "Decision", "TrustCBFController"]
 
 _TINY = 1e-9
+#: trust_model values only the tactical layer understands (control/tactical_controller.py).
+TACTICAL_ONLY_TRUST = ("optimistic", "pessimistic", "oracle")
 
 
 @dataclass(frozen=True)
@@ -80,7 +82,11 @@ class ControllerConfig(ConfigBase):
     input_weight: tuple[float, ...] = param((), doc="diagonal QP cost weights on u (empty: ones)")
     slack_weight: float = param(1e4, gt=0.0, doc="cost of the slack of the relaxed QP")
     static_alpha: float = param(1.0, gt=0.0, doc="α of static barriers (road edges, lane end)")
-    trust_model: Literal["paper", "road"] = param("paper", doc="trust estimator: paper | road")
+    trust_model: Literal["paper", "road", "optimistic", "pessimistic", "oracle"] = param(
+        "paper",
+        doc="trust estimator: paper | road; the tactical layer's ablations (only with the "
+        "tactical controllers, docs/tactical.md): optimistic | pessimistic | oracle",
+    )
     trust: TrustConfig = field(default_factory=TrustConfig)
     rates: RateConfig = field(default_factory=RateConfig)
     road: RoadTrustConfig = field(default_factory=RoadTrustConfig)
@@ -482,7 +488,14 @@ def _normalise_rows(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarra
 
 
 def make_estimator(config: ControllerConfig) -> TrustEstimator:
-    """The trust estimator named by ``config.trust_model``."""
+    """The trust estimator named by ``config.trust_model`` ("paper" or "road"; the tactical
+    layer's "optimistic", "pessimistic" and "oracle" are not estimators of this controller)."""
+    if config.trust_model in TACTICAL_ONLY_TRUST:
+        raise ConfigError(
+            f"trust_model {config.trust_model!r} exists only in the tactical layer (controllers "
+            f"'tactical-optimistic', 'tactical-pessimistic', 'tactical-oracle'); "
+            f"TrustCBFController takes 'paper' or 'road'"
+        )
     if config.trust_model == "paper":
         return PaperTrust(config.trust)
     return RoadTrust(config.road)

@@ -1,0 +1,364 @@
+"""``TacticalController``: the tactical layer in front of the worst-case CBF-QP (docs/tactical.md).
+
+One :meth:`TacticalController.decide` per control step:
+
+1. trust ρ_j of every neighbour — the road-aware estimator
+   (:class:`~trustcbf_highway.control.road_trust.RoadTrust`, ``trust_model="road"``), or a
+   constant for the ablations ``"optimistic"`` (ρ = 1: every yield trusted) and ``"pessimistic"``
+   (ρ = −1: every car distrusted), or values given by the caller (``"oracle"``: ground truth,
+   an upper bound no deployed car has; built by ``vehicles/oracle.py``);
+2. the order of every path conflict (:class:`~trustcbf_highway.control.tactical.CrossingOrder`),
+   with the liveness guard's releases;
+3. rows of the CBF-QP, each with the α_ij of its car (mode ``"trust"``: the paper's rate-tunable
+   α̇ = f_α(ρ), Eq. (alpha_dot); mode ``"fixed"``: constant α): stopping rows for the conflicts
+   the ego takes second, a rear-end row to the car ahead on its path, and the footprint backstop
+   (the package's high-order ellipse barrier with the worst-case uncertainty ball, Eq. (CBF) and
+   Eq. (actual_motion)) for cars within ``backstop_range_m``; plus static rows;
+4. the QP (:func:`~trustcbf_highway.control.qp.solve_safe`: QP, slack-relaxed QP, braking),
+   then the guard's stall timer and the α update.
+
+The barrier value reported per car (``Decision.h``) is the footprint backstop's h for every car
+(also those outside its range), so that ``min_h`` has one unit in every episode.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from trustcbf_highway.control.barriers import EllipseBarrier, StaticEval, pairwise_barrier
+from trustcbf_highway.control.cbf import static_rows, worst_case_rows
+from trustcbf_highway.control.controller import (
+    ControllerConfig,
+    Decision,
+    Neighbours,
+    _build,
+    _euler_step,
+    _normalise_rows,
+)
+from trustcbf_highway.control.estimators import TrustContext
+from trustcbf_highway.control.qp import QPProblem, solve_safe
+from trustcbf_highway.control.road_trust import RoadTrust
+from trustcbf_highway.control.solvers import get_solver
+from trustcbf_highway.control.tactical import (
+    OTHER_FIRST,
+    ConflictSet,
+    CrossingOrder,
+    LivenessGuard,
+    OrderResult,
+    TacticalConfig,
+    car_orders,
+    rear_end_row,
+    stopping_rows,
+)
+from trustcbf_highway.errors import ConfigError
+from trustcbf_highway.vehicles.dynamics import Dynamics
+
+__all__ = ["TacticalScene", "TacticalDecision", "TacticalController", "TACTICAL_TRUST_MODELS"]
+
+#: trust_model values the layer accepts ("paper" is read as "road": the paper's margin needs the
+#: Euclidean barrier, which the layer replaces by path conflicts).
+TACTICAL_TRUST_MODELS = ("road", "optimistic", "pessimistic", "oracle", "paper")
+
+
+@dataclass(frozen=True)
+class TacticalScene:
+    """Path information of one step, besides the :class:`Neighbours` observation.
+
+    Attributes
+    ----------
+    conflicts : ConflictSet
+        Conflicts between the ego's path and the cars' possible paths.
+    other_speed : (m,) ndarray
+        Each car's speed along its path [m/s].
+    leader : int
+        Index of the car ahead on the ego's path (−1: none).
+    leader_gap_m : float
+        Bumper-to-bumper distance to it along the path [m].
+    degenerate : (m,) bool ndarray, optional
+        Cars without a usable lane or path (footprint backstop only; counted by the ego).
+    rho : (m,) ndarray, optional
+        Trust given by the caller (required for ``trust_model="oracle"``).
+    """
+
+    conflicts: ConflictSet
+    other_speed: np.ndarray
+    leader: int = -1
+    leader_gap_m: float = float("inf")
+    degenerate: np.ndarray | None = None
+    rho: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class TacticalDecision(Decision):
+    """A :class:`Decision` plus the layer's choices.
+
+    Attributes
+    ----------
+    car_order : (m,) int ndarray
+        Per car: −1 the ego waits for it (some conflict other first), +1 the ego goes first
+        through all its conflicts, 0 no conflict.
+    order : OrderResult
+        The order of every conflict (with reasons and times).
+    h_stop : (m,) ndarray
+        Stopping-row value per car [m] (NaN: no stopping row).
+    n_rows : int
+        Rows of the QP (without bounds).
+    stalled : bool
+        The liveness guard is in a stall.
+    stalls : int
+        Stalls detected so far in the episode.
+    """
+
+    car_order: np.ndarray = None  # type: ignore[assignment]
+    order: OrderResult | None = None
+    h_stop: np.ndarray = None  # type: ignore[assignment]
+    n_rows: int = 0
+    stalled: bool = False
+    stalls: int = 0
+
+
+class TacticalController:
+    """The tactical layer and its CBF-QP for one acceleration-controlled ego.
+
+    Parameters
+    ----------
+    dynamics : Dynamics
+        The ego's model (KinematicBicycle: state (x, y, ψ, v), input (a, ω)).
+    config : ControllerConfig or mapping, optional
+        ``mode`` ("trust" or "fixed"), ``alpha`` (initial or fixed α), ``rates``, ``road``,
+        ``solver``, ``input_weight``, ``slack_weight``, ``static_alpha``, ``trust_model``.
+    tactical : TacticalConfig or mapping, optional
+    """
+
+    def __init__(
+        self,
+        dynamics: Dynamics,
+        config: ControllerConfig | dict | None = None,
+        tactical: TacticalConfig | dict | None = None,
+    ):
+        if config is None:
+            config = ControllerConfig()
+        elif not isinstance(config, ControllerConfig):
+            config = ControllerConfig.from_dict(config)
+        if tactical is None:
+            tactical = TacticalConfig()
+        elif not isinstance(tactical, TacticalConfig):
+            tactical = TacticalConfig.from_dict(tactical)
+        if config.mode not in ("trust", "fixed"):
+            raise ConfigError(
+                f"TacticalController: mode must be 'trust' or 'fixed', got {config.mode!r}"
+            )
+        if config.trust_model not in TACTICAL_TRUST_MODELS:
+            raise ConfigError(
+                f"TacticalController: trust_model must be one of "
+                f"{', '.join(map(repr, TACTICAL_TRUST_MODELS))}, got {config.trust_model!r}"
+            )
+        if dynamics.relative_degree != 2:
+            raise ConfigError("TacticalController needs a model with a velocity state")
+        self.config = config
+        self.tactical = tactical
+        self.dynamics = dynamics
+        self.trust_model = "road" if config.trust_model == "paper" else config.trust_model
+        self.estimator = RoadTrust(config.road)
+        self.order = CrossingOrder(tactical)
+        self.guard = LivenessGuard(tactical)
+        get_solver(config.solver)  # fail early on a missing backend
+        k = dynamics.input_dim
+        w = np.asarray(config.input_weight or (1.0,) * k, dtype=float)
+        if w.shape != (k,):
+            raise ConfigError(
+                f"ControllerConfig.input_weight needs {k} entries, got {len(config.input_weight)}"
+            )
+        self._H = 2.0 * np.diag(w)
+        self._f_of_uref = -2.0 * w
+        self._alpha: dict[int, float] = {}
+        self.t = 0.0
+
+    def reset(self) -> None:
+        self._alpha.clear()
+        self.estimator.reset()
+        self.order.reset()
+        self.guard.reset()
+        self.t = 0.0
+
+    def alpha_of(self, ids: np.ndarray) -> np.ndarray:
+        if self.config.mode == "fixed":
+            return np.full(len(ids), self.config.alpha)
+        a0, get = self.config.alpha, self._alpha.get
+        return np.array([get(int(i), a0) for i in np.asarray(ids).tolist()], dtype=float)
+
+    # -- trust --------------------------------------------------------------------------------
+    def _trust(self, nb: Neighbours, scene: TacticalScene, dt: float) -> np.ndarray:
+        m = len(nb)
+        if self.trust_model == "optimistic":
+            return np.ones(m)
+        if self.trust_model == "pessimistic":
+            return -np.ones(m)
+        if self.trust_model == "oracle":
+            if scene.rho is None or np.shape(scene.rho) != (m,):
+                raise ConfigError("trust_model='oracle' needs TacticalScene.rho, one per car")
+            return np.clip(np.nan_to_num(np.asarray(scene.rho, float)), -1.0, 1.0)
+        if m == 0:
+            return np.zeros(0)
+        y = np.asarray(nb.y, float)
+        speed = np.hypot(y[:, 2], y[:, 3])
+        heading = y[:, 2:4] / np.maximum(speed, 1e-6)[:, None]
+        extras = dict(nb.extras or {})
+        # "gives way": braking below the indifferent nominal along the car's own motion
+        extras["direction"] = -heading
+        zeros = np.zeros((m, y.shape[1]))
+        ctx = _build(
+            TrustContext,
+            ids=np.asarray(nb.ids, int), dt=dt, t=self.t, h=np.zeros(m), A=zeros,
+            b_half=np.zeros(m), a_j=zeros, y=y, y_hat=np.asarray(nb.y_hat, float), n_hat=None,
+            accel=nb.accel, accel_nominal=nb.accel_nominal, extras=extras,
+        )  # fmt: skip
+        return np.asarray(self.estimator.evaluate(ctx).rho, float)
+
+    # -- one step -----------------------------------------------------------------------------
+    def decide(
+        self,
+        x: np.ndarray,
+        u_ref: np.ndarray,
+        neighbours: Neighbours,
+        scene: TacticalScene,
+        dt: float,
+        static: list[StaticEval] | None = None,
+        lb: np.ndarray | None = None,
+        ub: np.ndarray | None = None,
+    ) -> TacticalDecision:
+        """One control step (module docstring); never raises for numerical trouble.
+
+        Parameters
+        ----------
+        x : (4,) ndarray
+            Ego state (x, y, ψ, v).
+        u_ref : (2,) ndarray
+            Reference input (a, ω).
+        neighbours : Neighbours
+            Observed cars (positions and velocities, y (m, 4)).
+        scene : TacticalScene
+            Conflicts and path information of the same m cars.
+        dt : float
+            Control step [s].
+        static : list of StaticEval, optional
+        lb, ub : (2,) ndarray, optional
+            Input bounds of this step.
+        """
+        t0 = time.perf_counter()
+        cfg, tac, dyn = self.config, self.tactical, self.dynamics
+        x = np.asarray(x, float)
+        u_ref = np.asarray(u_ref, float)
+        lb = dyn.u_min if lb is None else np.maximum(np.asarray(lb, float), dyn.u_min)
+        ub = dyn.u_max if ub is None else np.minimum(np.asarray(ub, float), dyn.u_max)
+        ub = np.maximum(ub, lb)
+        m = len(neighbours)
+        ids = np.asarray(neighbours.ids, dtype=int)
+        other_speed = np.asarray(scene.other_speed, float).reshape(-1)
+        if other_speed.shape != (m,):
+            raise ConfigError(f"TacticalScene.other_speed needs {m} entries")
+        conflicts = scene.conflicts
+        if len(conflicts) and (conflicts.car.min() < 0 or conflicts.car.max() >= m):
+            raise ConfigError("TacticalScene.conflicts.car must index the m neighbours")
+        v = max(float(x[3]), 0.0)  # bicycle state (x, y, ψ, v)
+
+        rho = self._trust(neighbours, scene, dt)
+        alpha = self.alpha_of(ids)
+        released = self.guard.released_mask(ids) if m else None
+        res = self.order.decide(conflicts, v, other_speed, rho, released)
+        per_car = car_orders(conflicts, res.order, m)
+
+        f_x, g_x = dyn.f(x), dyn.g(x)
+        rows_A: list[np.ndarray] = []
+        rows_b: list[np.ndarray] = []
+        # stopping rows (ego second)
+        cars, a_coef, b_stop, h_stop_rows = stopping_rows(
+            conflicts, res.order, v, alpha, tac, res.committed
+        )
+        h_stop = np.full(m, np.nan)
+        if len(cars):
+            h_stop[cars] = h_stop_rows
+            A = np.zeros((len(cars), dyn.input_dim))
+            A[:, 0] = a_coef
+            rows_A.append(A)
+            rows_b.append(b_stop)
+        # rear-end row (same path)
+        if 0 <= scene.leader < m and np.isfinite(scene.leader_gap_m):
+            ac, bb, _ = rear_end_row(
+                scene.leader_gap_m, v, other_speed[scene.leader], alpha[scene.leader], tac
+            )
+            A = np.zeros((1, dyn.input_dim))
+            A[0, 0] = ac
+            rows_A.append(A)
+            rows_b.append(np.array([bb]))
+        # footprint backstop (every car, rows only for the near ones)
+        h_all = np.full(m, np.nan)
+        if m:
+            y = np.asarray(neighbours.y, float)
+            heading = np.arctan2(y[:, 3], y[:, 2])
+            still = np.hypot(y[:, 2], y[:, 3]) < 0.1
+            if neighbours.extras and neighbours.extras.get("heading") is not None:
+                heading = np.where(still, np.asarray(neighbours.extras["heading"], float), heading)
+            shape = EllipseBarrier(tac.backstop_semi_long_m, tac.backstop_semi_lat_m, heading)
+            bar = pairwise_barrier(shape, dyn, x, y, order=2, kappa=tac.backstop_kappa)
+            h_all = bar.h
+            dist = np.hypot(y[:, 0] - x[0], y[:, 1] - x[1])
+            near = dist <= tac.backstop_range_m
+            if scene.degenerate is not None:
+                near |= np.asarray(scene.degenerate, bool) & (dist <= 2.0 * tac.backstop_range_m)
+            if near.any():
+                sub = type(bar)(bar.h[near], bar.h0[near], bar.dh_dxi[near], bar.dh_dyj[near])
+                wc = worst_case_rows(
+                    sub, f_x, g_x, np.asarray(neighbours.y_hat, float)[near],
+                    np.asarray(neighbours.radius, float)[near], alpha[near],
+                    neighbours.uncertain,
+                )  # fmt: skip
+                rows_A.append(wc.A)
+                rows_b.append(wc.b)
+        if static:
+            for s in static:
+                A, b = static_rows(s, f_x, g_x, cfg.static_alpha)
+                rows_A.append(A)
+                rows_b.append(b)
+        if rows_A:
+            A_all, b_all = _normalise_rows(np.vstack(rows_A), np.concatenate(rows_b))
+        else:
+            A_all, b_all = np.zeros((0, dyn.input_dim)), np.zeros(0)
+        t_qp = time.perf_counter()
+        sol = solve_safe(
+            QPProblem._unchecked(self._H, self._f_of_uref * u_ref, A_all, b_all, lb, ub),
+            solver=cfg.solver,
+            slack_weight=cfg.slack_weight,
+            fallback_u=dyn.safe_fallback(x),
+        )
+        qp_time = time.perf_counter() - t_qp
+
+        # liveness guard: stall timer, releases; a released car that moves again is forgotten
+        self.guard.update(dt, v, ids, conflicts, res, other_speed, rho)
+        if m:
+            self.guard.forget(ids[other_speed > 2.0 * tac.stall_speed_mps])
+        alpha_next = alpha
+        if cfg.mode == "trust" and m:
+            alpha_next = _euler_step(alpha, rho, dt, cfg.rates)
+            self._alpha.update(zip(ids.tolist(), alpha_next.tolist()))
+        self.t += dt
+        nan = np.full(m, np.nan)
+        return _build(
+            TacticalDecision,
+            u=sol.u, u_ref=u_ref, mode=cfg.mode, status=sol.status, slack=float(sol.slack),
+            solve_time_s=time.perf_counter() - t0, qp_time_s=qp_time, ids=ids, h=h_all,
+            h0=nan if not m else bar.h0, alpha=alpha, alpha_next=np.asarray(alpha_next, float),
+            rho=rho, rho_d=nan, rho_theta=nan, d=nan, lp_infeasible=0, car_order=per_car,
+            order=res, h_stop=h_stop, n_rows=len(b_all), stalled=self.guard.stalled,
+            stalls=self.guard.stalls,
+        )  # fmt: skip
+
+    @property
+    def waiting_for(self) -> int:
+        """Number of conflicts of the last step the ego took second (diagnostics)."""
+        last = self.order._last
+        return sum(1 for o in last.values() if o == OTHER_FIRST)
+
