@@ -21,13 +21,17 @@ Order of one conflict (ego speed v, car speed v_j, trust ρ_j)
    ``other_speed_max`` from its measured speed (0 if it is inside). Switching to ego first needs
    ``hysteresis_s`` more margin than staying ego first.
 3. *Trust*: a **trusted** car (ρ ≥ ``trust_threshold``) that can still stop comfortably before
-   its entry (``v_j² /(2 yield_brake) ≤ other_in − yield_margin``) lets the ego go first; a
+   its entry (``v_j² /(2 yield_brake) ≤ other_in − yield_margin``), or stands (slower than
+   ``stall_speed``, also just inside the zone: the backstop guards its body), lets the ego go
+   first; a
    **distrusted** car (ρ ≤ ``distrust_threshold``) is only passed behind — ego first only by
    physics, with ``distrust_margin_s`` more margin; a **neutral** car is expected to follow the
    road's priority: ego first when the ego's lane has priority (or, on equal priority, the ego is
    nearer the conflict) and the car can still stop comfortably.
 4. *Liveness guard* (:class:`LivenessGuard`): after a stall, standing blockers the guard
    releases are passed first (if they can still stop, i.e. they are standing before their entry).
+5. *Queues*: a car queued in its lane behind a car the ego goes first against cannot reach a
+   conflict beyond that car before it: ego first there too (``queue_leader``).
 
 Rows (each with its own α_ij, the paper's trust-tuned rate of car j)
 --------------------------------------------------------------------
@@ -72,7 +76,10 @@ OTHER_FIRST = -1
 NO_CONFLICT = 0
 
 #: Why a conflict got its order (``OrderResult.reason``).
-REASONS = ("other-inside", "committed", "physics", "trusted-yield", "priority", "released", "wait")
+REASONS = (
+    "other-inside", "committed", "physics", "trusted-yield", "priority", "released", "wait",
+    "queued",
+)  # fmt: skip
 _R = {name: k for k, name in enumerate(REASONS)}
 
 
@@ -249,6 +256,8 @@ class CrossingOrder:
         other_speed: np.ndarray,
         rho: np.ndarray,
         released: np.ndarray | None = None,
+        queue_leader: np.ndarray | None = None,
+        queue_gap: np.ndarray | None = None,
     ) -> OrderResult:
         """Order of every conflict.
 
@@ -263,6 +272,12 @@ class CrossingOrder:
             Each car's trust ρ ∈ [−1, 1].
         released : (m,) bool ndarray, optional
             Cars the liveness guard lets the ego pass.
+        queue_leader : (m,) int ndarray, optional
+            Index of the car directly ahead of each car in its lane (−1: none). A car queued
+            behind a car the ego goes first against cannot reach a conflict beyond that car
+            before it (no overtaking): its conflicts there are ego first too ("queued").
+        queue_gap : (m,) ndarray, optional
+            Distance to that car along the lane [m].
         """
         cfg = self.config
         n = len(conflicts)
@@ -291,9 +306,10 @@ class CrossingOrder:
         ego_nearer = c.ego_in < c.other_in
         by_priority = (c.priority > 0) | ((c.priority == 0) & ego_nearer)
         neutral = ~trusted & ~distrusted
+        standing = vj < cfg.stall_speed_mps
         rel = np.zeros(n, bool)
         if released is not None:
-            rel = np.asarray(released, bool)[j] & can_yield
+            rel = np.asarray(released, bool)[j] & (can_yield | standing)
             if not cfg.release_distrusted:
                 rel &= ~distrusted
 
@@ -307,17 +323,49 @@ class CrossingOrder:
         ):
             order = np.where(mask, EGO_FIRST, order)
             reason = np.where(mask, _R[name], reason)
-        # a car inside the conflict goes first unless the ego is committed
-        order = np.where(inside & ~committed, OTHER_FIRST, order)
-        reason = np.where(inside & ~committed, _R["other-inside"], reason)
+        # a trusted car standing (also just inside the zone) yields: ego first, the footprint
+        # backstop guards its body
+        stand_yield = trusted & standing
+        order = np.where(stand_yield, EGO_FIRST, order)
+        reason = np.where(stand_yield & (reason == _R["wait"]), _R["trusted-yield"], reason)
+        # a moving car inside the conflict goes first unless the ego is committed; a standing one
+        # only if neither trusted nor released
+        first_inside = inside & ~committed & ~((stand_yield | rel) & standing)
+        order = np.where(first_inside, OTHER_FIRST, order)
+        reason = np.where(first_inside, _R["other-inside"], reason)
         # committed: keep ego first (never stop inside); a conflict the ego took second and can
         # no longer stop before stays second only if the car is inside (the backstop acts)
         keep_first = committed & ((prev == EGO_FIRST) | ~inside)
         order = np.where(keep_first, EGO_FIRST, order)
         reason = np.where(keep_first & (order == EGO_FIRST) & (prev == EGO_FIRST),
                           _R["committed"], reason)  # fmt: skip
+        if queue_leader is not None and queue_gap is not None:
+            order, reason = self._queued(c, order, reason, committed, other_speed, queue_leader,
+                                         queue_gap)  # fmt: skip
         self._last = dict(zip(c.key.tolist(), order.tolist()))
         return OrderResult(order, reason, committed, t_clear, t_arr)
+
+    def _queued(self, c, order, reason, committed, other_speed, leader, gap):
+        cfg = self.config
+        leader = np.asarray(leader, int)
+        gap = np.asarray(gap, float)
+        speed = np.maximum(np.asarray(other_speed, float), 0.0)
+        m = len(leader)
+        for _ in range(3):  # queues of up to three cars
+            per_car = car_orders(c, order, m)
+            i = leader[c.car]
+            has = i >= 0
+            ii = np.where(has, i, 0)
+            holds = has & (per_car[ii] == EGO_FIRST)
+            g = gap[c.car]
+            vj = speed[c.car]
+            behind = holds & (c.other_in > g) & (vj * vj / (2.0 * cfg.yield_brake_mps2) <= g)
+            new = behind & (order == OTHER_FIRST) & ~((c.other_in <= 0) & ~committed)
+            if not new.any():
+                break
+            order = np.where(new, EGO_FIRST, order)
+            reason = np.where(new, _R["queued"], reason)
+        return order, reason
 
 
 def car_orders(conflicts: ConflictSet, order: np.ndarray, m: int) -> np.ndarray:

@@ -81,6 +81,9 @@ class TacticalScene:
         Cars without a usable lane or path (footprint backstop only; counted by the ego).
     rho : (m,) ndarray, optional
         Trust given by the caller (required for ``trust_model="oracle"``).
+    queue_leader : (m,) int ndarray, optional
+        The car directly ahead of each car in its lane (−1: none), and ``queue_gap`` (m,) the
+        distance to it [m] (:meth:`CrossingOrder.decide`).
     """
 
     conflicts: ConflictSet
@@ -89,6 +92,8 @@ class TacticalScene:
     leader_gap_m: float = float("inf")
     degenerate: np.ndarray | None = None
     rho: np.ndarray | None = None
+    queue_leader: np.ndarray | None = None
+    queue_gap: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -268,7 +273,8 @@ class TacticalController:
         rho = self._trust(neighbours, scene, dt)
         alpha = self.alpha_of(ids)
         released = self.guard.released_mask(ids) if m else None
-        res = self.order.decide(conflicts, v, other_speed, rho, released)
+        res = self.order.decide(conflicts, v, other_speed, rho, released, scene.queue_leader,
+                                scene.queue_gap)  # fmt: skip
         per_car = car_orders(conflicts, res.order, m)
 
         f_x, g_x = dyn.f(x), dyn.g(x)

@@ -39,9 +39,11 @@ __all__ = [
     "SCENARIO_KEYS",
 ]
 
-CONTROLLERS = ("trust", "fixed", "none", "idm")
+CONTROLLERS = ("trust", "fixed", "none", "idm", "tactical", "tactical-fixed")
 SOLVERS = ("daqp", "cvxpy")
-TRUST_MODELS = ("paper", "road")
+TRUST_MODELS = ("paper", "road", "optimistic", "pessimistic", "oracle")
+#: trust models only the tactical layer has (docs/tactical.md); "oracle" reads ground truth.
+TACTICAL_TRUST_MODELS = ("optimistic", "pessimistic", "oracle")
 ACTION_MODES = ("autonomous", "reference")
 DEFAULT_TRAFFIC_MIX: Mapping[str, float] = {
     "cooperative": 0.25,
@@ -58,7 +60,9 @@ class ScenarioConfig(ConfigBase):
     controller: str = param(
         "trust",
         choices=CONTROLLERS,
-        doc="ego controller: trust-tuned α, fixed α, no filter, or highway-env's IDM driver",
+        doc="ego controller: trust-tuned α, fixed α, no filter, highway-env's IDM driver, or the "
+        "tactical layer (path conflicts + crossing order, docs/tactical.md) with trust-tuned or "
+        "fixed α",
     )
     alpha: float = param(1.0, gt=0.0, doc="initial (trust) or fixed (fixed) CBF rate α [1/s]")
     traffic_mix: Mapping[str, float] = param(
@@ -99,6 +103,11 @@ class ScenarioConfig(ConfigBase):
     )
 
     def validate(self) -> None:
+        if self.trust_model in TACTICAL_TRUST_MODELS and not self.controller.startswith("tactical"):
+            raise ConfigError(
+                f"ScenarioConfig.trust_model {self.trust_model!r} needs a tactical controller "
+                f"('tactical' or 'tactical-fixed'), got controller {self.controller!r}"
+            )
         mix = self.traffic_mix
         for label, fraction in mix.items():
             if label not in TRAFFIC_LABELS:

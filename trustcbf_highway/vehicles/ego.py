@@ -607,6 +607,11 @@ def make_ego_vehicle(
     heading = lane.heading_at(longitudinal)
     ctrl_map = dict(getattr(config, "controller_config", None) or {})
     controller = getattr(config, "controller", "trust")
+    if controller in ("tactical", "tactical-fixed"):  # the tactical layer (docs/tactical.md)
+        from trustcbf_highway.vehicles.tactical_ego import make_tactical_ego
+
+        return make_tactical_ego(road, position, heading, speed, lane_index, route,
+                                 scenario=scenario, config=config, dt=dt)  # fmt: skip
     overrides: dict[str, Any] = {}
     if controller != "idm":
         overrides["mode"] = controller

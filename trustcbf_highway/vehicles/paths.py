@@ -16,8 +16,8 @@ Geometry
   intervals on both. Crossing, merging (converging) and diverging lane pairs differ only in where
   the interval lies. Lane-pair intervals are computed once per road and cached on the network
   object (:meth:`ConflictTable.for_network`); a path pair's conflicts are the lane pairs'
-  intervals shifted by the lanes' offsets in their paths, widened by ``widen_m`` (half a car
-  length plus a margin) on both sides.
+  intervals shifted by the lanes' offsets in their paths, widened on both sides by half a car
+  length plus a margin (``widen_m`` on the ego's path, ``widen_other_m`` on the other's).
 * A lane that appears in both paths is a **shared** lane: driving on it one behind the other is a
   rear-end relation, not a conflict, so pairs involving it are skipped (the converging lanes
   before it still conflict: that is the merge point).
@@ -180,7 +180,11 @@ class ConflictTable:
     distance_m : float
         Conflict distance between centre-lines [m] (car width 2 m plus margin).
     widen_m : float
-        Widening of each interval on both sides [m] (half a car length plus a margin).
+        Widening of each interval on the ego's path, both sides [m] (half a car length plus a
+        margin: where the ego's centre must stop).
+    widen_other_m : float
+        The same on the other car's path [m] (half a car length plus a smaller margin, so that a
+        car that stops with its front at the edge of the zone is seen standing outside it).
     depth : int
         How many lanes deep a car's possible paths reach (its lane included).
     """
@@ -192,6 +196,7 @@ class ConflictTable:
         step_m: float = 0.5,
         distance_m: float = 3.2,
         widen_m: float = 0.5 * CAR_LENGTH_M + 1.0,
+        widen_other_m: float = 0.5 * CAR_LENGTH_M + 0.5,
         depth: int = 3,
         ambiguous_s_m: float = 8.0,
         ambiguous_lateral_m: float = 1.5,
@@ -200,14 +205,16 @@ class ConflictTable:
         for name, value in (("step_m", step_m), ("distance_m", distance_m)):
             if not value > 0:
                 raise ConfigError(f"ConflictTable.{name} must be > 0 m, got {value!r}")
-        if widen_m < 0:
-            raise ConfigError(f"ConflictTable.widen_m must be >= 0 m, got {widen_m!r}")
+        for name, value in (("widen_m", widen_m), ("widen_other_m", widen_other_m)):
+            if value < 0:
+                raise ConfigError(f"ConflictTable.{name} must be >= 0 m, got {value!r}")
         if int(depth) < 1:
             raise ConfigError(f"ConflictTable.depth must be >= 1, got {depth!r}")
         self.network = network
         self.step_m = float(step_m)
         self.distance_m = float(distance_m)
         self.widen_m = float(widen_m)
+        self.widen_other_m = float(widen_other_m)
         self.depth = int(depth)
         self.ambiguous_s_m = float(ambiguous_s_m)
         self.ambiguous_lateral_m = float(ambiguous_lateral_m)
@@ -308,7 +315,8 @@ class ConflictTable:
                 for a_in, a_out, b_in, b_out in self.lane_pair(a, b):
                     rows.append((
                         off_e[i] + a_in - self.widen_m, off_e[i] + a_out + self.widen_m,
-                        off_o[j] + b_in - self.widen_m, off_o[j] + b_out + self.widen_m,
+                        off_o[j] + b_in - self.widen_other_m,
+                        off_o[j] + b_out + self.widen_other_m,
                         float(getattr(self.lane(a), "priority", 0)),
                         float(getattr(self.lane(b), "priority", 0)),
                     ))  # fmt: skip

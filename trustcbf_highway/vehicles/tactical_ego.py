@@ -1,0 +1,348 @@
+"""The ego driven by the tactical layer (controllers ``tactical*``; docs/tactical.md).
+
+:class:`TacticalEgoVehicle` is a :class:`~trustcbf_highway.vehicles.ego.TrustCBFVehicle` whose
+decision at every simulation step is made by
+:class:`~trustcbf_highway.control.tactical_controller.TacticalController`:
+
+* its **route** (known to the ego) and every other car's **lane** (highway-env's
+  ``lane_index``, set from the car's measured position and heading) give the path conflicts
+  (:class:`~trustcbf_highway.vehicles.paths.ConflictTable`, built once per road);
+* the car ahead on the ego's route gets the rear-end row;
+* trust comes from the road-aware estimator fed with the indifferent-driver nominal
+  (``vehicles/nominal.py``), or is fixed (``optimistic``/``pessimistic``), or comes from the
+  ground truth (``oracle``, :mod:`trustcbf_highway.vehicles.oracle` — not deployable);
+* **the ego owns its yielding**: writes by highway-env's ``RegulatedRoad`` to ``target_speed``
+  are ignored (its desired speed stays the scenario's), so the only yield is the layer's.
+
+A car without a lane, or whose lane look-up fails, gets no conflicts and is guarded by the
+footprint backstop only; each such car and frame is counted (``path_fallbacks`` in the step
+info). Stalls broken by the liveness guard are reported as ``stalls`` (cumulative count).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import Any
+
+import numpy as np
+
+from trustcbf_highway.config import check_keys
+from trustcbf_highway.control.barriers import EllipseBarrier, pairwise_barrier
+from trustcbf_highway.control.controller import ControllerConfig, Neighbours
+from trustcbf_highway.control.estimation import MotionEstimate
+from trustcbf_highway.control.tactical import ConflictSet, TacticalConfig
+from trustcbf_highway.control.tactical_controller import TacticalController, TacticalScene
+from trustcbf_highway.errors import ConfigError
+from trustcbf_highway.vehicles.ego import ROAD_TRUST_DEFAULTS, EgoConfig, TrustCBFVehicle
+from trustcbf_highway.vehicles.paths import ConflictTable
+
+__all__ = [
+    "TacticalEgoVehicle",
+    "tactical_settings",
+    "make_tactical_ego",
+    "TACTICAL_DEFAULTS",
+    "TACTICAL_CONTROLLERS",
+]
+
+#: Env-level ``controller`` values served by this ego: trust-tuned α or fixed α on the rows.
+TACTICAL_CONTROLLERS = {"tactical": "trust", "tactical-fixed": "fixed"}
+
+#: Defaults of the layer's controller settings, under the user's ``controller_config``: α_ij in
+#: [1, 4] 1/s, adapted at k_α = 1 (trusted cars' rows relax, distrusted ones' tighten), and the
+#: intersection's road-trust settings (README "Trust that tells intent").
+TACTICAL_DEFAULTS: dict[str, dict[str, Any]] = {
+    "rates": {"alpha_min": 1.0, "alpha_max": 4.0, "k_alpha": 1.0},
+    "road": dict(ROAD_TRUST_DEFAULTS["intersection"]["road"]),
+}
+
+
+def tactical_settings(
+    scenario: str, mapping: dict | None, overrides: dict | None = None
+) -> tuple[ControllerConfig, EgoConfig, TacticalConfig]:
+    """Split ``controller_config`` into controller, ego and tactical settings.
+
+    ``mapping`` may hold ControllerConfig keys, ``"ego"`` (:class:`EgoConfig`) and
+    ``"tactical"`` (:class:`TacticalConfig`); ``overrides`` are the env's top-level keys
+    (``mode``, ``alpha``, ``solver``, ``trust_model``), which win and must not contradict the
+    mapping."""
+    mapping = dict(mapping or {})
+    overrides = dict(overrides or {})
+    ego = EgoConfig.from_dict(mapping.pop("ego", {}) or {})
+    tac = TacticalConfig.from_dict(mapping.pop("tactical", {}) or {})
+    check_keys(
+        mapping, {f[0] for f in ControllerConfig.describe()} | {"ego", "tactical"},
+        "controller_config",
+    )  # fmt: skip
+    for key in ("alpha", "solver", "trust_model", "mode"):
+        if key in mapping and key in overrides and mapping[key] != overrides[key]:
+            raise ConfigError(
+                f"controller_config[{key!r}] = {mapping[key]!r} would be overridden by the env's "
+                f"top-level value {overrides[key]!r}; set the top-level key instead"
+            )
+    for key, value in TACTICAL_DEFAULTS.items():
+        mapping[key] = {**value, **dict(mapping.get(key) or {})}
+    mode = overrides.get("mode", mapping.get("mode", "trust"))
+    if mode == "trust" and "alpha" in overrides:  # start inside [α_min, α_max]
+        rates = mapping["rates"]
+        overrides["alpha"] = float(
+            np.clip(overrides["alpha"], rates["alpha_min"], rates["alpha_max"])
+        )
+    ctrl = ControllerConfig.from_dict({"input_weight": (1.0, 1.0), **mapping, **overrides})
+    return ctrl, ego, tac
+
+
+class TacticalEgoVehicle(TrustCBFVehicle):
+    """highway-env ego whose CBF-QP is fronted by the tactical layer (module docstring)."""
+
+    def __init__(
+        self,
+        road,
+        position,
+        heading: float = 0.0,
+        speed: float = 0.0,
+        target_lane_index=None,
+        target_speed: float | None = None,
+        route=None,
+        *,
+        scenario: str = "intersection",
+        controller_config: ControllerConfig | None = None,
+        ego_config: EgoConfig | None = None,
+        tactical_config: TacticalConfig | None = None,
+        dt: float = 1.0 / 15.0,
+    ):
+        self._own_target_speed: float | None = None
+        super().__init__(road, position, heading, speed, target_lane_index, target_speed, route,
+                         scenario=scenario, controller_config=controller_config,
+                         ego_config=ego_config, dt=dt)  # fmt: skip
+        self._target_locked = True  # from here on RegulatedRoad cannot change it
+        self.tactical_config = tactical_config or TacticalConfig()
+        self.controller = TacticalController(self.dynamics, self.controller.config,
+                                             self.tactical_config)  # fmt: skip
+        self.full_route = tuple(tuple(li) for li in (route or ()))
+        self._route_offsets = None
+        self.table = ConflictTable.for_network(road.network)
+        self.path_fallbacks = 0
+
+    # -- the ego owns its yielding ------------------------------------------------------------
+    @property
+    def target_speed(self) -> float:  # type: ignore[override]
+        return float(self._own_target_speed if self._own_target_speed is not None else 0.0)
+
+    @target_speed.setter
+    def target_speed(self, value: float) -> None:
+        # RegulatedRoad sets 0 to make "ControlledVehicle"s yield and the lane's limit to release
+        # them; the tactical ego decides its yields itself (docs/tactical.md §4)
+        if not getattr(self, "_target_locked", False):
+            self._own_target_speed = float(value)
+
+    # -- route geometry ---------------------------------------------------------------------
+    def _ego_path(self) -> tuple[tuple, float, float] | None:
+        """(remaining route, s on its first lane, that lane's offset in the route) or None."""
+        route = self.full_route
+        if not route:
+            return None
+        if self._route_offsets is None:
+            self._route_offsets = self.table.offsets(route)
+        lane = tuple(self.target_lane_index) if self.target_lane_index else None
+        if lane not in route:
+            lane = tuple(self.lane_index) if self.lane_index else None
+            if lane not in route:
+                return None
+        k = route.index(lane)
+        s, _ = self.table.lane(lane).local_coordinates(self.position)
+        return route[k:], float(s), float(self._route_offsets[k])
+
+    def _scene(self, cars: list) -> tuple[TacticalScene, np.ndarray]:
+        m = len(cars)
+        speed = np.array([max(float(v.speed), 0.0) for v in cars]) if m else np.zeros(0)
+        degenerate = np.zeros(m, dtype=bool)
+        ego = self._ego_path()
+        if ego is None:
+            self.path_fallbacks += m
+            return TacticalScene(ConflictSet.empty(), speed, degenerate=np.ones(m, bool)), speed
+        path, ego_s, offset = ego
+        ego_route_s = offset + ego_s
+        on_path = {li: k for k, li in enumerate(path)}
+        path_off = self._route_offsets[len(self.full_route) - len(path):] - offset
+        parts, leader, gap = [], -1, np.inf
+        lane_pos: dict[tuple, list] = {}
+        for k, v in enumerate(cars):
+            try:
+                li = tuple(v.lane_index)
+                s_lane, _ = self.table.lane(li).local_coordinates(v.position)
+                lane_pos.setdefault(li, []).append((float(s_lane), k))
+                if li in on_path:  # same path: ahead → leader candidate; behind → ignored
+                    s, _ = self.table.lane(li).local_coordinates(v.position)
+                    d = path_off[on_path[li]] + float(s) - ego_s
+                    if d > 0 and d < gap:
+                        leader, gap = k, d
+                    continue
+                lanes = self.table.possible_lanes(li, v.position, float(v.heading))
+                c = self.table.car_conflicts(path, ego_s, ego_route_s - ego_s, lanes)
+            except Exception:  # noqa: BLE001 - a bad lane never stops the control loop
+                degenerate[k] = True
+                continue
+            if len(c):
+                key = int(getattr(v, "vid", k)) * 4096 + np.clip(c.route_s, 0, 4095).astype(int)
+                parts.append((np.full(len(c), k), c, key))
+        self.path_fallbacks += int(degenerate.sum())
+        if parts:
+            cs = ConflictSet(
+                car=np.concatenate([p[0] for p in parts]),
+                ego_in=np.concatenate([p[1].ego_in for p in parts]),
+                ego_out=np.concatenate([p[1].ego_out for p in parts]),
+                other_in=np.concatenate([p[1].other_in for p in parts]),
+                other_out=np.concatenate([p[1].other_out for p in parts]),
+                priority=np.concatenate([p[1].priority for p in parts]),
+                key=np.concatenate([p[2] for p in parts]),
+            )
+        else:
+            cs = ConflictSet.empty()
+        gap_m = gap - self.LENGTH if leader >= 0 else np.inf
+        q_leader, q_gap = self._queues(lane_pos, m)
+        return TacticalScene(cs, speed, leader=leader, leader_gap_m=float(gap_m),
+                             degenerate=degenerate, queue_leader=q_leader,
+                             queue_gap=q_gap), speed  # fmt: skip
+
+    def _queues(self, lane_pos: dict, m: int) -> tuple[np.ndarray, np.ndarray]:
+        """The car directly ahead of each car on its lane or on a lane it leads onto, and the
+        bumper-to-bumper distance to it [m] (cars cannot overtake at the intersection)."""
+        q_leader, q_gap = np.full(m, -1), np.full(m, np.inf)
+        for li, queue in lane_pos.items():
+            queue.sort()
+            length = float(self.table.lane(li).length)
+            nxt = [(s, k) for n in self.table.next_lanes(li) for s, k in lane_pos.get(n, ())]
+            first_next = min(nxt) if nxt else None
+            for pos, (s0, k0) in enumerate(queue):
+                if pos + 1 < len(queue):
+                    s1, k1 = queue[pos + 1]
+                    q_leader[k0], q_gap[k0] = k1, s1 - s0 - self.LENGTH
+                elif first_next is not None:
+                    q_leader[k0] = first_next[1]
+                    q_gap[k0] = length - s0 + first_next[0] - self.LENGTH
+        return q_leader, q_gap
+
+    # -- one simulation step ------------------------------------------------------------------
+    def act(self, action: dict | str | None = None) -> None:
+        if self.crashed:
+            self.action = {"steering": 0.0, "acceleration": 0.0}
+            self.last_info = self._info_dict(None, [], np.zeros(0), {}, 0.0)
+            return
+        t0 = time.perf_counter()
+        u_ref = self.reference_input()
+        others_all = self._observed()
+        dt = self.sim_dt
+        x = self.state_vector()
+        others = self._relevant(others_all)
+        keep = [k for k, v in enumerate(others_all) if any(v is o for o in others)]
+        ids_all = np.array([getattr(v, "vid", k) for k, v in enumerate(others_all)], dtype=int)
+        if others_all:
+            P_all = np.array([v.position for v in others_all])
+            V_all = np.array([v.velocity for v in others_all])
+        else:
+            P_all, V_all = np.zeros((0, 2)), np.zeros((0, 4))[:, :2]
+        est_all = self.tracker.update(ids_all, P_all, V_all, dt)
+        ids = ids_all[keep]
+        est = MotionEstimate(
+            y=est_all.y[keep], y_hat=est_all.y_hat[keep], radius=est_all.radius[keep],
+            uncertain=est_all.uncertain, accel=est_all.accel[keep],
+        )  # fmt: skip
+        accel, nominal, extras = est.accel, None, {}
+        radius = est.radius
+        ctrl: TacticalController = self.controller  # type: ignore[assignment]
+        if others:
+            extras["heading"] = np.array([v.heading for v in others])
+        if ctrl.trust_model == "road":
+            nom = self.nominal_model.update(self, others_all)
+            if others:
+                D = np.array([v.direction for v in others])
+                accel = nom.accel[keep, None] * D
+                nominal = nom.nominal[keep, None] * D
+                dist = np.linalg.norm(P_all[keep] - x[None, :2], axis=1)
+                extras["h0"] = (dist / self.semi_long) ** 2 - 1.0  # relevance (road trust)
+                extras["lateral_mps2"] = nom.lateral[keep]
+                radius = radius + ctrl.estimator.extra_radius(ids)
+        scene, _ = self._scene(others)
+        if ctrl.trust_model == "oracle":
+            from trustcbf_highway.vehicles.oracle import oracle_trust
+
+            scene = dataclasses.replace(scene, rho=oracle_trust(others))
+        nb = Neighbours(
+            ids=ids, y=est.y, y_hat=est.y_hat, radius=radius, uncertain=est.uncertain,
+            accel=accel, accel_nominal=nominal, extras=extras,
+        )  # fmt: skip
+        lb = self.dynamics.u_min.copy()
+        ub = self.dynamics.u_max.copy()
+        lb[0] = max(lb[0], -self.speed / dt)  # never command reversing
+        if self.scenario == "intersection":
+            lb[1] = ub[1] = float(np.clip(u_ref[1], lb[1], ub[1]))  # route follower steers
+        dec = ctrl.decide(x, u_ref, nb, scene, dt, static=self._static_barriers(x), lb=lb, ub=ub)
+        self.last_decision = dec
+        self._apply(dec)
+        recs = dec.neighbour_records()
+        for k, rec in enumerate(recs):
+            rec.pop("id", None)
+            rec.pop("h0", None)
+            rec["order"] = int(dec.car_order[k])
+        rel = {int(i): k for k, i in enumerate(ids)}
+        h_all = self._backstop_h(others_all)
+        merged = {}
+        for k, v in enumerate(others_all):
+            j = rel.get(int(getattr(v, "vid", -1)))
+            if j is not None:
+                merged[k] = recs[j]
+        info = self._info_dict(dec, others_all, h_all, merged, time.perf_counter() - t0)
+        info["stalls"] = int(dec.stalls)
+        info["path_fallbacks"] = int(self.path_fallbacks)
+        self.last_info = info
+        self.time += dt
+
+    def _apply(self, dec) -> None:
+        from trustcbf_highway.vehicles.dynamics import steering_from_omega
+
+        a, omega = float(dec.u[0]), float(dec.u[1])
+        delta = float(steering_from_omega(omega, self.speed, self.LENGTH))
+        delta = float(np.clip(delta, -self.MAX_STEERING_ANGLE, self.MAX_STEERING_ANGLE))
+        self.action = {"steering": delta, "acceleration": a}
+
+    def _backstop_h(self, cars: list) -> np.ndarray:
+        """The footprint backstop's h for every observed car (diagnostics, ``min_h``)."""
+        if not cars:
+            return np.zeros(0)
+        tac = self.tactical_config
+        y = np.array([[*v.position, *v.velocity] for v in cars])
+        shape = EllipseBarrier(tac.backstop_semi_long_m, tac.backstop_semi_lat_m,
+                               np.array([v.heading for v in cars]))  # fmt: skip
+        return pairwise_barrier(shape, self.dynamics, self.state_vector(), y, order=2,
+                                kappa=tac.backstop_kappa).h  # fmt: skip
+
+    def _info_dict(self, dec, others, h, extra, elapsed) -> dict:
+        info = super()._info_dict(dec, others, h, extra, elapsed)
+        info.setdefault("stalls", int(getattr(dec, "stalls", 0)) if dec is not None else
+                        int(self.controller.guard.stalls))  # fmt: skip
+        info.setdefault("path_fallbacks", int(self.path_fallbacks))
+        return info
+
+
+def make_tactical_ego(
+    road, position, heading, speed, lane_index, route, *, scenario: str, config, dt: float
+) -> TacticalEgoVehicle:
+    """The :class:`TacticalEgoVehicle` for an env whose ``controller`` is ``"tactical"`` (α_ij
+    trust-tuned) or ``"tactical-fixed"`` (fixed α); reads ``alpha``, ``solver``,
+    ``trust_model`` and ``controller_config`` from the scenario config."""
+    controller = getattr(config, "controller", "tactical")
+    if controller not in TACTICAL_CONTROLLERS:
+        raise ConfigError(
+            f"make_tactical_ego: controller must be one of {', '.join(TACTICAL_CONTROLLERS)}, "
+            f"got {controller!r}"
+        )
+    overrides: dict[str, Any] = {"mode": TACTICAL_CONTROLLERS[controller]}
+    for key in ("alpha", "solver", "trust_model"):
+        if getattr(config, key, None) is not None:
+            overrides[key] = getattr(config, key)
+    ctrl_map = dict(getattr(config, "controller_config", None) or {})
+    ctrl, ego_cfg, tac = tactical_settings(scenario, ctrl_map, overrides)
+    return TacticalEgoVehicle(road, position, heading, speed, lane_index, None, route,
+                              scenario=scenario, controller_config=ctrl, ego_config=ego_cfg,
+                              tactical_config=tac, dt=dt)  # fmt: skip
