@@ -121,6 +121,8 @@ EGO_STEP_DTYPES: dict[str, str | None] = {
     "collision_label": "object",
     "ego_at_fault": "boolean",
     "controller": "object",
+    "stalls": "Int64",
+    "path_fallbacks": "Int64",
 }
 PAIR_STEP_DTYPES: dict[str, str | None] = {
     "episode": None,
@@ -171,6 +173,11 @@ def cast_frame(frame: pd.DataFrame, dtypes: Mapping[str, str | None]) -> pd.Data
 
 def _nan(x: Any) -> float:
     return math.nan if x is None else float(x)
+
+
+def _count(x: Any) -> Any:
+    """A cumulative counter of the step info (``pd.NA`` when the ego does not report it)."""
+    return pd.NA if x is None else int(x)
 
 
 def _pair(u: Any) -> tuple[float, float]:
@@ -245,6 +252,8 @@ def step_records(
                 "collision_label": entry.get("collision_label"),
                 "ego_at_fault": None if at_fault is None else bool(at_fault),
                 "controller": entry.get("controller"),
+                "stalls": _count(entry.get("stalls")),
+                "path_fallbacks": _count(entry.get("path_fallbacks")),
             }
             for c, v in row.items():
                 ego_cols[c].append(v)
@@ -701,6 +710,24 @@ def stuck(ep: EgoEpisode) -> bool:
     return False
 
 
+def _last_count(ep: EgoEpisode, name: str) -> Any:
+    if name not in ep.steps.columns:
+        return pd.NA
+    col = ep.steps[name].dropna()
+    return int(col.max()) if len(col) else pd.NA
+
+
+def stalls(ep: EgoEpisode) -> Any:
+    """Stalls the tactical layer's liveness guard detected and broke (NA without the layer)."""
+    return _last_count(ep, "stalls")
+
+
+def path_fallbacks(ep: EgoEpisode) -> Any:
+    """Car-frames the tactical layer had no lane/path for (footprint backstop only; NA without
+    the layer)."""
+    return _last_count(ep, "path_fallbacks")
+
+
 def solve_time_us_p50(ep: EgoEpisode) -> float:
     """Median controller decision time [µs]."""
     t = ep.column("solve_time_us")
@@ -769,6 +796,8 @@ EPISODE_METRICS: dict[str, MetricFn] = {
     "qp_infeasible_steps": qp_infeasible_steps,
     "fallback_steps": fallback_steps,
     "stuck": stuck,
+    "stalls": stalls,
+    "path_fallbacks": path_fallbacks,
     "solve_time_us_p50": solve_time_us_p50,
     "solve_time_us_p99": solve_time_us_p99,
     "trust_accuracy": trust_accuracy,
@@ -793,6 +822,10 @@ METRIC_DOCS: dict[str, str] = {
     "qp_infeasible_steps": "steps whose QP was infeasible as posed (status relaxed/fallback) [count]",
     "fallback_steps": "steps on which the controller fell back to braking [count]",
     "stuck": "slower than 0.5 m/s for >= 3 s in a row before goal and crash (bool)",
+    "stalls": "stalls (slower than 0.5 m/s > 2 s, no car able to arrive first) the tactical "
+    "layer's liveness guard detected and broke [count]; NA without the layer",
+    "path_fallbacks": "car-frames the tactical layer found no lane/path for (backstop only) "
+    "[count]; NA without the layer",
     "solve_time_us_p50": "median controller decision time [us] (not seed-determined)",
     "solve_time_us_p99": "99th percentile controller decision time [us] (not seed-determined)",
     "trust_accuracy": "fraction of cooperative/aggressive interactions with sign(mean rho) "
@@ -819,6 +852,8 @@ METRIC_DTYPES: dict[str, str | None] = {
     "qp_infeasible_steps": "Int64",
     "fallback_steps": "Int64",
     "stuck": "boolean",
+    "stalls": "Int64",
+    "path_fallbacks": "Int64",
     "solve_time_us_p50": "float64",
     "solve_time_us_p99": "float64",
     "trust_accuracy": "float64",

@@ -82,7 +82,18 @@ __all__ = [
     "BenchmarkResult",
 ]
 
-CONTROLLER_KINDS = ("trust", "trust-road", "fixed", "none", "idm")
+CONTROLLER_KINDS = (
+    "trust", "trust-road", "fixed", "none", "idm",
+    "tactical", "tactical-optimistic", "tactical-pessimistic", "tactical-oracle", "tactical-fixed",
+)  # fmt: skip
+#: tactical-layer controller names -> env config (docs/tactical.md)
+_TACTICAL_KINDS = {
+    "tactical": {"controller": "tactical", "trust_model": "road"},
+    "tactical-optimistic": {"controller": "tactical", "trust_model": "optimistic"},
+    "tactical-pessimistic": {"controller": "tactical", "trust_model": "pessimistic"},
+    "tactical-oracle": {"controller": "tactical", "trust_model": "oracle"},
+    "tactical-fixed": {"controller": "tactical-fixed", "trust_model": "road"},
+}
 #: Traffic mixes by name: label -> fraction of the non-ego vehicles.
 MIX_PRESETS: dict[str, dict[str, float]] = {
     "mostly_cooperative": {"cooperative": 0.7, "aggressive": 0.1, "indifferent": 0.2},
@@ -127,6 +138,8 @@ class ControllerChoice:
         """The env config keys for this controller (``controller`` and, if fixed, ``alpha``)."""
         if self.kind == "trust-road":
             out: dict[str, Any] = {"controller": "trust", "trust_model": "road"}
+        elif self.kind in _TACTICAL_KINDS:
+            out = dict(_TACTICAL_KINDS[self.kind])
         else:
             out = {"controller": self.kind}
         if self.alpha is not None:
@@ -144,6 +157,12 @@ def parse_controller(name: str) -> ControllerChoice:
     ``"trust:<alpha0>"`` and ``"trust-road:<alpha0>"`` set the initial rate α_ij(0) [1/s] of the
     trust controllers (default: the env's ``alpha``, 1.0; trust-road clips it into its per-scenario
     [α_min, α_max]).
+
+    The tactical layer (docs/tactical.md): ``"tactical"`` (crossing order decided by road-aware
+    trust, trust-tuned α on every row), its ablations ``"tactical-optimistic"`` (every car
+    trusted), ``"tactical-pessimistic"`` (every car distrusted) and ``"tactical-oracle"``
+    (ground-truth labels: an upper bound, not deployable), and ``"tactical-fixed:<alpha>"`` (the
+    layer with fixed α on its rows). The first four take an optional ``:<alpha0>`` too.
     """
     if not isinstance(name, str):
         raise ConfigError(f"a controller must be a string like 'trust' or 'fixed:5', got {name!r}")
@@ -153,17 +172,21 @@ def parse_controller(name: str) -> ControllerChoice:
         hint = (
             f"; did you mean {(close[0] + ':' + arg) if sep else close[0]!r}?"
             if close
-            else "; valid controllers are 'trust', 'trust-road', 'fixed:<alpha>', 'none', 'idm'"
+            else "; valid controllers are 'trust', 'trust-road', 'fixed:<alpha>', 'none', 'idm', "
+            "'tactical', 'tactical-optimistic', 'tactical-pessimistic', 'tactical-oracle', "
+            "'tactical-fixed:<alpha>'"
         )
         raise ConfigError(f"unknown controller {name!r}{hint}")
     if kind in ("none", "idm"):
         if sep:
             raise ConfigError(f"controller {name!r}: {kind!r} takes no ':' parameter")
         return ControllerChoice(name, kind)
-    if kind != "fixed" and not sep:
+    if kind not in ("fixed", "tactical-fixed") and not sep:
         return ControllerChoice(name, kind)
     if not sep:
-        raise ConfigError(f"controller {name!r} needs its rate, e.g. 'fixed:5' (alpha in 1/s)")
+        raise ConfigError(
+            f"controller {name!r} needs its rate, e.g. '{kind}:5' (alpha in 1/s)"
+        )
     try:
         alpha = float(arg)
     except ValueError:

@@ -673,6 +673,8 @@ class TrustCBFEnv:
                 "fallback": bool(step.get("fallback", False)),
                 "slack": float(step.get("slack", 0.0)),
                 "goal_reached": bool(self._goal[ego.vid]),
+                "stalls": step.get("stalls"),  # tactical layer only (docs/tactical.md)
+                "path_fallbacks": step.get("path_fallbacks"),
                 "crashed": bool(ego.crashed),
                 "collision_with": collision[0] if collision else None,
                 "collision_label": collision[1] if collision else None,
