@@ -112,13 +112,14 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         dt: float = 1.0 / 15.0,
     ):
         self._own_target_speed: float | None = None
+        ctrl = controller_config or ControllerConfig()
+        # the parent builds a Euclidean controller we replace: give it an estimator it knows
         super().__init__(road, position, heading, speed, target_lane_index, target_speed, route,
-                         scenario=scenario, controller_config=controller_config,
+                         scenario=scenario, controller_config=ctrl.replace(trust_model="road"),
                          ego_config=ego_config, dt=dt)  # fmt: skip
         self._target_locked = True  # from here on RegulatedRoad cannot change it
         self.tactical_config = tactical_config or TacticalConfig()
-        self.controller = TacticalController(self.dynamics, self.controller.config,
-                                             self.tactical_config)  # fmt: skip
+        self.controller = TacticalController(self.dynamics, ctrl, self.tactical_config)
         self.full_route = tuple(tuple(li) for li in (route or ()))
         self._route_offsets = None
         self.table = ConflictTable.for_network(road.network)
@@ -253,9 +254,13 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         ctrl: TacticalController = self.controller  # type: ignore[assignment]
         if others:
             extras["heading"] = np.array([v.heading for v in others])
+        nom = None
         if ctrl.trust_model == "road":
-            nom = self.nominal_model.update(self, others_all)
-            if others:
+            try:
+                nom = self.nominal_model.update(self, others_all)
+            except Exception:  # noqa: BLE001 - e.g. a car on no lane: no evidence this frame
+                self.path_fallbacks += 1
+            if others and nom is not None:
                 D = np.array([v.direction for v in others])
                 accel = nom.accel[keep, None] * D
                 nominal = nom.nominal[keep, None] * D

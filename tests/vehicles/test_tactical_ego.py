@@ -1,0 +1,76 @@
+"""The tactical ego on highway-env's intersection: wiring, yielding ownership, bad input."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import trustcbf_highway  # noqa: F401  (registers the envs)
+from trustcbf_highway.analysis.runner import parse_controller
+from trustcbf_highway.errors import ConfigError
+from trustcbf_highway.vehicles.tactical_ego import TacticalEgoVehicle
+
+
+def _env(**cfg):
+    config = {"controller": "tactical", "vehicles_count": 3, "duration": 2.0, **cfg}
+    env = gym.make("trustcbf/intersection-v0", config=config)
+    env.reset(seed=1)
+    return env, env.unwrapped, env.unwrapped.controlled_vehicles[0]
+
+
+def test_tactical_ego_runs_and_reports_stalls():
+    env, u, ego = _env()
+    assert isinstance(ego, TacticalEgoVehicle)
+    _, _, _, _, info = env.step(None)
+    e = info["trustcbf"]["egos"][0]
+    assert e["stalls"] == 0 and e["path_fallbacks"] == 0
+    assert e["qp_status"] in ("optimal", "relaxed")
+    assert all("order" in n for n in e["neighbours"] if n["relevant"])
+    env.close()
+
+
+def test_regulated_road_no_longer_sets_the_ego_target_speed():
+    env, u, ego = _env()
+    before = ego.target_speed
+    ego.target_speed = 0.0  # what RegulatedRoad.enforce_road_rules does to a yielding car
+    assert ego.target_speed == before > 0
+    u.road.enforce_road_rules()
+    assert ego.target_speed == before
+    env.close()
+
+
+def test_a_car_without_a_lane_never_raises_and_is_counted():
+    env, u, ego = _env()
+    car = next(v for v in u.road.vehicles if v is not ego)
+    car.lane_index = ("nowhere", "at-all", 0)
+    car.position = ego.position + np.array([3.0, 12.0])
+    ego.act()
+    assert ego.path_fallbacks >= 1
+    assert ego.last_info["path_fallbacks"] >= 1
+    env.close()
+
+
+@pytest.mark.parametrize("model", ["optimistic", "pessimistic", "oracle"])
+def test_ablations_build(model):
+    env, u, ego = _env(trust_model=model)
+    assert ego.controller.trust_model == model
+    env.step(None)
+    env.close()
+
+
+def test_bad_settings_name_the_key():
+    with pytest.raises(ConfigError, match="unknown key 'stop_brake'.*stop_brake_mps2"):
+        _env(controller_config={"tactical": {"stop_brake": 4.0}})
+    with pytest.raises(ConfigError, match="trust_model 'oracle' needs a tactical controller"):
+        gym.make("trustcbf/intersection-v0", config={"controller": "fixed", "trust_model": "oracle"})
+
+
+def test_controller_names():
+    assert parse_controller("tactical").env_config() == {"controller": "tactical",
+                                                         "trust_model": "road"}  # fmt: skip
+    assert parse_controller("tactical-oracle").env_config()["trust_model"] == "oracle"
+    assert parse_controller("tactical-fixed:2").env_config() == {
+        "controller": "tactical-fixed", "trust_model": "road", "alpha": 2.0}  # fmt: skip
+    with pytest.raises(ConfigError, match="needs its rate"):
+        parse_controller("tactical-fixed")
+    with pytest.raises(ConfigError, match="did you mean 'tactical'"):
+        parse_controller("tactcal")
