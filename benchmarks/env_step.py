@@ -56,6 +56,7 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "idm": {"controller": "idm"},
     "trust-daqp": {"controller": "trust", "solver": "daqp"},
     "trust-cvxpy": {"controller": "trust", "solver": "cvxpy"},
+    "tactical": {"controller": "tactical"},  # the tactical layer (docs/tactical.md)
 }
 TARGET = 1.25
 PARTS = ("ego_act", "traffic_act", "road_step", "observe", "info")
@@ -245,6 +246,18 @@ def format_tables(results: dict[str, dict[str, dict]]) -> str:
             f"{stat('trust-cvxpy', 50) / stat('trust-daqp', 50):.2f} | "
             f"{stat('trust-cvxpy', 90) / stat('trust-daqp', 90):.2f} |"
         )
+    if all("tactical" in res for res in results.values()):
+        ratios.append("")
+        ratios.append("| env | tactical/idm median [95% CI] | p90 | cpu median |")
+        ratios.append("|---|--:|--:|--:|")
+        for env_id, res in results.items():
+            lo, hi = ratio_ci(res["tactical"]["wall"], res["idm"]["wall"])
+            ratios.append(
+                f"| {env_id} | {percentile(res['tactical']['wall'], 50) / percentile(res['idm']['wall'], 50):.2f}"
+                f" [{lo:.2f}, {hi:.2f}] | "
+                f"{percentile(res['tactical']['wall'], 90) / percentile(res['idm']['wall'], 90):.2f} | "
+                f"{percentile(res['tactical']['cpu'], 50) / percentile(res['idm']['cpu'], 50):.2f} |"
+            )
     lines += [
         "",
         "Ratios (target: trust-daqp/idm median <= 1.25 on trustcbf/merge-v0)",

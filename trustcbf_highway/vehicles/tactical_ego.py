@@ -124,6 +124,7 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         self._route_offsets = None
         self.table = ConflictTable.for_network(road.network)
         self.path_fallbacks = 0
+        self._path_leader: tuple[float, float] = (np.inf, 0.0)
 
     # -- the ego owns its yielding ------------------------------------------------------------
     @property
@@ -224,6 +225,24 @@ class TacticalEgoVehicle(TrustCBFVehicle):
                     q_gap[k0] = length - s0 + first_next[0] - self.LENGTH
         return q_leader, q_gap
 
+    # -- reference ----------------------------------------------------------------------------
+    def reference_input(self) -> np.ndarray:
+        """u_ref = (a, ω): route-following steering and IDM towards the desired speed with the
+        car ahead **on the ego's route** as leader (set by :meth:`act` from the path look-up).
+
+        highway-env's own leader search (``neighbour_vehicles``) also returns crossing cars that
+        stand on the ego's next lane; at a junction those are the layer's business (orders and
+        rows), not the car-following reference's."""
+        if self.reference_action is not None or self.scenario != "intersection":
+            return super().reference_input()
+        self.follow_road()
+        delta = self.steering_control(self.target_lane_index)
+        a = _idm(self.speed, self.target_speed, *self._path_leader)
+        a = float(np.clip(a, self.dynamics.a_min, self.dynamics.a_max))
+        from trustcbf_highway.vehicles.dynamics import omega_from_steering
+
+        return np.array([a, float(omega_from_steering(delta, self.speed, self.LENGTH))])
+
     # -- one simulation step ------------------------------------------------------------------
     def act(self, action: dict | str | None = None) -> None:
         if self.crashed:
@@ -231,11 +250,16 @@ class TacticalEgoVehicle(TrustCBFVehicle):
             self.last_info = self._info_dict(None, [], np.zeros(0), {}, 0.0)
             return
         t0 = time.perf_counter()
-        u_ref = self.reference_input()
         others_all = self._observed()
         dt = self.sim_dt
         x = self.state_vector()
         others = self._relevant(others_all)
+        scene, _ = self._scene(others)
+        lead = scene.leader
+        self._path_leader = (
+            (scene.leader_gap_m, float(others[lead].speed)) if lead >= 0 else (np.inf, 0.0)
+        )
+        u_ref = self.reference_input()
         keep = [k for k, v in enumerate(others_all) if any(v is o for o in others)]
         ids_all = np.array([getattr(v, "vid", k) for k, v in enumerate(others_all)], dtype=int)
         if others_all:
@@ -268,7 +292,6 @@ class TacticalEgoVehicle(TrustCBFVehicle):
                 extras["h0"] = (dist / self.semi_long) ** 2 - 1.0  # relevance (road trust)
                 extras["lateral_mps2"] = nom.lateral[keep]
                 radius = radius + ctrl.estimator.extra_radius(ids)
-        scene, _ = self._scene(others)
         if ctrl.trust_model == "oracle":
             from trustcbf_highway.vehicles.oracle import oracle_trust
 
@@ -351,3 +374,15 @@ def make_tactical_ego(
     return TacticalEgoVehicle(road, position, heading, speed, lane_index, None, route,
                               scenario=scenario, controller_config=ctrl, ego_config=ego_cfg,
                               tactical_config=tac, dt=dt)  # fmt: skip
+
+
+def _idm(v: float, v0: float, gap: float, v_lead: float) -> float:
+    """IDM acceleration [m/s²] (Treiber et al. 2000) with highway-env's ego reference
+    parameters (a 3 m/s², b 5 m/s², s0 10 m, T 1.5 s, δ 4), leader at bumper gap ``gap``."""
+    a_max, b, s0, tau, delta = 3.0, 5.0, 10.0, 1.5, 4.0
+    v0 = max(float(v0), 1e-3)
+    acc = a_max * (1.0 - (max(v, 0.0) / v0) ** delta)
+    if np.isfinite(gap):
+        s_star = s0 + max(v, 0.0) * tau + v * (v - v_lead) / (2.0 * np.sqrt(a_max * b))
+        acc -= a_max * (max(s_star, 0.0) / max(gap, 1e-2)) ** 2
+    return float(acc)
