@@ -326,3 +326,26 @@ def test_controller_with_no_neighbours_and_bad_modes():
         TacticalController(dyn, ControllerConfig(mode="none"))
     with pytest.raises(ConfigError, match="unknown key 'horizon'"):
         TacticalController(dyn, None, {"horizon": 3})
+
+
+def test_stop_line_moves_the_stopping_point_back_but_not_forward():
+    cfg = TacticalConfig()
+    c = ConflictSet.build([0], [20.0], [30.0], [5.0], [15.0])
+    order = np.array([OTHER_FIRST])
+    _, _, _, h_line = stopping_rows(c, order, 0.0, np.array([2.0]), cfg, stop_line_m=12.0)
+    _, _, _, h_far = stopping_rows(c, order, 0.0, np.array([2.0]), cfg, stop_line_m=40.0)
+    _, _, _, h_past = stopping_rows(c, order, 0.0, np.array([2.0]), cfg, stop_line_m=np.inf)
+    assert h_line[0] == pytest.approx(12.0 - 1.5)
+    assert h_far[0] == h_past[0] == pytest.approx(20.0 - 1.5)
+
+
+def test_a_car_queued_behind_a_yielding_car_cannot_arrive_first():
+    # car 0 stands at its yield point (trusted); car 1 follows it 4 m behind at 3 m/s
+    c = ConflictSet.build([0, 1], [10.0, 10.0], [22.0, 22.0], [2.0, 11.0], [14.0, 23.0])
+    speeds, rho = np.array([0.0, 3.0]), np.array([0.9, 0.0])
+    plain = CrossingOrder().decide(c, 5.0, speeds, rho)
+    assert plain.order.tolist() == [EGO_FIRST, OTHER_FIRST]
+    queued = CrossingOrder().decide(c, 5.0, speeds, rho, queue_leader=np.array([-1, 0]),
+                                    queue_gap=np.array([np.inf, 4.0]))  # fmt: skip
+    assert queued.order.tolist() == [EGO_FIRST, EGO_FIRST]
+    assert queued.reasons()[1] == "queued"

@@ -89,7 +89,7 @@ class TacticalConfig(ConfigBase):
 
     trust_threshold: float = param(0.3, ge=-1.0, le=1.0, doc="ρ at or above it: trusted [-]")
     distrust_threshold: float = param(-0.3, ge=-1.0, le=1.0, doc="ρ at or below: distrusted [-]")
-    ego_accel_mps2: float = param(2.0, gt=0.0, doc="ego acceleration assumed to clear [m/s²]")
+    ego_accel_mps2: float = param(3.0, gt=0.0, doc="ego acceleration assumed to clear [m/s²]")
     ego_speed_max_mps: float = param(10.0, gt=0.0, doc="ego speed cap when clearing [m/s]")
     other_accel_mps2: float = param(4.0, ge=0.0, doc="worst-case acceleration of a car [m/s²]")
     other_speed_max_mps: float = param(15.0, gt=0.0, doc="worst-case speed of a car [m/s]")
@@ -386,6 +386,7 @@ def stopping_rows(
     alpha: np.ndarray,
     config: TacticalConfig,
     committed: np.ndarray | None = None,
+    stop_line_m: float = float("inf"),
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Stopping-distance rows for the cars the ego takes second (one per car, nearest entry).
 
@@ -401,6 +402,10 @@ def stopping_rows(
         α_j of each car [1/s].
     config : TacticalConfig
     committed : (n,) bool ndarray, optional
+    stop_line_m : float, optional
+        Ego's remaining distance to a stop line (e.g. the junction's entry) [m]; while it is
+        ahead (≥ 0) no stopping point lies beyond it: turning cars sweep wider than their
+        centre-lines, so the ego waits at the stop line rather than at the conflict itself.
 
     Returns
     -------
@@ -425,6 +430,8 @@ def stopping_rows(
     cars, entry = cars[idx], entry[idx]
     first = np.concatenate(([True], cars[1:] != cars[:-1]))
     cars, entry = cars[first], entry[first]
+    if 0.0 <= stop_line_m < np.inf:
+        entry = np.minimum(entry, stop_line_m)
     v = max(float(ego_speed), 0.0)
     b_stop = config.stop_brake_mps2
     h = entry - v * v / (2.0 * b_stop) - config.stop_margin_m

@@ -84,6 +84,9 @@ class TacticalScene:
     queue_leader : (m,) int ndarray, optional
         The car directly ahead of each car in its lane (−1: none), and ``queue_gap`` (m,) the
         distance to it [m] (:meth:`CrossingOrder.decide`).
+    stop_line_m : float
+        The ego's remaining distance to the junction's stop line [m] (inf: none ahead); the ego
+        waits there for the cars it takes second (:func:`stopping_rows`).
     """
 
     conflicts: ConflictSet
@@ -94,6 +97,7 @@ class TacticalScene:
     rho: np.ndarray | None = None
     queue_leader: np.ndarray | None = None
     queue_gap: np.ndarray | None = None
+    stop_line_m: float = float("inf")
 
 
 @dataclass(frozen=True)
@@ -282,7 +286,7 @@ class TacticalController:
         rows_b: list[np.ndarray] = []
         # stopping rows (ego second)
         cars, a_coef, b_stop, h_stop_rows = stopping_rows(
-            conflicts, res.order, v, alpha, tac, res.committed
+            conflicts, res.order, v, alpha, tac, res.committed, scene.stop_line_m
         )
         h_stop = np.full(m, np.nan)
         if len(cars):

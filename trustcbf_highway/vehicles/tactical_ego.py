@@ -45,14 +45,20 @@ __all__ = [
     "TACTICAL_CONTROLLERS",
 ]
 
+#: The ego waits this far before the node where its lane branches into the junction [m]:
+#: turning cars sweep wider than their centre-lines (a car turning into the exit lane beside the
+#: approach clipped an ego that waited at the junction's mouth).
+STOP_LINE_M = 3.0
+
 #: Env-level ``controller`` values served by this ego: trust-tuned α or fixed α on the rows.
 TACTICAL_CONTROLLERS = {"tactical": "trust", "tactical-fixed": "fixed"}
 
 #: Defaults of the layer's controller settings, under the user's ``controller_config``: α_ij in
-#: [1, 4] 1/s, adapted at k_α = 1 (trusted cars' rows relax, distrusted ones' tighten), and the
-#: intersection's road-trust settings (README "Trust that tells intent").
+#: [2, 6] 1/s (the env's α(0), default 1, is clipped into it; 2 is the value the prototype of
+#: docs/tactical.md crossed with), adapted at k_α = 1 (trusted cars' rows relax, distrusted ones'
+#: tighten), and the intersection's road-trust settings (README "Trust that tells intent").
 TACTICAL_DEFAULTS: dict[str, dict[str, Any]] = {
-    "rates": {"alpha_min": 1.0, "alpha_max": 4.0, "k_alpha": 1.0},
+    "rates": {"alpha_min": 2.0, "alpha_max": 6.0, "k_alpha": 1.0},
     "road": dict(ROAD_TRUST_DEFAULTS["intersection"]["road"]),
 }
 
@@ -123,6 +129,7 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         self.full_route = tuple(tuple(li) for li in (route or ()))
         self._route_offsets = None
         self.table = ConflictTable.for_network(road.network)
+        self.network_graph = road.network.graph
         self.path_fallbacks = 0
         self._path_leader: tuple[float, float] = (np.inf, 0.0)
 
@@ -202,10 +209,16 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         else:
             cs = ConflictSet.empty()
         gap_m = gap - self.LENGTH if leader >= 0 else np.inf
+        # stop line: STOP_LINE_M before the node where the ego's lane branches (a junction)
+        stop_line = np.inf
+        if len(path) > 1 and len(self.network_graph.get(path[0][1], {})) > 1:
+            stop_line = float(path_off[1]) - ego_s - STOP_LINE_M
+            if stop_line < 0:
+                stop_line = np.inf
         q_leader, q_gap = self._queues(lane_pos, m)
         return TacticalScene(cs, speed, leader=leader, leader_gap_m=float(gap_m),
                              degenerate=degenerate, queue_leader=q_leader,
-                             queue_gap=q_gap), speed  # fmt: skip
+                             queue_gap=q_gap, stop_line_m=stop_line), speed  # fmt: skip
 
     def _queues(self, lane_pos: dict, m: int) -> tuple[np.ndarray, np.ndarray]:
         """The car directly ahead of each car on its lane or on a lane it leads onto, and the
