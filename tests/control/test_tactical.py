@@ -341,7 +341,8 @@ def test_stop_line_moves_the_stopping_point_back_but_not_forward():
 
 def test_a_car_queued_behind_a_yielding_car_cannot_arrive_first():
     # car 0 stands at its yield point (trusted); car 1 follows it 4 m behind at 3 m/s
-    c = ConflictSet.build([0, 1], [10.0, 10.0], [22.0, 22.0], [2.0, 11.0], [14.0, 23.0])
+    c = ConflictSet.build([0, 1], [10.0, 10.0], [22.0, 22.0], [2.0, 11.0], [14.0, 23.0],
+                          priority=[-1, -1])
     speeds, rho = np.array([0.0, 3.0]), np.array([0.9, 0.0])
     plain = CrossingOrder().decide(c, 5.0, speeds, rho)
     assert plain.order.tolist() == [EGO_FIRST, OTHER_FIRST]
