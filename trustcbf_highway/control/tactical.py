@@ -41,7 +41,9 @@ Rows (each with its own α_ij, the paper's trust-tuned rate of car j)
   ``max(v, creep_speed)`` in its gradient so that a standing ego near its stop point may only creep.
 * same path, car ahead → rear-end barrier with time headway τ (Xiao & Cassandras' OCBF):
   ``h = gap − τ v − d₀``, ``ḣ = v_l − v − τ a ≥ −α h``.
-* ego first → no path row; the footprint backstop (short range) stays for every near car.
+* ego first → no path row; the footprint backstop (short range) stays for every near car: an
+  ellipse around the car, aligned with its heading, sized by the two bodies' relative heading
+  (:func:`footprint_axes`), as a high-order barrier with the worst-case acceleration ball.
 
 Everything is vectorised over conflicts; the order keeps its hysteresis in a dict keyed by
 ``ConflictSet.key``.
@@ -66,6 +68,7 @@ __all__ = [
     "CrossingOrder",
     "LivenessGuard",
     "travel_time",
+    "footprint_axes",
     "stopping_rows",
     "rear_end_row",
     "car_orders",
@@ -105,8 +108,12 @@ class TacticalConfig(ConfigBase):
     headway_s: float = param(1.0, ge=0.0, doc="τ of the rear-end row [s]")
     standstill_gap_m: float = param(2.0, ge=0.0, doc="d₀ of the rear-end row [m]")
     backstop_range_m: float = param(15.0, gt=0.0, doc="footprint backstop for cars this near [m]")
-    backstop_semi_long_m: float = param(4.5, gt=0.0, doc="backstop ellipse along the car [m]")
-    backstop_semi_lat_m: float = param(2.8, gt=0.0, doc="backstop ellipse across the car [m]")
+    car_length_m: float = param(5.0, gt=0.0, doc="length of the cars and the ego [m]")
+    car_width_m: float = param(2.0, gt=0.0, doc="width of the cars and the ego [m]")
+    backstop_margin_m: float = param(0.5, ge=0.0, doc="clearance the backstop keeps [m]")
+    backstop_corner: float = param(
+        1.1, ge=1.0, doc="scale of the backstop ellipse (it cuts the corners of the footprint sum)"
+    )
     backstop_kappa: float = param(2.0, gt=0.0, doc="κ of the backstop's high-order barrier [1/s]")
     stall_speed_mps: float = param(0.5, gt=0.0, doc="slower than this counts as standing [m/s]")
     stall_time_s: float = param(2.0, gt=0.0, doc="standing this long is a stall [s]")
@@ -202,6 +209,24 @@ class ConflictSet:
 
     def __len__(self) -> int:
         return len(self.car)
+
+
+def footprint_axes(
+    heading_other: np.ndarray, heading_ego: float, config: TacticalConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Semi-axes [m] of the footprint backstop's ellipse around each car, along and across its
+    heading: half the car plus the ego's body projected on each axis (their relative heading
+    Δψ) plus a margin, scaled by ``backstop_corner`` (the ellipse through the sides of the
+    Minkowski sum of two rectangles cuts its corners)::
+
+        a = (L/2 + L/2 |cos Δψ| + W/2 |sin Δψ| + margin) · corner
+        b = (W/2 + L/2 |sin Δψ| + W/2 |cos Δψ| + margin) · corner
+    """
+    d = np.asarray(heading_other, float) - float(heading_ego)
+    c, s = np.abs(np.cos(d)), np.abs(np.sin(d))
+    half_l, half_w = 0.5 * config.car_length_m, 0.5 * config.car_width_m
+    k, m = config.backstop_corner, config.backstop_margin_m
+    return (half_l + half_l * c + half_w * s + m) * k, (half_w + half_l * s + half_w * c + m) * k
 
 
 def travel_time(

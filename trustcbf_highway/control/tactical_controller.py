@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from trustcbf_highway.control.barriers import EllipseBarrier, StaticEval, pairwise_barrier
+from trustcbf_highway.control.barriers import QuadraticBarrier, StaticEval, pairwise_barrier
 from trustcbf_highway.control.cbf import static_rows, worst_case_rows
 from trustcbf_highway.control.controller import (
     ControllerConfig,
@@ -50,17 +50,51 @@ from trustcbf_highway.control.tactical import (
     OrderResult,
     TacticalConfig,
     car_orders,
+    footprint_axes,
     rear_end_row,
     stopping_rows,
 )
 from trustcbf_highway.errors import ConfigError
 from trustcbf_highway.vehicles.dynamics import Dynamics
 
-__all__ = ["TacticalScene", "TacticalDecision", "TacticalController", "TACTICAL_TRUST_MODELS"]
+__all__ = [
+    "TacticalScene",
+    "TacticalDecision",
+    "TacticalController",
+    "FootprintEllipse",
+    "TACTICAL_TRUST_MODELS",
+]
 
 #: trust_model values the layer accepts ("paper" is read as "road": the paper's margin needs the
 #: Euclidean barrier, which the layer replaces by path conflicts).
 TACTICAL_TRUST_MODELS = ("road", "optimistic", "pessimistic", "oracle", "paper")
+
+
+class FootprintEllipse(QuadraticBarrier):
+    """h0 = (r_∥/a_j)² + (r_⊥/b_j)² − 1 in each car's heading frame, with per-car semi-axes
+    (:func:`~trustcbf_highway.control.tactical.footprint_axes`); like
+    :class:`~trustcbf_highway.control.barriers.EllipseBarrier`, the derivative of the frame and
+    the axes w.r.t. the headings is neglected.
+
+    Parameters
+    ----------
+    semi_long, semi_lat, heading : (m,) ndarray
+        a_j, b_j [m] and φ_j [rad].
+    """
+
+    def __init__(self, semi_long: np.ndarray, semi_lat: np.ndarray, heading: np.ndarray):
+        self.semi_long = np.asarray(semi_long, float)
+        self.semi_lat = np.asarray(semi_lat, float)
+        self.heading = np.asarray(heading, float)
+
+    def matrices(self, m: int) -> tuple[np.ndarray, np.ndarray]:
+        c, s = np.cos(self.heading), np.sin(self.heading)
+        ia, ib = 1.0 / self.semi_long**2, 1.0 / self.semi_lat**2
+        M = np.empty((m, 2, 2))
+        M[:, 0, 0] = ia * c * c + ib * s * s
+        M[:, 1, 1] = ia * s * s + ib * c * c
+        M[:, 0, 1] = M[:, 1, 0] = (ia - ib) * c * s
+        return M, np.ones(m)
 
 
 @dataclass(frozen=True)
@@ -312,7 +346,7 @@ class TacticalController:
             still = np.hypot(y[:, 2], y[:, 3]) < 0.1
             if neighbours.extras and neighbours.extras.get("heading") is not None:
                 heading = np.where(still, np.asarray(neighbours.extras["heading"], float), heading)
-            shape = EllipseBarrier(tac.backstop_semi_long_m, tac.backstop_semi_lat_m, heading)
+            shape = FootprintEllipse(*footprint_axes(heading, float(x[2]), tac), heading)
             bar = pairwise_barrier(shape, dyn, x, y, order=2, kappa=tac.backstop_kappa)
             h_all = bar.h
             dist = np.hypot(y[:, 0] - x[0], y[:, 1] - x[1])

@@ -28,11 +28,15 @@ from typing import Any
 import numpy as np
 
 from trustcbf_highway.config import check_keys
-from trustcbf_highway.control.barriers import EllipseBarrier, pairwise_barrier
+from trustcbf_highway.control.barriers import pairwise_barrier
 from trustcbf_highway.control.controller import ControllerConfig, Neighbours
 from trustcbf_highway.control.estimation import MotionEstimate
-from trustcbf_highway.control.tactical import ConflictSet, TacticalConfig
-from trustcbf_highway.control.tactical_controller import TacticalController, TacticalScene
+from trustcbf_highway.control.tactical import ConflictSet, TacticalConfig, footprint_axes
+from trustcbf_highway.control.tactical_controller import (
+    FootprintEllipse,
+    TacticalController,
+    TacticalScene,
+)
 from trustcbf_highway.errors import ConfigError
 from trustcbf_highway.vehicles.ego import ROAD_TRUST_DEFAULTS, EgoConfig, TrustCBFVehicle
 from trustcbf_highway.vehicles.paths import ConflictTable
@@ -353,8 +357,8 @@ class TacticalEgoVehicle(TrustCBFVehicle):
             return np.zeros(0)
         tac = self.tactical_config
         y = np.array([[*v.position, *v.velocity] for v in cars])
-        shape = EllipseBarrier(tac.backstop_semi_long_m, tac.backstop_semi_lat_m,
-                               np.array([v.heading for v in cars]))  # fmt: skip
+        heading = np.array([v.heading for v in cars])
+        shape = FootprintEllipse(*footprint_axes(heading, float(self.heading), tac), heading)
         return pairwise_barrier(shape, self.dynamics, self.state_vector(), y, order=2,
                                 kappa=tac.backstop_kappa).h  # fmt: skip
 
