@@ -350,3 +350,26 @@ def test_a_car_queued_behind_a_yielding_car_cannot_arrive_first():
                                     queue_gap=np.array([np.inf, 4.0]))  # fmt: skip
     assert queued.order.tolist() == [EGO_FIRST, EGO_FIRST]
     assert queued.reasons()[1] == "queued"
+
+
+def test_footprint_axes_follow_the_relative_heading():
+    from trustcbf_highway.control.tactical import footprint_axes
+
+    cfg = TacticalConfig(backstop_margin_m=0.5, backstop_corner=1.0)
+    a, b = footprint_axes(np.array([0.0, np.pi / 2, np.pi]), 0.0, cfg)
+    assert a.tolist() == pytest.approx([5.5, 4.0, 5.5])  # same / crossing / oncoming
+    assert b.tolist() == pytest.approx([2.5, 4.0, 2.5])
+
+
+def test_backstop_separates_a_diagonal_corner_contact():
+    """A standing car at 30° whose corner sticks into the ego's lane (as measured in an
+    indifferent-traffic crash): the backstop must already be violated when the bodies touch."""
+    from trustcbf_highway.control.tactical import footprint_axes
+    from trustcbf_highway.control.tactical_controller import FootprintEllipse
+
+    cfg = TacticalConfig()
+    ego_heading, car_heading = -1.6, 0.53
+    r = np.array([3.4, 3.4])  # ego centre minus car centre [m] at contact
+    a, b = footprint_axes(np.array([car_heading]), ego_heading, cfg)
+    h0 = FootprintEllipse(a, b, np.array([car_heading])).h0(r[None, :])
+    assert h0[0] < 0.0
