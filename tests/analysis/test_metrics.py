@@ -483,3 +483,20 @@ def test_scene_trust_counts_grow_with_time_and_stay_within_the_rated(rows):
     assert (counts["n_trusted"] <= counts["n_rated"]).all()
     assert (counts["n_distrusted"] <= counts["n_rated"]).all()
     assert counts["n_rated"].iloc[-1] == len({n for n, _, _ in rows})
+
+
+def test_stalls_and_path_fallbacks_are_the_last_counter_or_na():
+    from trustcbf_highway.analysis.metrics import episode_metrics, step_records
+
+    def info(t, stalls):
+        ego = {"ego": 0, "speed_mps": 0.0, "goal_reached": False, "crashed": False}
+        if stalls is not None:
+            ego.update(stalls=stalls, path_fallbacks=2 * stalls)
+        return {"time_s": t, "egos": [ego]}
+
+    ego_steps, pairs = step_records([info(1.0, 0), info(2.0, 1), info(3.0, 1)], "e")
+    m = episode_metrics(ego_steps, pairs, 1.0).iloc[0]
+    assert m["stalls"] == 1 and m["path_fallbacks"] == 2
+    ego_steps, pairs = step_records([info(1.0, None), info(2.0, None)], "e")
+    m = episode_metrics(ego_steps, pairs, 1.0).iloc[0]
+    assert m["stalls"] is pd.NA and m["path_fallbacks"] is pd.NA
