@@ -42,6 +42,10 @@ RL_ENV_IDS: Mapping[str, str] = {
 }
 
 FILTER_CONTROLLERS = ("trust", "fixed")
+#: Scenarios where the filter owns the steering (the policy's steering is replaced by the route
+#: follower's; see the class docstring, "Steering at the intersection").
+ROUTE_STEERING_SCENARIOS = ("intersection",)
+SPEED_GOVERNOR_TIME_S = 0.5  # [s] time constant of the speed-limit cap of route steering
 DEFAULT_META_ACCELERATION_MPS2 = 2.0
 
 #: How a DiscreteMetaAction becomes a reference (acceleration; steering), see the class docstring.
@@ -70,11 +74,13 @@ class _FrameHook:
     A plain object (not a closure) so that deep copies of the road re-bind it to the copied ego.
     """
 
-    def __init__(self, ego: Any, norm: _Normaliser, meta: bool) -> None:
+    def __init__(self, ego: Any, norm: _Normaliser, meta: bool, route_steering: bool) -> None:
         self.ego = ego
         self.norm = norm
         self.meta_mode = meta
+        self.route_steering = route_steering
         self.meta: str | None = None
+        self.policy_ref: dict[str, float] | None = None
         self.frames: list[dict[str, Any]] = []
         self.decided = False
 
@@ -84,7 +90,12 @@ class _FrameHook:
             ego.reference_action = _meta_reference(ego, self.meta, self.norm)
         crashed = bool(ego.crashed)
         speed = float(ego.speed)
-        ref = dict(ego.reference_action or {"acceleration": 0.0, "steering": 0.0})
+        if self.route_steering and self.policy_ref is not None:
+            ref = dict(self.policy_ref)
+            if not crashed:
+                ego.reference_action = _route_reference(ego, ref, self.norm)
+        else:
+            ref = dict(ego.reference_action or {"acceleration": 0.0, "steering": 0.0})
         type(ego).act(ego, action)
         self.frames.append(self.norm.frame_record(ego, ref, speed, crashed))
         self.decided = self.decided or not crashed
@@ -154,6 +165,22 @@ def _meta_reference(ego: Any, name: str, norm: _Normaliser) -> dict[str, float]:
     return {"acceleration": float(np.clip(acc, *norm.acc_range)), "steering": delta}
 
 
+def _route_reference(ego: Any, policy_ref: dict[str, float], norm: _Normaliser) -> dict[str, float]:
+    """The policy's reference projected onto the ego's route: the route follower's steering
+    (highway-env's lane-following law toward the route's next lane) and the policy's
+    acceleration, capped so that the speed settles at the lane's speed limit,
+    ``a ≤ (v_limit − v) / SPEED_GOVERNOR_TIME_S`` (the turns can be followed at that speed with
+    the ego's turn-rate bound; 10 m/s at the intersection)."""
+    ego.follow_road()
+    delta = float(np.clip(ego.steering_control(ego.target_lane_index), *norm.steer_range))
+    lane = ego.road.network.get_lane(ego.lane_index)
+    limit = getattr(lane, "speed_limit", None)
+    a = float(policy_ref["acceleration"])
+    if limit is not None:
+        a = min(a, (float(limit) - float(ego.speed)) / SPEED_GOVERNOR_TIME_S)
+    return {"acceleration": a, "steering": delta}
+
+
 def _change_lane(ego: Any, name: str) -> None:
     """highway-env's ``ControlledVehicle`` rule for LANE_LEFT / LANE_RIGHT on ``target_lane_index``."""
     step = {"LANE_LEFT": -1, "LANE_RIGHT": 1}.get(name)
@@ -208,8 +235,25 @@ class TrustCBFSafetyFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
     The ego's input box (applied with and without the filter, by the QP or by mode ``"none"``):
     a ∈ [a_min, a_max] ([-6, 4] m/s², EgoConfig defaults), no reversing (a ≥ -v/dt), |ω| ≤ ω_max (0.3 rad/s on
     merges, 1.5 at intersections; at 20 m/s, 0.3 rad/s is |δ| ≈ 0.075 rad ≈ 0.1 of the
-    normalised steering range). At intersections the route follower's place is taken by the
-    policy's steering: the QP filters the acceleration only (DESIGN §2).
+    normalised steering range).
+
+    Steering at the intersection
+    ----------------------------
+    With the filter on, at the intersection (:data:`ROUTE_STEERING_SCENARIOS`) the policy's
+    steering is **projected onto the ego's route**: on every frame the steering reference is
+    the route follower's (highway-env's lane-following law toward the next lane of the ego's
+    route, the same the autonomous CBF egos use), the policy's acceleration is kept but capped
+    at ``(v_limit − v) / 0.5 s`` (the speed settles at the lane's limit, 10 m/s, at which the
+    turns can be followed with |ω| ≤ 1.5 rad/s), and the QP filters the acceleration only. The
+    policy chooses *when* to go, not *where*: it cannot leave its route, drive onto the
+    oncoming lane or take another exit. The alternative, lane-keeping barriers on a free
+    steering input, was rejected: the CBF prototype at this intersection gave 0–3/20 successes
+    with them (steering lets the QP swerve instead of brake, and the barrier set of a turning
+    lane is not convex), while drivers — and our CBF egos — avoid crossing traffic by braking.
+    ``info["safety_filter"]["route_steering"]`` says whether it is on; ``reference`` stays the
+    policy's action, so ``intervention_*`` includes the projection and ``cbf_intervention_*``
+    only the barriers. On the merge roads the policy keeps its steering (bounded by |ω| ≤ 0.3
+    rad/s and the road-edge barriers); with ``filter=False`` nothing is projected.
 
     How the controller is set
     -------------------------
@@ -398,7 +442,8 @@ class TrustCBFSafetyFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
         alpha = self.alpha if self.alpha is not None else cfg.alpha
         if cfg.mode != self.mode or cfg.alpha != alpha:
             ego.controller.config = cfg.replace(mode=self.mode, alpha=alpha)
-        hook = _FrameHook(ego, self._norm, self._kind == "meta")
+        route = self.filter and getattr(ego, "scenario", None) in ROUTE_STEERING_SCENARIOS
+        hook = _FrameHook(ego, self._norm, self._kind == "meta", route)
         ego.act = hook
         self._ego, self._hook = ego, hook
         return ego
@@ -427,6 +472,9 @@ class TrustCBFSafetyFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
             if not ego.crashed:
                 ref = _meta_reference(ego, meta, self._norm)
         ego.reference_action = ref
+        # the hook projects it onto the route on every frame (the env's reference mode writes
+        # the raw action into reference_action at the start of the step)
+        hook.policy_ref = None if meta is not None else dict(ref)
         obs, reward, terminated, truncated, info = self.env.step(action if self._ours else None)
         info = dict(info)
         info["safety_filter"] = self._report(action, ego, hook)
@@ -510,6 +558,7 @@ class TrustCBFSafetyFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return {
             "filter": self.filter,
             "controller": self.mode,
+            "route_steering": bool(hook.route_steering and not self._kind == "meta"),
             "action": action,
             "reference": reference,
             "filtered_action": filtered,

@@ -40,6 +40,13 @@ Definitions chosen here (where the design left a choice)
   its lane change rather than the speed adjustment before it, for a brake-check its braking, for a
   fake-yield its acceleration. Set-up phases are, by design, what a cooperative or indifferent
   driver does too; both verdicts are reported. For cooperative cars the two are the same.
+* **Flagged before harm.** For an aggressive interaction that reached its decisive phase
+  (:func:`harm_table`): *harm* is the first step from ``attack_onset_s`` on at which the ego brakes
+  harder than :data:`HARM_BRAKE_MPS2` (applied ``a_mps2 < −2``) or the pair reaches its closest
+  approach (the smallest finite ``gap_m`` from the onset on), whichever comes first. The car is
+  *flagged before harm* when ρ of the last step before that moment (any step of the interaction,
+  set-up included) is below :data:`DEFAULT_AGGR_THRESHOLD` (−0.1); with no step before it, it was
+  not. The ego's braking is not attributed to the car: any hard braking from the onset on counts.
 
 Timing metrics (``solve_time_us_*``) are the only ones that are not determined by the episode seed.
 """
@@ -78,6 +85,8 @@ __all__ = [
     "classify_interactions",
     "confusion_matrix",
     "scene_trust_counts",
+    "HARM_BRAKE_MPS2",
+    "harm_table",
     "cast_frame",
     "DERIVED_METRIC_DOCS",
     "with_derived_metrics",
@@ -89,6 +98,7 @@ _TARGET_SIGN = {"cooperative": 1.0, "aggressive": -1.0}
 STUCK_SPEED_MPS = 0.5  # [m/s] below this the ego counts as standing
 STUCK_DURATION_S = 3.0  # [s] standing this long (without goal) makes the episode `stuck`
 ONSET_WINDOW_S = 2.0  # [s] evidence window after a behaviour's onset for `correct_within_2s`
+HARM_BRAKE_MPS2 = 2.0  # [m/s²] ego braking harder than this counts as harm (`harm_table`)
 # Dead band of the three-class prediction: ρ ∈ [-1, 1] for the default trust maps, and a mean |ρ|
 # below 0.1 is what a car gets that gave no evidence either way.
 DEFAULT_COOP_THRESHOLD = 0.1
@@ -123,6 +133,9 @@ EGO_STEP_DTYPES: dict[str, str | None] = {
     "controller": "object",
     "stalls": "Int64",
     "path_fallbacks": "Int64",
+    "failure": "object",
+    "blocked_by": "object",
+    "traffic_collisions": "Int64",
 }
 PAIR_STEP_DTYPES: dict[str, str | None] = {
     "episode": None,
@@ -254,6 +267,9 @@ def step_records(
                 "controller": entry.get("controller"),
                 "stalls": _count(entry.get("stalls")),
                 "path_fallbacks": _count(entry.get("path_fallbacks")),
+                "failure": entry.get("failure"),
+                "blocked_by": entry.get("blocked_by"),
+                "traffic_collisions": info.get("traffic_collisions"),
             }
             for c, v in row.items():
                 ego_cols[c].append(v)
@@ -460,6 +476,102 @@ def classify_interactions(
     return interaction_table(pair_steps, coop_threshold, aggr_threshold)
 
 
+_HARM_DTYPES: dict[str, str | None] = {
+    "episode": None,
+    "ego": "int64",
+    "neighbour": "int64",
+    "harm_t_s": "float64",
+    "harm_cause": "object",
+    "rho_before_harm": "float64",
+    "flagged_before_harm": "boolean",
+}
+
+
+def _harm_row(
+    t_s: np.ndarray,
+    rho: np.ndarray,
+    gap: np.ndarray,
+    attacking: np.ndarray,
+    brake: np.ndarray,
+    aggr_threshold: float,
+) -> tuple[float, str | None, float, bool | None]:
+    """(harm time, cause, ρ before it, flagged) of one attacked interaction (module docstring)."""
+    onset = float(t_s[np.argmax(attacking)])
+    after = t_s >= onset - _TIME_EPS_S
+    hard = after & brake
+    t_brake = float(t_s[np.argmax(hard)]) if hard.any() else math.inf
+    finite_gap = after & np.isfinite(gap)
+    t_close = math.inf
+    if finite_gap.any():
+        idx = np.flatnonzero(finite_gap)
+        t_close = float(t_s[idx[np.argmin(gap[idx])]])
+    t_harm = min(t_brake, t_close)
+    if not math.isfinite(t_harm):  # neither happened (no gap recorded): judged at the last step
+        t_harm, cause = float(t_s[-1]) + _TIME_EPS_S, None
+    else:
+        cause = "brake" if t_brake <= t_close else "closest_approach"
+    before = (t_s < t_harm - _TIME_EPS_S) & np.isfinite(rho)
+    if not before.any():
+        return t_harm, cause, math.nan, False
+    rho_before = float(rho[np.flatnonzero(before)[-1]])
+    return t_harm, cause, rho_before, rho_before < aggr_threshold
+
+
+def harm_table(
+    pair_steps: pd.DataFrame,
+    ego_steps: pd.DataFrame,
+    aggr_threshold: float = DEFAULT_AGGR_THRESHOLD,
+    brake_mps2: float = HARM_BRAKE_MPS2,
+) -> pd.DataFrame:
+    """The "flagged before harm" figure per interaction (module docstring).
+
+    Parameters
+    ----------
+    pair_steps, ego_steps
+        The frames of :func:`step_records` (``ego_steps`` gives the ego's applied ``a_mps2``).
+    aggr_threshold
+        ρ below it flags the car (default −0.1, the classification's threshold).
+    brake_mps2
+        Ego braking harder than this [m/s²] is harm (default 2).
+
+    Returns
+    -------
+    DataFrame
+        One row per (episode, ego, neighbour): ``harm_t_s`` [s], ``harm_cause`` (``"brake"``,
+        ``"closest_approach"`` or None when neither could be found), ``rho_before_harm`` and
+        ``flagged_before_harm`` — NaN/NA for interactions that are not aggressive or never
+        reached their decisive phase (no ``attacking`` step).
+    """
+    if not (math.isfinite(brake_mps2) and brake_mps2 > 0):
+        raise ConfigError(f"brake_mps2 must be a positive number [m/s^2], got {brake_mps2!r}")
+    rows = []
+    if len(pair_steps):
+        accel = ego_steps[["episode", "ego", "t_s", "a_mps2"]].drop_duplicates(
+            ["episode", "ego", "t_s"]
+        )
+        merged = pair_steps.merge(accel, on=["episode", "ego", "t_s"], how="left")
+        merged = merged.sort_values(["t_s"], kind="stable")
+        flags = merged["attacking"] if "attacking" in merged.columns else merged["acting"]
+        merged = merged.assign(_attacking=flags.to_numpy(dtype=bool))
+        for (episode, ego, neighbour), g in merged.groupby(
+            ["episode", "ego", "neighbour"], sort=False
+        ):
+            row: dict[str, Any] = {"episode": episode, "ego": ego, "neighbour": neighbour}
+            attacking = g["_attacking"].to_numpy(dtype=bool)
+            if g["label"].iloc[0] == "aggressive" and attacking.any():
+                a = g["a_mps2"].to_numpy(dtype=float, na_value=np.nan)
+                harm = _harm_row(
+                    g["t_s"].to_numpy(dtype=float), g["rho"].to_numpy(dtype=float),
+                    g["gap_m"].to_numpy(dtype=float, na_value=np.nan), attacking,
+                    np.nan_to_num(a, nan=0.0) < -brake_mps2, aggr_threshold,
+                )  # fmt: skip
+                row.update(zip(list(_HARM_DTYPES)[3:], harm))
+            rows.append(row)
+    frame = pd.DataFrame(rows, columns=list(_HARM_DTYPES))
+    frame = cast_frame(frame, _HARM_DTYPES)
+    return frame.sort_values(["episode", "ego", "neighbour"], kind="stable", ignore_index=True)
+
+
 def confusion_matrix(classified: pd.DataFrame, *, normalize: bool = False) -> pd.DataFrame:
     """3×3 counts of true label (rows) × predicted class (columns) of :func:`classify_interactions`.
 
@@ -629,9 +741,35 @@ def ego_at_fault(ep: EgoEpisode) -> bool | None:
     return bool(row["ego_at_fault"])
 
 
+def _first_flag(ep: EgoEpisode, column: str) -> str | None:
+    if column not in ep.steps.columns:  # records written before the column existed
+        return None
+    values = ep.steps[column].dropna()
+    return str(values.iloc[0]) if len(values) else None
+
+
+def failure(ep: EgoEpisode) -> str | None:
+    """How the episode failed without a crash: ``"wrong_way"`` / ``"off_road"`` for > 1 s; None."""
+    return _first_flag(ep, "failure")
+
+
 def success(ep: EgoEpisode) -> bool:
-    """Goal reached, and no crash in the episode."""
-    return bool(ep.steps["goal_reached"].any()) and not collided(ep)
+    """Goal reached, and no crash and no failure (wrong way / off road) in the episode."""
+    return bool(ep.steps["goal_reached"].any()) and not collided(ep) and failure(ep) is None
+
+
+def blocked_by(ep: EgoEpisode) -> str | None:
+    """Why the ego's path was blocked before its goal: ``"wreck"``, ``"gridlock"`` or None."""
+    return _first_flag(ep, "blocked_by")
+
+
+def traffic_collisions(ep: EgoEpisode) -> float | int:
+    """Traffic–traffic crashes in the episode [count] (the last step's running count; NA if
+    the records do not have it)."""
+    if "traffic_collisions" not in ep.steps.columns:
+        return pd.NA  # type: ignore[return-value]
+    counts = ep.steps["traffic_collisions"].dropna()
+    return int(counts.max()) if len(counts) else pd.NA  # type: ignore[return-value]
 
 
 def time_to_goal_s(ep: EgoEpisode) -> float:
@@ -786,6 +924,9 @@ EPISODE_METRICS: dict[str, MetricFn] = {
     "collision_label": collision_label,
     "ego_at_fault": ego_at_fault,
     "success": success,
+    "failure": failure,
+    "blocked_by": blocked_by,
+    "traffic_collisions": traffic_collisions,
     "time_to_goal_s": time_to_goal_s,
     "min_h": min_h,
     "min_ttc_s": min_ttc_s,
@@ -811,7 +952,13 @@ METRIC_DOCS: dict[str, str] = {
     "collided": "the ego crashed (bool)",
     "collision_label": "label of what the ego first crashed into; 'obstacle' = static object",
     "ego_at_fault": "the ego was at fault in its first crash (bool; NA without crash)",
-    "success": "goal reached and no crash in the episode (bool)",
+    "success": "goal reached (at the intersection: the ego's own exit) and no crash or failure (bool)",
+    "failure": "'wrong_way' (on lanes only against their direction) or 'off_road' (on no lane) "
+    "for > 1 s, which ends the episode; None otherwise",
+    "blocked_by": "'wreck' (crashed traffic on the ego's remaining route within 30 m) or "
+    "'gridlock' (traffic not acting toward the ego standing < 0.5 m/s for >= 3 s in the conflict "
+    "zone on its path) before its goal; None = winnable episode",
+    "traffic_collisions": "traffic-traffic crashes in the episode [count]",
     "time_to_goal_s": "simulation time when the goal was first reached [s]; NaN if never",
     "min_h": "smallest barrier value h (high-order: h = dh0/dt + kappa h0) over relevant neighbours and steps [m/s for the road ellipse]; < 0 = violated",
     "min_ttc_s": "smallest time to collision over neighbours and steps [s]; inf = never closing",
@@ -842,6 +989,9 @@ METRIC_DTYPES: dict[str, str | None] = {
     "collision_label": "object",
     "ego_at_fault": "boolean",
     "success": "boolean",
+    "failure": "object",
+    "blocked_by": "object",
+    "traffic_collisions": "Int64",
     "time_to_goal_s": "float64",
     "min_h": "float64",
     "min_ttc_s": "float64",
@@ -927,6 +1077,9 @@ def episode_metrics(
 #: Derived per-episode columns the report adds (name -> definition with unit).
 DERIVED_METRIC_DOCS: dict[str, str] = {
     "at_fault_collision": "the ego crashed and was at fault in its first crash (bool)",
+    "failed": "the episode ended in a failure (wrong_way / off_road) (bool)",
+    "winnable": "the ego's path was never blocked (blocked_by is None) (bool)",
+    "success_winnable": "success over the winnable episodes only (bool; NA when blocked)",
 }
 
 
@@ -941,4 +1094,19 @@ def with_derived_metrics(episodes: pd.DataFrame) -> pd.DataFrame:
         if "error" in out.columns:
             derived[out["error"].notna().to_numpy()] = pd.NA
         out["at_fault_collision"] = derived
+    errored = out["error"].notna().to_numpy() if "error" in out.columns else None
+    if "failure" in out.columns:
+        failed = out["failure"].notna().astype("boolean")
+        if errored is not None:
+            failed[errored] = pd.NA
+        out["failed"] = failed
+    if "blocked_by" in out.columns:
+        winnable = out["blocked_by"].isna().astype("boolean")
+        if errored is not None:
+            winnable[errored] = pd.NA
+        out["winnable"] = winnable
+        if "success" in out.columns:
+            out["success_winnable"] = out["success"].astype("boolean").where(
+                winnable.fillna(False).to_numpy(dtype=bool), pd.NA
+            )
     return out

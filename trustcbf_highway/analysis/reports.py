@@ -5,15 +5,16 @@
     episodes.csv          one row per (episode, ego): ids, metrics, error
     episodes.parquet      the same, typed (only when pyarrow imports)
     summary.csv           BenchmarkResult.summary() by scenario, controller, mix (+ at_fault_collision)
-    paired.csv            paired_comparison() against "best-fixed" and "safest-fixed" (column
-                          baseline_rule; grids with a fixed:<α> controller and another one)
+    paired.csv            paired_comparison() against "best-fixed" and "safest-fixed", per mix
+                          and pooled (column baseline_rule; grids with a fixed:<α> controller
+                          and another one)
     report.md             the report (sections below)
     plots/*.png           the figures of analysis.plots (skipped figures are named in the report)
 
 ``report.md`` sections: run (grid and counts); results per scenario (success, collision and
 ego-at-fault collision rates, time to goal, min h, min TTC, intervention, decision time p50/p99,
-as ``mean ± 95 % CI``, and each controller's paired difference by seed against the best and the
-safest fixed α, :func:`~trustcbf_highway.analysis.compare.paired_comparison`); trust classification per scenario (3×3 confusion matrix of
+as ``mean ± 95 % CI``, and each non-fixed controller's paired verdict against the best fixed α
+of the road, :func:`~trustcbf_highway.analysis.verdict.verdict_table`); trust classification per scenario (3×3 confusion matrix of
 :func:`~trustcbf_highway.analysis.metrics.classify_interactions` and the accuracy, false-alarm and
 time-to-classify figures, for controllers whose ρ is finite); figures; failed episodes; metric
 definitions (:data:`~trustcbf_highway.analysis.metrics.METRIC_DOCS`).
@@ -35,7 +36,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from trustcbf_highway.analysis.compare import paired_comparison
+from trustcbf_highway.analysis.compare import fixed_alpha, paired_comparison
 from trustcbf_highway.analysis.files import atomic_write, write_text
 from trustcbf_highway.analysis.metrics import (
     DEFAULT_AGGR_THRESHOLD,
@@ -45,10 +46,12 @@ from trustcbf_highway.analysis.metrics import (
     TRAFFIC_LABELS,
     classify_interactions,
     confusion_matrix,
+    harm_table,
     with_derived_metrics,
 )
 from trustcbf_highway.analysis.plots import PlotFile, save_plots
 from trustcbf_highway.analysis.runner import BenchmarkResult
+from trustcbf_highway.analysis.verdict import verdict_markdown, verdict_table
 from trustcbf_highway.errors import BenchmarkError
 
 __all__ = [
@@ -65,6 +68,8 @@ DEFAULT_TITLE = "trustcbf-highway benchmark"
 #: Columns of the per-scenario results tables: metric -> header.
 REPORT_METRICS: dict[str, str] = {
     "success": "success",
+    "success_winnable": "success (winnable)",
+    "failed": "failed (wrong way / off road)",
     "collided": "collision",
     "at_fault_collision": "ego-at-fault collision",
     "time_to_goal_s": "time to goal [s]",
@@ -125,13 +130,18 @@ def _derived_result(result: BenchmarkResult) -> BenchmarkResult:
 
 # -- trust ---------------------------------------------------------------------------------------
 def trust_classification(result: BenchmarkResult) -> pd.DataFrame | None:
-    """:func:`classify_interactions` of ``result.pairs`` joined with the episode ids
+    """:func:`classify_interactions` of ``result.pairs`` with the "flagged before harm" columns of
+    :func:`~trustcbf_highway.analysis.metrics.harm_table`, joined with the episode ids
     (``scenario``, ``controller``, ``mix``, ``seed``); only interactions with a prediction
     (finite ρ). ``None`` without per-step records."""
     pairs = result.pairs
     if pairs is None:
         return None
     classified = classify_interactions(pairs)
+    steps = result.steps
+    if steps is not None:
+        harm = harm_table(pairs, steps)
+        classified = classified.merge(harm, on=["episode", "ego", "neighbour"], how="left")
     ids = result.episodes[["episode", "scenario", "controller", "mix", "seed"]].drop_duplicates(
         "episode"
     )
@@ -157,26 +167,33 @@ def _trust_measures(inter: pd.DataFrame) -> list[str]:
     ttc_mean, ttc_ci, ttc_n = _mean_ci(ca["time_to_classify_s"])
     window = inter["correct_within_2s"].dropna()
     decisive = inter["correct_within_2s_of_attack"].dropna()
+    harm = (
+        inter["flagged_before_harm"].dropna()
+        if "flagged_before_harm" in inter.columns
+        else pd.Series([], dtype=bool)
+    )
     return [
         str(len(inter)),
+        _proportion(decisive.astype(bool)),
+        _proportion(window.astype(bool)),
+        _proportion(harm.astype(bool)),
+        _proportion(indiff["mean_rho"].astype(float) < 0),
         _proportion(_sign_correct(acted)),
         _proportion(_sign_correct(ca)),
-        _proportion(indiff["mean_rho"].astype(float) < 0),
         f"{format_mean_ci(ttc_mean, ttc_ci)} (n={ttc_n})",
-        _proportion(window.astype(bool)),
-        _proportion(decisive.astype(bool)),
     ]
 
 
 _TRUST_HEADER = [
     "controller",
     "interactions",
+    "3-class correct 2 s after the decisive phase",
+    "3-class correct 2 s after onset",
+    "aggressive flagged before harm",
+    "indifferent false-alarm rate",
     "coop-vs-aggr accuracy (acted)",
     "coop-vs-aggr accuracy (all)",
-    "indifferent false-alarm rate",
     "time to classify [s]",
-    "3-class correct within 2 s of onset",
-    "3-class correct within 2 s of the decisive phase",
 ]
 _TRUST_EPISODE_METRICS = (
     "trust_accuracy_acted",
@@ -246,7 +263,11 @@ def _trust_section(
     lines += [
         "",
         "Pooled over mixes, seeds and egos; one interaction = one (episode, ego, neighbour). "
-        "Accuracy: sign of the interaction's mean ρ matches the label (cooperative > 0, "
+        "Decisive phase (the primary figure): ρ 2 s after the first `attacking` step, put "
+        "through the ±0.1 thresholds, gives the label; onset: the same from the first acting "
+        "step. Flagged before harm: aggressive interactions whose ρ was below −0.1 before the "
+        "attack first made the ego brake harder than 2 m/s² or reached its closest approach, "
+        "whichever came first. Accuracy: sign of the interaction's mean ρ matches the label (cooperative > 0, "
         "aggressive < 0), over cooperative/aggressive interactions — *acted* = those whose "
         "behaviour acted on its intent. False alarm: indifferent interactions with mean ρ < 0. "
         "Time to classify: until the running mean of ρ has the label's sign for good (correct "
@@ -322,71 +343,62 @@ def _results_section(derived: BenchmarkResult, scenario: str) -> list[str]:
         cells = [row["controller"], row["mix"], int(row["n"]), int(row["n_errors"])]
         cells += [format_mean_ci(row[f"{m}_mean"], row[f"{m}_ci95"]) for m in metrics]
         rows.append(cells)
-    return [f"### Results — {scenario}", "", *_md_table(header, rows), ""]
+    return [f"### Results — {scenario}", "", *_md_table(header, rows), "",
+            *_winnable_lines(derived.episodes, scenario)]  # fmt: skip
 
 
-def _diff_cell(row: pd.Series, digits: int = 2) -> str:
-    if not row["n_pairs"]:
-        return "–"
-    ci = (
-        f" [{row['ci_low']:+.{digits}f}, {row['ci_high']:+.{digits}f}]"
-        if np.isfinite(row["ci_low"])
-        else ""
-    )
-    return f"{row['diff']:+.{digits}f}{ci} ({row['wins']}/{row['losses']}, n={row['n_pairs']})"
+def _winnable_lines(episodes: pd.DataFrame, scenario: str) -> list[str]:
+    """"Winnable episodes: k of n (blocked by a wreck a, gridlock b; c traffic crashes)"."""
+    if "blocked_by" not in episodes.columns:
+        return []
+    ep = episodes[episodes["scenario"] == scenario]
+    if "error" in ep.columns:
+        ep = ep[ep["error"].isna()]
+    blocked = ep["blocked_by"].value_counts()
+    crashes = ""
+    if "traffic_collisions" in ep.columns:
+        total = ep["traffic_collisions"].dropna()
+        crashes = f"; {int(total.sum())} traffic–traffic crashes in {int((total > 0).sum())} episodes"
+    return [
+        f"Winnable episodes (ego path never blocked): {int(ep['blocked_by'].isna().sum())} of "
+        f"{len(ep)} (blocked by a wreck: {int(blocked.get('wreck', 0))}, by gridlock: "
+        f"{int(blocked.get('gridlock', 0))}{crashes}); `success (winnable)` is the success rate "
+        "over the winnable ones.",
+        "",
+    ]
 
 
 def _paired_tables(episodes: pd.DataFrame) -> pd.DataFrame | None:
+    """paired.csv: :func:`paired_comparison` against the best and the safest fixed α (one per
+    road, chosen across mixes), per mix and pooled; None without a fixed α and another controller."""
     controllers = set(episodes["controller"]) if "controller" in episodes.columns else set()
-    fixed = {c for c in controllers if str(c).startswith("fixed:")}
+    fixed = {c for c in controllers if fixed_alpha(c) is not None}
     if not fixed or not controllers - fixed or "success" not in episodes.columns:
         return None
     metrics = [m for m in ("success", "at_fault_collision", "time_to_goal_s") if m in episodes]
     tables = [
-        paired_comparison(episodes, b, metrics=metrics).assign(baseline_rule=b)
+        paired_comparison(episodes, b, metrics=metrics, pooled=True).assign(baseline_rule=b)
         for b in ("best-fixed", "safest-fixed")
     ]
     return pd.concat(tables, ignore_index=True)
 
 
-def _paired_section(paired: pd.DataFrame | None, scenario: str) -> list[str]:
-    """Each non-fixed controller against the best and the safest fixed α, paired by seed
-    (rows of :func:`_paired_tables`)."""
+def _verdicts(episodes: pd.DataFrame, paired: pd.DataFrame | None) -> pd.DataFrame | None:
+    """The verdict table against the best fixed α (:mod:`~trustcbf_highway.analysis.verdict`)."""
     if paired is None:
+        return None
+    return verdict_table(episodes, "best-fixed")
+
+
+def _paired_section(
+    verdicts: pd.DataFrame | None, scenario: str, episodes: pd.DataFrame | None = None
+) -> list[str]:
+    """Each non-fixed controller against the best fixed α of the road, paired by seed, with the
+    verdict per target: :func:`~trustcbf_highway.analysis.verdict.verdict_markdown`."""
+    if verdicts is None or not (verdicts["scenario"] == scenario).any():
         return []
-    sub = paired[paired["scenario"] == scenario]
-    sub = sub[~sub["controller"].astype(str).str.startswith("fixed:")]  # baselines, not rows
-    rows = []
-    for (mix, c), g in sub.groupby(["mix", "controller"], sort=False):
-        best = g[g["metric"].isin(["success", "time_to_goal_s"])]
-        best = best[best["baseline_rule"] == "best-fixed"].set_index("metric")
-        safe = g[(g["metric"] == "at_fault_collision") & (g["baseline_rule"] == "safest-fixed")]
-        if not len(best):
-            continue
-        rows.append([
-            c, mix, best.iloc[0]["baseline"],
-            _diff_cell(best.loc["success"]) if "success" in best.index else "–",
-            _diff_cell(best.loc["time_to_goal_s"], 1) if "time_to_goal_s" in best.index else "–",
-            safe.iloc[0]["baseline"] if len(safe) else "–",
-            _diff_cell(safe.iloc[0]) if len(safe) else "–",
-        ])  # fmt: skip
-    if not rows:
-        return []
-    header = [
-        "controller", "mix", "best fixed α", "Δ success", "Δ time to goal [s]",
-        "safest fixed α", "Δ ego-at-fault collision",
-    ]  # fmt: skip
-    return [
-        f"### Paired comparison — {scenario}",
-        "",
-        "Controller minus the best fixed α (highest success) and the safest fixed α (fewest "
-        "ego-at-fault collisions) of the same traffic, paired by seed: mean difference, "
-        "bootstrap 95 % interval over seeds, (wins/losses, pairs). Time to goal over pairs where "
-        "both reached the goal. The baselines are picked on these same seeds, which favours them.",
-        "",
-        *_md_table(header, rows),
-        "",
-    ]
+    lines = verdict_markdown(verdicts, episodes, heading="###", scenarios=[scenario])
+    return [lines[0].replace("Verdict — ", "Paired comparison — ", 1), *lines[1:]]
 
 
 def _plots_section(plots: Sequence[PlotFile], out: Path) -> list[str]:
@@ -538,9 +550,10 @@ def write_report(
     lines += ["## Results", ""]
     if not len(summary):
         lines += ["No episodes.", ""]
+    verdicts = _verdicts(derived.episodes, paired)
     for scenario in scenarios:
         lines += _results_section(derived, scenario)
-        lines += _paired_section(paired, scenario)
+        lines += _paired_section(verdicts, scenario, derived.episodes)
     lines += ["## Trust classification", ""]
     for scenario in scenarios:
         lines += _trust_section(result, scenario, classified)
