@@ -93,7 +93,7 @@ class GapConfig(ConfigBase):
     size_weight: float = param(0.1, ge=0.0, doc="cost per metre of gap size [1/m]")
     size_cap_m: float = param(20.0, gt=0.0, doc="gap size beyond this earns nothing [m]")
     trust_weight: float = param(1.0, ge=0.0, doc="cost per unit of the lag's trust [-]")
-    hysteresis: float = param(1.5, ge=0.0, doc="cost bonus of keeping the chosen gap [-]")
+    hysteresis: float = param(3.0, ge=0.0, doc="cost bonus of keeping the chosen gap [-]")
     open_gap_m: float = param(12.0, gt=0.0, doc="target ahead of a lag with no lead [m]")
     ref_kp: float = param(0.25, ge=0.0, doc="gap tracking: position gain [1/s²]")
     ref_kv: float = param(0.8, ge=0.0, doc="gap tracking: speed gain [1/s]")

@@ -1,0 +1,377 @@
+"""The tactical layer on highway-env's merge road: gap choice (merge-v0) and mergers in front of
+a main-road ego (merge-main-v0) (docs/tactical.md, "Merge: gap choice").
+
+highway-env glue around :mod:`trustcbf_highway.control.gaps` and the tactical layer
+(:mod:`trustcbf_highway.control.tactical`). The main road runs along x (lanes ``a→b→c→d``,
+straight), so a car's position along the target lane is its x [m].
+
+merge-v0 (:class:`MergeTacticalEgoVehicle`, ego on the ramp)
+-------------------------------------------------------------
+* **Target-lane cars**: every observed car on lane 1 of the main road (``(·, ·, 1)``).
+* **Merge zone**: the merge lane ``("b", "c", 2)``, x ∈ [``MERGE_ZONE_START``, ``MERGE_ZONE_END``]
+  (it ends at an obstacle at x = 310; the lane-end stopping barrier stays as a static row).
+* **Merge point**: where the ramp meets the main lane, x = ``MERGE_POINT_X``; each target-lane car
+  that has not passed it is a :class:`~trustcbf_highway.control.tactical.ConflictSet` entry
+  (ego's and car's remaining distances to it).
+* **Order**: :class:`GapOrder` replaces the layer's ordering step. It runs the layer's
+  :class:`~trustcbf_highway.control.tactical.CrossingOrder` (for commitment and the times the
+  liveness guard needs) and then sets the order of every target-lane car from the chosen gap
+  (:class:`~trustcbf_highway.control.gaps.GapChooser`, fed with the controller's own trust ρ, so
+  ``tactical-optimistic`` / ``-pessimistic`` / ``-oracle`` change the gap choice consistently).
+  The controller then builds its rows from that order: a stopping row at the merge point towards
+  the lead (and the cars in front of it) while they are behind the ego along x and have not
+  passed the point — the ego must not reach the merge point before its lead — and nothing
+  path-based towards the lag (footprint backstop).
+* **Rear-end row to the lead**, once the lead is ahead of the ego along x: the layer's rear-end
+  row on the gap ``x_lead − x_ego − L`` (the virtual-leader form of the merging papers'
+  conflict-point barrier), or towards the car ahead in the ego's own lane if that is nearer.
+* **Speed reference** follows the gap chosen at the last step
+  (:func:`~trustcbf_highway.control.gaps.gap_reference`), under IDM towards the ego's own-lane
+  leader; **steering** aims for lane 1 only when the ego is on the merge lane and inside the
+  chosen gap's worst-case admissible interval now (or has already started to move over); the
+  footprint backstop guards the move.
+* **Lane-end standstill**: slower than ``stall_speed`` for more than ``stall_time`` on the merge
+  lane counts as one stall (added to the layer's ``stalls``).
+
+merge-main-v0 (ego on the main road, ramp cars merge in front of it)
+--------------------------------------------------------------------
+Each ramp car (on the ramp or the merge lane) that is not behind the ego along x is a conflict at
+its own merge point, ``x_j + v_j · merge_lookahead_s`` (where it would enter lane 1), and the
+layer's own :class:`~trustcbf_highway.control.tactical.CrossingOrder` orders it: the main road
+has priority, so a neutral merger that can still yield, and a trusted one, let the ego go first
+(footprint backstop only); a distrusted merger goes first unless physics says the ego clears
+first, and then the ego's stopping row at that moving point opens a gap in front of the ego.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+from trustcbf_highway.control.gaps import GapChoice, GapChooser, GapConfig, GapSet, gap_reference
+from trustcbf_highway.control.tactical import (
+    OTHER_FIRST,
+    ConflictSet,
+    CrossingOrder,
+    OrderResult,
+    TacticalConfig,
+)
+from trustcbf_highway.control.tactical_controller import TacticalScene
+from trustcbf_highway.vehicles.ego import MERGE_END_X, RAMP_LANES
+from trustcbf_highway.vehicles.tactical_ego import TacticalEgoVehicle
+
+__all__ = [
+    "GapOrder",
+    "MergeTacticalEgoVehicle",
+    "MERGE_POINT_X",
+    "MERGE_ZONE_START",
+    "MERGE_ZONE_END",
+    "MERGE_TACTICAL_DEFAULTS",
+]
+
+MERGE_POINT_X = 235.0  # [m] the ramp's merge lane is fully beside lane 1 from here
+MERGE_ZONE_START = 232.0  # [m] the ego may enter lane 1 from here ...
+MERGE_ZONE_END = MERGE_END_X - 15.0  # [m] ... to here (the lane ends at x = 310)
+TARGET_LANE = ("b", "c", 1)
+MERGE_LANE = ("b", "c", 2)
+MERGE_LOOKAHEAD_S = 1.0  # [s] merge-main: a merger enters lane 1 about this far ahead of it
+LANE_CHANGE_STARTED_M = 1.0  # [m] lateral progress towards lane 1 after which the ego goes on
+
+#: Defaults of the merge profile under the user's ``controller_config`` (tuned on seeds 0-99):
+#: the rear-end headway of the merge papers' conflict-point barrier, shorter than the
+#: intersection's 1 s, and the QP's weight on ω as for the Euclidean merge egos (steering is
+#: costlier than braking).
+MERGE_TACTICAL_DEFAULTS: dict[str, Any] = {
+    "tactical": {"headway_s": 0.5},
+    "input_weight": (1.0, 100.0),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class _Prepared:
+    ego_s: float
+    idx: np.ndarray  # neighbour index of each target-lane car
+    s: np.ndarray
+    v: np.ndarray
+    ids: np.ndarray
+    zone: tuple[float, float]
+
+
+class GapOrder:
+    """The ordering step of the tactical layer on a merge: the gap choice decides the order of
+    the target-lane cars (module docstring). Same ``decide`` signature as
+    :class:`~trustcbf_highway.control.tactical.CrossingOrder`."""
+
+    def __init__(self, tactical: TacticalConfig, gaps: GapConfig | None = None):
+        self.config = tactical
+        self.crossing = CrossingOrder(tactical)
+        self.chooser = GapChooser(gaps)
+        self._prepared: _Prepared | None = None
+        self.last_choice: GapChoice | None = None
+        self.last_cars: GapSet | None = None
+        self.switches = 0
+
+    @property
+    def _last(self) -> dict:  # TacticalController.waiting_for reads it
+        return self.crossing._last
+
+    def reset(self) -> None:
+        self.crossing.reset()
+        self.chooser.reset()
+        self._prepared = None
+        self.last_choice = None
+        self.last_cars = None
+        self.switches = 0
+
+    def prepare(self, ego_s: float, idx, s, v, ids, zone: tuple[float, float]) -> None:
+        """Target-lane cars of this step (neighbour indices, x, speed, ids) and the merge zone."""
+        self._prepared = _Prepared(float(ego_s), np.asarray(idx, int), np.asarray(s, float),
+                                   np.asarray(v, float), np.asarray(ids, int), zone)  # fmt: skip
+
+    def clear(self) -> None:
+        """No gap choice this step (the ego has merged): the layer's own order."""
+        self._prepared = None
+
+    def decide(self, conflicts: ConflictSet, ego_speed: float, other_speed, rho,
+               released=None, *args, **kwargs) -> OrderResult:  # fmt: skip
+        res = self.crossing.decide(conflicts, ego_speed, other_speed, rho, released, *args,
+                                   **kwargs)  # fmt: skip
+        p = self._prepared
+        if p is None:
+            return res
+        rho = np.asarray(rho, float)
+        cars = GapSet.build(p.s, p.v, rho[p.idx] if len(p.idx) else np.zeros(0), p.ids)
+        choice = self.chooser.choose(p.ego_s, ego_speed, cars, p.zone)
+        self.switches += int(choice.switched)
+        self.last_choice, self.last_cars = choice, cars
+        if not len(conflicts) or not len(p.idx):
+            return res
+        per_car = np.zeros(int(max(conflicts.car.max(), p.idx.max())) + 1, dtype=int)
+        per_car[p.idx] = choice.order
+        mine = np.isin(conflicts.car, p.idx)
+        order = np.where(mine, per_car[conflicts.car], res.order)
+        return dataclasses.replace(res, order=order)
+
+
+class MergeTacticalEgoVehicle(TacticalEgoVehicle):
+    """The tactical ego on merge-v0 (gap choice) and merge-main-v0 (mergers), module docstring."""
+
+    def __init__(self, *args, gap_config: GapConfig | None = None, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.gap_config = gap_config or GapConfig()
+        if self.scenario == "merge":
+            self.controller.order = GapOrder(self.tactical_config, self.gap_config)
+        self.lane_end_stalls = 0
+        self._slow_s = 0.0
+        self._in_lane_end_stall = False
+        self._lane_change_y0: float | None = None
+
+    # -- merge-v0: reference and steering follow the chosen gap --------------------------------
+    def _gap_order(self) -> GapOrder | None:
+        order = self.controller.order
+        return order if isinstance(order, GapOrder) else None
+
+    def _merging(self) -> bool:
+        return self.scenario == "merge" and tuple(self.lane_index) in RAMP_LANES
+
+    def _target_lane(self) -> tuple:
+        if not self._merging():
+            return super()._target_lane()
+        if tuple(self.lane_index) != MERGE_LANE:
+            return self.target_lane_index
+        lane = self.road.network.get_lane(MERGE_LANE)
+        _, lat = lane.local_coordinates(self.position)
+        if lat < -LANE_CHANGE_STARTED_M:  # already moving over: go on
+            return TARGET_LANE
+        go = self._gap_order()
+        choice = go.last_choice if go is not None else None
+        x = float(self.position[0])
+        if choice is not None and choice.open_now and x >= MERGE_ZONE_START:
+            return TARGET_LANE
+        if choice is None and x >= MERGE_ZONE_START:
+            return TARGET_LANE
+        return MERGE_LANE
+
+    def reference_input(self) -> np.ndarray:
+        u = super().reference_input()
+        go = self._gap_order()
+        if go is None or not self._merging() or self.reference_action is not None:
+            return u
+        choice, cars = go.last_choice, go.last_cars
+        if choice is None or cars is None:
+            return u
+        a_gap, _, _ = gap_reference(float(self.position[0]), float(self.speed), cars, choice,
+                                    self.gap_config)  # fmt: skip
+        if not np.isfinite(a_gap):
+            return u
+        # own-lane IDM (the ramp's leader) stays an upper bound; the target lane's IDM is
+        # replaced by the gap reference (its "front car" may be the lag the ego passes)
+        front, _ = self.road.neighbour_vehicles(self, self.lane_index)
+        from highway_env.vehicle.behavior import IDMVehicle
+
+        from trustcbf_highway.vehicles.ego import _IDM_REFERENCE
+
+        a_own = IDMVehicle.acceleration(_IDM_REFERENCE, self, front_vehicle=front)
+        a = float(np.clip(min(a_gap, a_own), -self.gap_config.ego_brake_mps2,
+                          self.dynamics.a_max))  # fmt: skip
+        return np.array([a, u[1]])
+
+    # -- scene ------------------------------------------------------------------------------
+    def _scene(self, cars: list) -> tuple[TacticalScene, np.ndarray]:
+        if self.scenario == "merge":
+            return self._merge_scene(cars)
+        scene, speed = super()._scene(cars)
+        if self.scenario == "merge-main":
+            scene = self._add_mergers(scene, cars, speed)
+        return scene, speed
+
+    def _own_lane_leader(self, cars: list) -> tuple[int, float]:
+        """The nearest car ahead in the ego's lane (centre within 2 m of the lane's centre-line)
+        that is ahead bumper to bumper (a car beside the ego is the backstop's)."""
+        leader, gap = -1, np.inf
+        lane = self.road.network.get_lane(self.lane_index)
+        s_e, _ = lane.local_coordinates(self.position)
+        for k, v in enumerate(cars):
+            s_j, lat = lane.local_coordinates(v.position)
+            d = float(s_j - s_e)
+            if abs(lat) < 2.0 and self.LENGTH < d < gap:
+                leader, gap = k, d
+        return leader, gap
+
+    def _merge_scene(self, cars: list) -> tuple[TacticalScene, np.ndarray]:
+        m = len(cars)
+        speed = np.array([max(float(v.speed), 0.0) for v in cars]) if m else np.zeros(0)
+        x_e = float(self.position[0])
+        leader, gap = self._own_lane_leader(cars)
+        go = self._gap_order()
+        if not self._merging() or go is None:
+            if go is not None:
+                go.clear()
+            gap_m = gap - self.LENGTH if leader >= 0 else np.inf
+            return TacticalScene(ConflictSet.empty(), speed, leader=leader,
+                                 leader_gap_m=float(gap_m)), speed  # fmt: skip
+        idx = [k for k, v in enumerate(cars) if v.lane_index is not None
+               and v.lane_index[2] == 1 and v.lane_index[:2] in (("a", "b"), ("b", "c"),
+                                                                  ("c", "d"))]  # fmt: skip
+        xs = np.array([float(cars[k].position[0]) for k in idx])
+        vs = speed[idx] if idx else np.zeros(0)
+        ids = np.array([int(getattr(cars[k], "vid", k)) for k in idx], dtype=int)
+        go.prepare(x_e, idx, xs, vs, ids, (MERGE_ZONE_START, MERGE_ZONE_END))
+        # the lead of the last choice: rear-end row once it is ahead along x
+        choice = go.last_choice
+        if choice is not None and choice.lead_id >= 0:
+            lead = np.flatnonzero(ids == choice.lead_id)
+            if len(lead):
+                k = idx[int(lead[0])]
+                d = float(cars[k].position[0]) - x_e
+                # only once the lead is ahead bumper to bumper: beside the ego the barrier
+                # would start violated and brake a standing ego for ever
+                if self.LENGTH < d < gap:
+                    leader, gap = k, d
+        # merge-point conflicts for target-lane cars that have not passed it
+        L = self.LENGTH
+        half = 0.5 * L + 1.0
+        ego_in = MERGE_POINT_X - x_e - half
+        car_k, o_in = [], []
+        for j, k in enumerate(idx):
+            d = MERGE_POINT_X - float(xs[j])
+            # cars ahead of the ego along x reach the point first anyway: the rear-end row
+            # (lead) or nothing; the point's row is for cars the ego must let pass
+            if d + half > 0.0 and float(xs[j]) <= x_e:
+                car_k.append(k)
+                o_in.append(d - half)
+        if car_k and ego_in + 2 * half > 0.0:
+            n = len(car_k)
+            o_in_a = np.array(o_in)
+            ids_c = np.array([int(getattr(cars[k], "vid", k)) for k in car_k], dtype=int)
+            cs = ConflictSet.build(car=car_k, ego_in=np.full(n, ego_in),
+                                   ego_out=np.full(n, ego_in + 2 * half), other_in=o_in_a,
+                                   other_out=o_in_a + 2 * half, priority=np.full(n, -1),
+                                   key=ids_c * 4096 + 4095)  # fmt: skip
+        else:
+            cs = ConflictSet.empty()
+        gap_m = gap - L if leader >= 0 else np.inf
+        return TacticalScene(cs, speed, leader=leader, leader_gap_m=float(gap_m)), speed
+
+    def _add_mergers(self, scene: TacticalScene, cars: list, speed: np.ndarray) -> TacticalScene:
+        """merge-main-v0: ramp cars not behind the ego are conflicts at their merge point."""
+        if tuple(self.lane_index)[2] != 1 or tuple(self.lane_index)[:2] == ("c", "d"):
+            return scene
+        x_e = float(self.position[0])
+        L = self.LENGTH
+        half = 0.5 * L + 1.0
+        rows = []
+        for k, v in enumerate(cars):
+            if v.lane_index is None or tuple(v.lane_index) not in RAMP_LANES:
+                continue
+            x_j = float(v.position[0])
+            if x_j < x_e - L:  # behind the ego: it merges behind
+                continue
+            x_m = max(x_j + speed[k] * MERGE_LOOKAHEAD_S, MERGE_ZONE_START)
+            x_m = min(x_m, MERGE_END_X)
+            rows.append((k, x_m - x_e - half, x_m - x_j - half, int(getattr(v, "vid", k))))
+        if not rows:
+            return scene
+        car_k = np.array([r[0] for r in rows])
+        e_in = np.array([r[1] for r in rows])
+        o_in = np.array([r[2] for r in rows])
+        key = np.array([r[3] for r in rows]) * 4096 + 4094
+        extra = ConflictSet.build(car=car_k, ego_in=e_in, ego_out=e_in + 2 * half, other_in=o_in,
+                                  other_out=o_in + 2 * half, priority=np.ones(len(rows)),
+                                  key=key)  # fmt: skip
+        c = scene.conflicts
+        merged = ConflictSet(*(np.concatenate([getattr(c, f), getattr(extra, f)])
+                               for f in ("car", "ego_in", "ego_out", "other_in", "other_out",
+                                         "priority", "key")))  # fmt: skip
+        return dataclasses.replace(scene, conflicts=merged)
+
+    # -- one step: the lane-end standstill is a stall -----------------------------------------
+    def act(self, action: dict | str | None = None) -> None:
+        super().act(action)
+        tac = self.tactical_config
+        on_merge_lane = self.scenario == "merge" and tuple(self.lane_index) == MERGE_LANE
+        if on_merge_lane and self.speed < tac.stall_speed_mps and not self.crashed:
+            self._slow_s += self.sim_dt
+            if self._slow_s > tac.stall_time_s and not self._in_lane_end_stall:
+                self.lane_end_stalls += 1
+                self._in_lane_end_stall = True
+        else:
+            self._slow_s = 0.0
+            if self.speed >= 2.0 * tac.stall_speed_mps:
+                self._in_lane_end_stall = False
+        info = self.last_info
+        info["stalls"] = int(info.get("stalls", 0)) + self.lane_end_stalls
+        go = self._gap_order()
+        if go is not None and go.last_choice is not None and self._merging():
+            ch = go.last_choice
+            info["gap"] = {"lead": ch.lead_id, "lag": ch.lag_id, "feasible": ch.feasible,
+                           "open": ch.open_now, "merge_time_s": ch.merge_time_s,
+                           "switches": go.switches}  # fmt: skip
+
+
+def make_merge_tactical_ego(
+    road, position, heading, speed, lane_index, route, *, scenario: str, config, dt: float,
+    mode: str,
+) -> MergeTacticalEgoVehicle:
+    """The tactical ego of the merge scenarios: ``controller_config`` may also hold ``"gaps"``
+    (:class:`~trustcbf_highway.control.gaps.GapConfig`); :data:`MERGE_TACTICAL_DEFAULTS` sit
+    under the user's settings. ``mode``: ``"trust"`` or ``"fixed"``."""
+    from trustcbf_highway.vehicles.tactical_ego import tactical_settings
+
+    ctrl_map = dict(getattr(config, "controller_config", None) or {})
+    gaps = GapConfig.from_dict(ctrl_map.pop("gaps", {}) or {})
+    for key, value in MERGE_TACTICAL_DEFAULTS.items():
+        if isinstance(value, dict):
+            ctrl_map[key] = {**value, **dict(ctrl_map.get(key) or {})}
+        else:
+            ctrl_map.setdefault(key, value)
+    overrides: dict[str, Any] = {"mode": mode}
+    for key in ("alpha", "solver", "trust_model"):
+        if getattr(config, key, None) is not None:
+            overrides[key] = getattr(config, key)
+    ctrl, ego_cfg, tac = tactical_settings(scenario, ctrl_map, overrides)
+    return MergeTacticalEgoVehicle(road, position, heading, speed, lane_index, None, route,
+                                   scenario=scenario, controller_config=ctrl, ego_config=ego_cfg,
+                                   tactical_config=tac, dt=dt, gap_config=gaps)  # fmt: skip
