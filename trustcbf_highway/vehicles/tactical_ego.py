@@ -337,6 +337,12 @@ def make_tactical_ego(
             f"make_tactical_ego: controller must be one of {', '.join(TACTICAL_CONTROLLERS)}, "
             f"got {controller!r}"
         )
+    if scenario in ("merge", "merge-main"):  # gap choice and mergers (vehicles/merge_gaps.py)
+        from trustcbf_highway.vehicles.merge_gaps import make_merge_tactical_ego
+
+        return make_merge_tactical_ego(road, position, heading, speed, lane_index, route,
+                                       scenario=scenario, config=config, dt=dt,
+                                       mode=TACTICAL_CONTROLLERS[controller])  # fmt: skip
     overrides: dict[str, Any] = {"mode": TACTICAL_CONTROLLERS[controller]}
     for key in ("alpha", "solver", "trust_model"):
         if getattr(config, key, None) is not None:
