@@ -52,7 +52,6 @@ import numpy as np
 
 from trustcbf_highway.control.gaps import GapChoice, GapChooser, GapConfig, GapSet, gap_reference
 from trustcbf_highway.control.tactical import (
-    OTHER_FIRST,
     ConflictSet,
     CrossingOrder,
     OrderResult,
