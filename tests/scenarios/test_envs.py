@@ -24,7 +24,8 @@ from trustcbf_highway.scenarios.config import SCENARIO_KEYS
 EGO_KEYS = {
     "ego", "controller", "x_m", "y_m", "heading_rad", "speed_mps", "u", "u_ref", "qp_status",
     "solve_time_us", "fallback", "slack", "nonfinite_inputs", "goal_reached", "crashed", "collision_with",
-    "collision_label", "ego_at_fault", "failure", "blocked_by", "neighbours",
+    "collision_label", "ego_at_fault", "failure", "blocked_by", "stalls", "path_fallbacks",
+    "neighbours",
 }  # fmt: skip
 NEIGHBOUR_KEYS = {
     "id", "label", "h", "alpha", "rho", "rho_d", "rho_theta", "d", "gap_m", "ttc_s", "acting",

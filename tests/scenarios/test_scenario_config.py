@@ -20,7 +20,7 @@ def make(env_id="trustcbf/merge-v0", **config):
         ({"alpah": 1.0}, r"unknown key 'alpah' in TrustMergeEnv config; did you mean 'alpha'\?"),
         ({"vehicle_count": 3}, r"did you mean 'vehicles_count'\?"),
         ({"simulation_frequncy": 15}, r"did you mean 'simulation_frequency'\?"),
-        ({"controller": "trsut"}, r"controller must be one of 'trust', 'fixed', 'none', 'idm', 'tactical', 'tactical-fixed', got 'trsut'; did you mean 'trust'\?"),
+        ({"controller": "trsut"}, r"unknown controller 'trsut'; did you mean 'trust'\?"),
         ({"alpha": -1.0}, r"ScenarioConfig.alpha must be in \(0.0, inf\), got -1.0"),
         ({"alpha": 0}, r"alpha must be in \(0.0, inf\)"),
         ({"controlled_vehicles": 0}, r"controlled_vehicles must be in \[1, inf\), got 0"),
@@ -109,7 +109,7 @@ def test_controller_config_is_validated_by_the_ego_factory():
 
 def test_scenario_config_defaults_and_describe():
     cfg = ScenarioConfig()
-    assert cfg.controller == "trust" and cfg.trust_model == "paper"
+    assert cfg.controller == "trust" and cfg.trust_model == "road"  # = 'trust-road', the default
     assert cfg.action_mode == "autonomous" and cfg.controlled_vehicles == 1
     assert abs(sum(cfg.traffic_mix.values()) - 1.0) < 1e-12
     labels, p = ScenarioConfig(traffic_mix={"aggressive": 1.0}).fractions()

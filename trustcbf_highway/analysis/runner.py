@@ -76,6 +76,7 @@ from trustcbf_highway.analysis.metrics import (
 )
 from trustcbf_highway.analysis.seeds import parse_seeds
 from trustcbf_highway.config import ConfigBase, did_you_mean, param
+from trustcbf_highway.controllers import CONTROLLER_KINDS, ControllerChoice, parse_controller
 from trustcbf_highway.errors import BenchmarkError, ConfigError
 
 __all__ = [
@@ -95,18 +96,6 @@ __all__ = [
     "BenchmarkResult",
 ]
 
-CONTROLLER_KINDS = (
-    "trust", "trust-road", "fixed", "none", "idm",
-    "tactical", "tactical-optimistic", "tactical-pessimistic", "tactical-oracle", "tactical-fixed",
-)  # fmt: skip
-#: tactical-layer controller names -> env config (docs/tactical.md)
-_TACTICAL_KINDS = {
-    "tactical": {"controller": "tactical", "trust_model": "road"},
-    "tactical-optimistic": {"controller": "tactical", "trust_model": "optimistic"},
-    "tactical-pessimistic": {"controller": "tactical", "trust_model": "pessimistic"},
-    "tactical-oracle": {"controller": "tactical", "trust_model": "oracle"},
-    "tactical-fixed": {"controller": "tactical-fixed", "trust_model": "road"},
-}
 #: Traffic mixes by name: label -> fraction of the non-ego vehicles.
 MIX_PRESETS: dict[str, dict[str, float]] = {
     "mostly_cooperative": {"cooperative": 0.7, "aggressive": 0.1, "indifferent": 0.2},
@@ -142,82 +131,7 @@ _HEADLINE_METRICS = (
 )
 
 
-# -- controllers and mixes -----------------------------------------------------------------------
-@dataclass(frozen=True)
-class ControllerChoice:
-    """A parsed controller name: ``"trust[:<alpha0>]"``, ``"trust-road[:<alpha0>]"``,
-    ``"fixed:<alpha>"``, ``"none"`` or ``"idm"`` (``alpha``: the fixed rate, or the initial rate
-    of a trust controller)."""
-
-    name: str
-    kind: str
-    alpha: float | None = None
-
-    def env_config(self) -> dict[str, Any]:
-        """The env config keys for this controller (``controller`` and, if fixed, ``alpha``)."""
-        if self.kind == "trust-road":
-            out: dict[str, Any] = {"controller": "trust", "trust_model": "road"}
-        elif self.kind in _TACTICAL_KINDS:
-            out = dict(_TACTICAL_KINDS[self.kind])
-        else:
-            out = {"controller": self.kind}
-        if self.alpha is not None:
-            out["alpha"] = self.alpha
-        return out
-
-
-def parse_controller(name: str) -> ControllerChoice:
-    """Parse a controller name; :class:`ConfigError` names what is wrong.
-
-    ``"trust"`` (trust-tuned rates with the paper's trust metric), ``"trust-road"`` (the road-aware
-    trust estimator with its per-scenario defaults, ``vehicles/ego.py:ROAD_TRUST_DEFAULTS``),
-    ``"fixed:<alpha>"`` (fixed CBF rate α > 0 [1/s], e.g.
-    ``"fixed:0.5"``), ``"none"`` (reference input, no filter) and ``"idm"`` (highway-env's IDM).
-    ``"trust:<alpha0>"`` and ``"trust-road:<alpha0>"`` set the initial rate α_ij(0) [1/s] of the
-    trust controllers (default: the env's ``alpha``, 1.0; trust-road clips it into its per-scenario
-    [α_min, α_max]).
-
-    The tactical layer (docs/tactical.md): ``"tactical"`` (crossing order decided by road-aware
-    trust, trust-tuned α on every row), its ablations ``"tactical-optimistic"`` (every car
-    trusted), ``"tactical-pessimistic"`` (every car distrusted) and ``"tactical-oracle"``
-    (ground-truth labels: an upper bound, not deployable), and ``"tactical-fixed:<alpha>"`` (the
-    layer with fixed α on its rows). The first four take an optional ``:<alpha0>`` too.
-    """
-    if not isinstance(name, str):
-        raise ConfigError(f"a controller must be a string like 'trust' or 'fixed:5', got {name!r}")
-    kind, sep, arg = name.partition(":")
-    if kind not in CONTROLLER_KINDS:
-        close = difflib.get_close_matches(kind, CONTROLLER_KINDS, n=1, cutoff=0.6)
-        hint = (
-            f"; did you mean {(close[0] + ':' + arg) if sep else close[0]!r}?"
-            if close
-            else "; valid controllers are 'trust', 'trust-road', 'fixed:<alpha>', 'none', 'idm', "
-            "'tactical', 'tactical-optimistic', 'tactical-pessimistic', 'tactical-oracle', "
-            "'tactical-fixed:<alpha>'"
-        )
-        raise ConfigError(f"unknown controller {name!r}{hint}")
-    if kind in ("none", "idm"):
-        if sep:
-            raise ConfigError(f"controller {name!r}: {kind!r} takes no ':' parameter")
-        return ControllerChoice(name, kind)
-    if kind not in ("fixed", "tactical-fixed") and not sep:
-        return ControllerChoice(name, kind)
-    if not sep:
-        raise ConfigError(
-            f"controller {name!r} needs its rate, e.g. '{kind}:5' (alpha in 1/s)"
-        )
-    try:
-        alpha = float(arg)
-    except ValueError:
-        alpha = math.nan
-    if not (math.isfinite(alpha) and alpha > 0):
-        raise ConfigError(
-            f"controller {name!r}: the rate after '{kind}:' must be a positive number, "
-            f"e.g. '{kind}:5', got {arg!r}"
-        )
-    return ControllerChoice(name, kind, alpha)
-
-
+# -- mixes -------------------------------------------------------------------------------------
 def resolve_mix(mix: str | Mapping[str, float], name: str = "") -> dict[str, float]:
     """Fractions of a mix: a preset name of :data:`MIX_PRESETS` or a label → fraction mapping.
 

@@ -74,6 +74,7 @@ from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import Landmark, RoadObject
 
 from trustcbf_highway.config import check_keys
+from trustcbf_highway.controllers import controller_env_keys
 from trustcbf_highway.errors import ConfigError
 from trustcbf_highway.scenarios.config import SCENARIO_KEYS, ScenarioConfig
 from trustcbf_highway.scenarios.failures import FailureMonitor, road_status
@@ -545,6 +546,8 @@ class TrustCBFEnv:
                 f"other_vehicles_type is not used by {type(self).__name__}: traffic behaviours "
                 "come from traffic_mix, aggressive_behaviors and indifferent_behaviors"
             )
+        if "controller" in config:  # the controller vocabulary: 'trust-road', 'fixed:5', ...
+            config.update(controller_env_keys(config))
         merged = {**self.config, **config}
         scenario_config = ScenarioConfig.from_dict({k: merged[k] for k in SCENARIO_KEYS})
         self._validate(scenario_config, merged)

@@ -60,9 +60,11 @@ class ScenarioConfig(ConfigBase):
     controller: str = param(
         "trust",
         choices=CONTROLLERS,
-        doc="ego controller: trust-tuned α, fixed α, no filter, highway-env's IDM driver, or the "
-        "tactical layer (path conflicts + crossing order, docs/tactical.md) with trust-tuned or "
-        "fixed α",
+        doc="ego controller, any name of the vocabulary (trustcbf_highway/controllers.py): "
+        "'trust-road' (default), 'trust', 'fixed:<α>', 'tactical', 'tactical-optimistic', "
+        "'tactical-pessimistic', 'tactical-oracle', 'tactical-fixed:<α>', 'none', 'idm'; or a "
+        "mode ('trust', 'fixed', 'none', 'idm', 'tactical', 'tactical-fixed') with alpha and "
+        "trust_model",
     )
     alpha: float = param(1.0, gt=0.0, doc="initial (trust) or fixed (fixed) CBF rate α [1/s]")
     traffic_mix: Mapping[str, float] = param(
@@ -85,7 +87,10 @@ class ScenarioConfig(ConfigBase):
     )
     solver: str = param("daqp", choices=SOLVERS, doc="QP backend of the ego controller")
     trust_model: str = param(
-        "paper", choices=TRUST_MODELS, doc="trust metric: the paper's or the road-aware one"
+        "road",
+        choices=TRUST_MODELS,
+        doc="trust estimator: 'road' (road-aware, default) or 'paper' (the paper's metric); "
+        "the tactical layer also takes 'optimistic', 'pessimistic', 'oracle'",
     )
     controller_config: Mapping[str, Any] = param(
         default_factory=dict,
