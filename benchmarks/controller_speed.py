@@ -46,7 +46,7 @@ worst-case CBF rows (Eq. (actual_motion), Eq. (CBF)), the CBF-QP, one LP per nei
 (Eq. (alpha_dot)). The ego is a :class:`KinematicBicycle` with an ``EllipseBarrier(10, 3)``
 high-order barrier (κ = 1); the neighbours are double integrators on a three-lane highway
 (within ±60 m of the ego, 15–30 m/s, acceleration estimate uncertain with radius
-0.1|â| + 0.2 m/s², DESIGN §7). Both backends decide on the *same* states in the same run, and
+0.1|â| + 0.2 m/s², docs/design.md §7). Both backends decide on the *same* states in the same run, and
 each decision starts from the same α (the controller is reset before it, outside the timing).
 
 Reported per neighbour count m: median and p99 wall time per decision [µs], the cvxpy/daqp

@@ -3,7 +3,7 @@
 :class:`TrustCBFSafetyFilter` is a :class:`gymnasium.Wrapper` that takes the policy's action as the
 ego's reference input u_ref and lets :class:`~trustcbf_highway.vehicles.ego.TrustCBFVehicle` filter
 it through its CBF-QP at **every simulation step** (the ego's ``reference_action`` replaces its own
-reference; DESIGN §2). ``info["safety_filter"]`` reports the filtered action, the size of the
+reference; docs/design.md §2). ``info["safety_filter"]`` reports the filtered action, the size of the
 intervention and trust/α per neighbour.
 
 :func:`register_rl_envs` registers ``trustcbf/merge-rl-v0``, ``trustcbf/merge-main-rl-v0`` and

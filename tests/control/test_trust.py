@@ -1,4 +1,4 @@
-"""Tests of the trust metric (Eqs. actual_motion, rho_d, rho_theta, trust; DESIGN §1.4-6, §2)."""
+"""Tests of the trust metric (Eqs. actual_motion, rho_d, rho_theta, trust; docs/design.md §1.4-6, §2)."""
 
 import math
 
@@ -128,7 +128,7 @@ def test_smooth_matches_hard_away_from_switch_and_is_continuous():
         assert at == pytest.approx(0.0, abs=1e-15)
 
 
-# -- DESIGN §2 worked example ---------------------------------------------------------------------
+# -- docs/design.md §2 worked example ---------------------------------------------------------------------
 
 
 def _merge_example():

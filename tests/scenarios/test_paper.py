@@ -1,4 +1,4 @@
-"""Regression test of the paper reproduction (DESIGN §1): pins the qualitative outcome."""
+"""Regression test of the paper reproduction (docs/design.md §1): pins the qualitative outcome."""
 
 import numpy as np
 import pytest

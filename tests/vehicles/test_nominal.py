@@ -63,7 +63,7 @@ def _deviations(env_id, seed, steps):
 
 @pytest.mark.parametrize("env_id", ["trustcbf/merge-v0", "trustcbf/intersection-v0"])
 def test_indifferent_traffic_gives_no_evidence(env_id):
-    """For IDM/MOBIL traffic the counterfactual matches what the cars do (DESIGN §9's key
+    """For IDM/MOBIL traffic the counterfactual matches what the cars do (docs/design.md §9's key
     ingredient: the nominal). Measured on these seeds: median |a − a_n| 0.03 m/s² (merge) and
     0 (intersection); 98 % of frames below 0.5 m/s² (MOBIL lane changes, crashes between
     traffic cars and the first frames of a car are the rest)."""

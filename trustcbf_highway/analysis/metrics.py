@@ -1,6 +1,6 @@
 """Per-step records and per-episode metrics of trust-CBF episodes.
 
-Data flows one way (DESIGN §4): the per-step ``info["trustcbf"]`` dicts of an episode
+Data flows one way (docs/design.md §4): the per-step ``info["trustcbf"]`` dicts of an episode
 (``docs/contracts.md``) → :func:`step_records` (two tidy frames) → :func:`episode_metrics` (one row
 per episode and ego) → benchmark tables. Every metric is one small named function registered in
 :data:`EPISODE_METRICS`, with a one-line definition and unit in :data:`METRIC_DOCS` (the README and
@@ -34,7 +34,7 @@ Definitions chosen here (where the design left a choice)
   estimator's verdict 2 s after the onset: the ρ of the last step with ``onset_s ≤ t_s ≤ onset_s +
   2 s`` (``onset_s`` = the first step the neighbour's behaviour acted on its intent), put through
   the same thresholds, must give the label (if the interaction ends earlier, its last step counts). It is NA for interactions that never acted, so that scores are taken where the
-  behaviour could be told from an indifferent car at all (DESIGN §9).
+  behaviour could be told from an indifferent car at all (docs/design.md §9).
   ``correct_within_2s_of_attack`` is the same verdict from the onset of the *decisive* phase
   (``attack_onset_s``: the first ``attacking`` step, see ``vehicles/behaviors.py``): for a cut-in
   its lane change rather than the speed adjustment before it, for a brake-check its braking, for a

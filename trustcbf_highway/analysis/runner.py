@@ -3,7 +3,7 @@
 A :class:`BenchmarkSpec` names the grid; :meth:`BenchmarkSpec.tasks` expands it into
 :class:`EpisodeTask` s (cartesian product, in the order scenarios → controllers → mixes → seeds);
 :func:`run_benchmark` runs them with ``episode_fn`` (default :func:`run_episode`) through joblib —
-loky on one machine, Dask or Ray for clusters (DESIGN §5) — and returns a :class:`BenchmarkResult`
+loky on one machine, Dask or Ray for clusters (docs/design.md §5) — and returns a :class:`BenchmarkResult`
 (tidy pandas tables, one row per episode and ego).
 
 Guarantees

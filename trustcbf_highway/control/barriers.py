@@ -11,11 +11,11 @@ Position barriers are quadratic forms of the relative position ``r = p_i - p_j``
 ``DiscBarrier``: M = I, c = R² (collision discs of combined radius R).
 ``EllipseBarrier``: M = R(φ) diag(1/a², 1/b²) R(φ)ᵀ, c = 1 — an ellipse with semi-axes a (along
 the road or the other car's heading φ) and b (across): long along the lane, narrow across, so
-side-by-side driving in adjacent lanes is safe (DESIGN §2). φ can differ per neighbour; it is a
+side-by-side driving in adjacent lanes is safe (docs/design.md §2). φ can differ per neighbour; it is a
 parameter of the barrier (its derivative w.r.t. the other car's heading is neglected).
 
 For an ego of relative degree 2 (bicycle, double integrator) and a double-integrator neighbour
-``y_j = (p_j, v_j)`` the high-order barrier (DESIGN §2)
+``y_j = (p_j, v_j)`` the high-order barrier (docs/design.md §2)
 
     h = ḣ0 + κ h0 = 2 (M r)·(v_i - v_j) + κ h0
 
@@ -322,7 +322,7 @@ class HalfPlaneBarrier:
 
 @dataclass(frozen=True)
 class StoppingDistanceBarrier:
-    """End of a lane: ``h = (s_end - margin - s) - max(v_s, 0)² / (2 b_max) ≥ 0`` (DESIGN §7).
+    """End of a lane: ``h = (s_end - margin - s) - max(v_s, 0)² / (2 b_max) ≥ 0`` (docs/design.md §7).
 
     s = eᵀ p and v_s = eᵀ v along the lane direction e. The ego can always stop before the lane
     end when h ≥ 0; the barrier has relative degree 1 in the acceleration. It is only meaningful

@@ -1,4 +1,4 @@
-"""Worst-case CBF constraint rows (Eq. (CBF), Eq. (actual_motion); DESIGN §1.2–1.3).
+"""Worst-case CBF constraint rows (Eq. (CBF), Eq. (actual_motion); docs/design.md §1.2–1.3).
 
 For ego i and neighbour j the CBF condition of Eq. (CBF) is
 
@@ -14,7 +14,7 @@ so the constraint is one linear row in u per neighbour:
     L_g h u ≥ -α h - L_f h - A ŷ_j + b_j ‖A‖.
 
 The ball may cover only some components of ẋ_j (``uncertain``): for double-integrator traffic
-the velocity is observed and only the acceleration is uncertain (DESIGN §2), then ‖A‖ above is
+the velocity is observed and only the acceleration is uncertain (docs/design.md §2), then ‖A‖ above is
 the norm of A restricted to those components and a_j moves only along them.
 """
 

@@ -24,7 +24,7 @@ Modes
 Infeasibility never raises: the QP is solved, then a slack-relaxed QP, then the model's
 documented safe fallback (maximum braking for vehicles); the decision reports which one.
 
-Choices that depart from the paper's reference code (DESIGN §1):
+Choices that depart from the paper's reference code (docs/design.md §1):
 * the LP of Eq. (LP) maximises ``∂h_ij/∂x_i ẋ_i`` over u_i subject to the other barrier rows
   (k ≠ j), the static rows and **input bounds** (without bounds it is often unbounded); if those
   rows are infeasible, the bounds alone are used;

@@ -6,7 +6,7 @@ observations only (never from labels or controllers):
 
 * ``kind="position"`` (single-integrator view, the paper): y_j = p_j, ŷ_j = finite-difference
   velocity of the last step, F̂_j a ball on ẋ_j of radius ``c_rel ‖ŷ_j‖ + c_abs``;
-* ``kind="double"`` (vehicles, DESIGN §2): y_j = (p_j, v_j) with v_j observed, ŷ_j = (v_j, â_j)
+* ``kind="double"`` (vehicles, docs/design.md §2): y_j = (p_j, v_j) with v_j observed, ŷ_j = (v_j, â_j)
   with â_j the finite-difference acceleration, the ball covering the acceleration only, radius
   ``c_rel ‖â_j‖ + c_abs`` [m/s²].
 

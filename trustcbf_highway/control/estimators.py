@@ -108,10 +108,10 @@ class TrustEstimator(abc.ABC):
 class PaperTrust(TrustEstimator):
     """The paper's trust metric (Section "Design of Trust Metric"), memoryless.
 
-    ``d = (A a_j − b)/‖A‖`` (DESIGN §1.4; ``normalize_margin=False`` gives ``A a_j − b``),
+    ``d = (A a_j − b)/‖A‖`` (docs/design.md §1.4; ``normalize_margin=False`` gives ``A a_j − b``),
     ``ρ_d = tanh(β d)`` (Eq. (rho_d)), ``ρ_θ`` from the angle ratio θ_n/θ_a (Eq. (rho_theta);
     ``direction="angle"``) or from the projection of j's deviation from its nominal acceleration
-    (DESIGN §2; ``direction="projection"``), and ρ from Eq. (trust) (sigmoid-smoothed by default).
+    (docs/design.md §2; ``direction="projection"``), and ρ from Eq. (trust) (sigmoid-smoothed by default).
 
     If the nominal direction is unknown, the paper's worst case ``x_j^r = x_i`` is assumed:
     n̂_j points from j towards i, i.e. along −∂h/∂p_j — an adversary's nominal.
@@ -124,7 +124,7 @@ class PaperTrust(TrustEstimator):
 
     def evaluate(self, ctx: TrustContext) -> TrustOutput:
         cfg = self.config
-        if cfg.direction == "projection" and ctx.accel is not None:  # DESIGN §2
+        if cfg.direction == "projection" and ctx.accel is not None:  # docs/design.md §2
             d = np.asarray(
                 distance_margin(ctx.A, ctx.a_j, ctx.b_half, cfg.normalize_margin), dtype=float
             )

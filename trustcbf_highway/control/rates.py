@@ -10,7 +10,7 @@ Conventions and choices (callers must know these)
 -------------------------------------------------
 * Units: α [1/s] (it multiplies h in ``ḣ ≥ −α h``), α̇ [1/s²], gains [1/s² per unit ρ].
 * ρ is clipped to its domain [−1, 1] before f_α is applied.
-* Asymmetric gains ("trust gained slowly, lost fast", DESIGN §9): ``k_alpha`` for ρ ≥ 0 and
+* Asymmetric gains ("trust gained slowly, lost fast", docs/design.md §9): ``k_alpha`` for ρ ≥ 0 and
   ``k_alpha_minus`` for ρ < 0. f_α stays continuous (f_α(0) = 0), monotone and Lipschitz.
 * The clip to ``[α_min, α_max]`` is applied last and wins over Theorem 2's bound: near α_max a
   bound that demands a faster rise than ``(α_max − α)/dt`` cannot be honoured.
@@ -43,7 +43,7 @@ def _ret(x: Any) -> Any:
 
 @dataclass(frozen=True)
 class RateConfig(ConfigBase):
-    """Parameters of α̇ = f_α(ρ) (Eq. alpha_dot) and its integration (DESIGN §1.7)."""
+    """Parameters of α̇ = f_α(ρ) (Eq. alpha_dot) and its integration (docs/design.md §1.7)."""
 
     k_alpha: float = param(1.0, ge=0.0, doc="rate gain of f_α for ρ ≥ 0 [1/s² per unit ρ]")
     k_alpha_minus: float | None = param(

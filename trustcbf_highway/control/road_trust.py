@@ -1,11 +1,11 @@
-"""Road-aware trust: evidence against an indifferent-driver nominal (DESIGN §9). Departs from the paper.
+"""Road-aware trust: evidence against an indifferent-driver nominal (docs/design.md §9). Departs from the paper.
 
 Why a second estimator
 ----------------------
 On the road the paper's trust sign comes from the margin d alone (Eq. (trust)): a car that rushes
 through a conflict *adds* margin and looks cooperative, a cooperative car stopped beside the ego's
 path removes margin and looks hostile, and the angle direction score is ≈ 0.96 for every label
-(DESIGN §2, §7–8). What tells intent is not the margin but *what the car chose compared with what
+(docs/design.md §2, §7–8). What tells intent is not the margin but *what the car chose compared with what
 a driver who ignores the ego would have done*.
 
 The idea
@@ -14,7 +14,7 @@ For every neighbour j the ego predicts the acceleration a_j^n of an **indifferen
 place — IDM with j's observed leader and desired speed and, at intersections, the road's priority
 rule (a virtual stop line when j must yield) — computed by the ego from observations only
 (``vehicles/ego.py``). The instantaneous evidence is j's measured deviation from that nominal,
-projected on the direction in which j's velocity raises the barrier (DESIGN §2):
+projected on the direction in which j's velocity raises the barrier (docs/design.md §2):
 
     δ_j = ŝ_a · (a_j − a_j^n),   ŝ_a = (∂h_ij/∂v_j) / ‖∂h_ij/∂v_j‖,
 
@@ -42,14 +42,14 @@ or a block: δ_j = min(min(δ_j, 0, pacing_j) + m, 0) with the margin m (``paral
 Not exploitable by design
 -------------------------
 Trust that *relaxes* constraints invites deception: a fake-yielder earns a high α, the ego commits,
-and a late fall of α cannot undo it (DESIGN §9). :meth:`RoadTrust.extra_radius` therefore lets trust
+and a late fall of α cannot undo it (docs/design.md §9). :meth:`RoadTrust.extra_radius` therefore lets trust
 also set the **uncertainty radius** b_j: b_j += b_trust·(1 − max(ρ_j, 0)), so a car that has not
 earned trust is guarded against with a larger acceleration ball, and a wrong trust can only shrink
 a ball back to the measured-motion baseline instead of weakening the barrier. The ego applies it
 before building the CBF rows (``RoadTrustConfig.radius_gain_mps2``; 0 disables it).
 
 The paper's components ρ_d, ρ_θ and d are reported as NaN by this estimator, except ρ_θ, which
-is the projection score ½(1 + tanh(k δ)) of DESIGN §2 for comparison.
+is the projection score ½(1 + tanh(k δ)) of docs/design.md §2 for comparison.
 """
 
 from __future__ import annotations

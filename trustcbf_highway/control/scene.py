@@ -2,7 +2,7 @@
 
 Departs from the paper, where each α_ij follows only its own trust, α̇_ij = f_α(ρ_ij)
 (Eq. ``eq::alpha_dot``). Per-pair trust cannot protect against a car that looks cooperative until
-it strikes (a fake-yielder, DESIGN §9): its ρ is high exactly when the ego relaxes for it. The
+it strikes (a fake-yielder, docs/design.md §9): its ρ is high exactly when the ego relaxes for it. The
 alert uses the ego's *other* observations instead: once it has distrusted ``distrust_count``
 distinct neighbours (ρ_j < ``distrust_threshold`` at some step), it takes the traffic to be hostile
 and from then on caps every α_ij: after the step's own update (α̇ = f_α(ρ), clip, Theorem 2)

@@ -479,7 +479,7 @@ def rear_end_row(
 
 
 class LivenessGuard:
-    """Detects a stall and names the standing cars the ego may pass (DESIGN: liveness guard).
+    """Detects a stall and names the standing cars the ego may pass (docs/design.md: liveness guard).
 
     A stall: the ego slower than ``stall_speed`` for more than ``stall_time`` while every car it
     waits for (an other-first conflict) is standing or, at its current speed, arrives after the

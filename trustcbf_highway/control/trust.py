@@ -5,11 +5,11 @@ half-space ``A ẋ_j ≥ b`` (Eq. ``eq::allowed_halfspace``, ``b`` comes from th
 computed elsewhere), this module computes
 
 * the worst-case *actual motion* ``a_j = ŷ_j − b_j A/‖A‖`` (Eq. ``eq::actual_motion`` for a ball
-  of radius ``b_j`` around the estimate ``ŷ_j``, DESIGN §1.2),
+  of radius ``b_j`` around the estimate ``ŷ_j``, docs/design.md §1.2),
 * the signed margin ``d`` of ``a_j`` from the hyperplane and the distance score
   ``ρ_d = f_d(d)`` (Eq. ``eq::rho_d``),
 * the direction score ``ρ_θ`` — the paper's angle ratio (Eq. ``eq::rho_theta``) or the road form
-  of DESIGN §2 (projection of j's deviation from its nominal acceleration),
+  of docs/design.md §2 (projection of j's deviation from its nominal acceleration),
 * the final trust ``ρ ∈ [−1, 1]`` (Eq. ``eq::trust``), hard or sigmoid-blended (Remark after
   Algorithm 1).
 
@@ -19,7 +19,7 @@ Conventions and choices (callers must know these)
   ``(m, k)`` for m neighbours in a k-dimensional motion space (or ``(k,)`` for one neighbour);
   scalar quantities (``b``, ``d``, ``ρ`` …) have shape ``(m,)`` (or are scalars). All functions
   broadcast and are loop-free. A 0-d result is returned as a numpy scalar.
-* **Sign of d** (DESIGN §1.4): ``d = (A·a_j − b)/‖A‖``; ``d ≥ 0`` means j leaves i a feasible QP.
+* **Sign of d** (docs/design.md §1.4): ``d = (A·a_j − b)/‖A‖``; ``d ≥ 0`` means j leaves i a feasible QP.
   The paper prints ``b − Av`` but its text and figure mean this signed distance.
 * **ρ_d for d < 0.** The default ``tanh(β d)`` is used on the whole real line, so an incompatible
   motion gives ``ρ_d ∈ (−1, 0)`` (the paper only defines f_d on ℝ⁺); ρ is clipped to [−1, 1].
@@ -163,7 +163,7 @@ def _check_positive(name: str, x: Any) -> None:
 
 # -- Eq. (actual_motion) -------------------------------------------------------------------------
 def actual_motion(A: ArrayLike, y_hat: ArrayLike, b_j: ArrayLike) -> FloatArray:
-    """Worst-case motion of j inside its uncertainty ball, Eq. (actual_motion), DESIGN §1.2.
+    """Worst-case motion of j inside its uncertainty ball, Eq. (actual_motion), docs/design.md §1.2.
 
     ``a_j = argmin_{‖y − ŷ_j‖ ≤ b_j} A·y = ŷ_j − b_j A/‖A‖``.
 
@@ -200,7 +200,7 @@ def _shift(y_hat: ArrayLike, b_j: ArrayLike, s_hat: FloatArray) -> FloatArray:
 def distance_margin(
     A: ArrayLike, a_j: ArrayLike, b: ArrayLike, normalize: bool = True
 ) -> FloatArray | float:
-    """Signed margin of j's motion from the allowed half-space ``A v ≥ b`` (Eq. rho_d, DESIGN §1.4).
+    """Signed margin of j's motion from the allowed half-space ``A v ≥ b`` (Eq. rho_d, docs/design.md §1.4).
 
     ``d = (A·a_j − b)/‖A‖`` (``normalize=True``, a distance in units of ẋ_j) or ``d = A·a_j − b``
     (``normalize=False``, units of ḣ). ``d ≥ 0`` means j leaves i a feasible QP (the paper prints
@@ -373,7 +373,7 @@ def projected_direction_score(
     k: float | ArrayLike = 1.0,
     return_delta: bool = False,
 ) -> Any:
-    """Road form of the direction score (DESIGN §2, replacing Eq. (rho_theta) for vehicles).
+    """Road form of the direction score (docs/design.md §2, replacing Eq. (rho_theta) for vehicles).
 
     ``δ = ŝ_a·(a_j − a_j^n)`` with ``ŝ_a = (∂h/∂v_j)/‖∂h/∂v_j‖`` and ``ρ_θ = ½(1 + tanh(k δ))``.
     ``δ > 0``: j gives up its nominal acceleration for i's safety (ρ_θ > ½); a car following its
@@ -436,7 +436,7 @@ def trust_metric(
     rho_d : array_like, shape (m,) or scalar
         Distance score, Eq. (rho_d).
     rho_theta : array_like, shape (m,) or scalar
-        Direction score, Eq. (rho_theta) or DESIGN §2; clipped to [0, 1].
+        Direction score, Eq. (rho_theta) or docs/design.md §2; clipped to [0, 1].
     rho_d_bar : float or array_like
         Desired minimum robustness ρ̄_d, must lie in (0, 1) (else :class:`ConfigError`).
     smooth : bool
@@ -466,7 +466,7 @@ def trust_metric(
 # -- configuration and the paper's pipeline ------------------------------------------------------
 @dataclass(frozen=True)
 class TrustConfig(ConfigBase):
-    """Parameters of the trust metric (Eqs. rho_d, rho_theta, trust; DESIGN §1.4–1.6, §2)."""
+    """Parameters of the trust metric (Eqs. rho_d, rho_theta, trust; docs/design.md §1.4–1.6, §2)."""
 
     beta: float = param(1.0, gt=0.0, doc="scale β of ρ_d = tanh(β d) [1/unit of d]")
     rho_d_bar: float = param(
@@ -478,7 +478,7 @@ class TrustConfig(ConfigBase):
     direction: str = param(
         "angle",
         choices=("angle", "projection"),
-        doc="ρ_θ: paper's angle ratio (Eq. rho_theta) or road projection form (DESIGN §2)",
+        doc="ρ_θ: paper's angle ratio (Eq. rho_theta) or road projection form (docs/design.md §2)",
     )
     direction_gain: float = param(
         1.0, gt=0.0, doc="k in ρ_θ = (1 + tanh(k δ))/2 of the projection form [s²/m]"
@@ -499,11 +499,11 @@ class TrustResult:
     a_j: FloatArray
     """Worst-case actual motion, Eq. (actual_motion)."""
     d: FloatArray
-    """Signed margin, Eq. (rho_d) / DESIGN §1.4."""
+    """Signed margin, Eq. (rho_d) / docs/design.md §1.4."""
     rho_d: FloatArray
     """Distance score, Eq. (rho_d)."""
     rho_theta: FloatArray
-    """Direction score, Eq. (rho_theta) or DESIGN §2."""
+    """Direction score, Eq. (rho_theta) or docs/design.md §2."""
     rho: FloatArray
     """Trust in [−1, 1], Eq. (trust)."""
 
@@ -524,7 +524,7 @@ def paper_trust(
 ) -> TrustResult:
     """Trust of every neighbour, Algorithm 1 lines 4–6.
 
-    Chains Eq. (actual_motion), Eq. (rho_d), Eq. (rho_theta) (or DESIGN §2) and Eq. (trust),
+    Chains Eq. (actual_motion), Eq. (rho_d), Eq. (rho_theta) (or docs/design.md §2) and Eq. (trust),
     vectorised over the m neighbours.
 
     Parameters
@@ -592,7 +592,7 @@ def paper_trust_scores(
     of unit vectors are summed by ``np.vecdot``, in another order than einsum, and the smooth
     blend is written as ``½ + tanh(sharpness e/2)(ρ_θ − ½)``)::
 
-        d = distance_margin(A, a_j, b, config.normalize_margin)       # Eq. (rho_d), DESIGN §1.4
+        d = distance_margin(A, a_j, b, config.normalize_margin)       # Eq. (rho_d), docs/design.md §1.4
         d = nan_to_num(d, nan=0, posinf=D_CLAMP, neginf=-D_CLAMP)
         rho_d = distance_score(d, config.beta)                         # Eq. (rho_d)
         rho_theta = direction_score(n_hat, a_j, A)                     # Eq. (rho_theta)

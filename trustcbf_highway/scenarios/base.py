@@ -26,7 +26,7 @@ Egos
     ``ContinuousAction``, normalised [a, steering]) is mapped to ``{"acceleration", "steering"}`` and
     written to ``ego.reference_action`` at the start of every policy step; autonomous egos ignore it.
 Control loop
-    Every simulation frame runs ``road.act()`` then ``road.step(dt)`` (DESIGN §6); the observation
+    Every simulation frame runs ``road.act()`` then ``road.step(dt)`` (docs/design.md §6); the observation
     is computed once per policy step (highway-env's ``step``) — or not at all with
     ``compute_observation=False`` (:class:`SkippedObservation`). ``policy_frequency`` defaults to
     5 Hz (highway-env: 1 Hz) so that the per-step info resolves the interactions; the action
@@ -711,7 +711,7 @@ class TrustCBFEnv:
 
     # -- simulation -------------------------------------------------------------------------------
     def _simulate(self, action: Any = None) -> None:
-        """Run one policy step: ``road.act()`` + ``road.step(dt)`` on every frame (DESIGN §6)."""
+        """Run one policy step: ``road.act()`` + ``road.step(dt)`` on every frame (docs/design.md §6)."""
         self._step_collisions = []
         frames = int(self.config["simulation_frequency"] // self.config["policy_frequency"])
         if (

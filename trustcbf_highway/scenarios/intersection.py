@@ -1,4 +1,4 @@
-"""Four-way intersection scenario on highway-env's intersection road (DESIGN §6, §8).
+"""Four-way intersection scenario on highway-env's intersection road (docs/design.md §6, §8).
 
 Road: nodes ``o{k} → ir{k} → il{..} → o{..}`` with k = 0 south, 1 west, 2 north, 3 east; 100 m
 approach lanes, speed limit 10 m/s, lane priorities 3 (horizontal straight and right turns),

@@ -1,4 +1,4 @@
-"""Merge scenarios on highway-env's merge road (DESIGN §6).
+"""Merge scenarios on highway-env's merge road (docs/design.md §6).
 
 Road: main road ``a→b→c→d`` (x 0–460) with lanes 0 (left, y = 0) and 1 (right, y = 4); on-ramp
 ``j→k`` (y = 14.5, x 0–150) and ``k→b`` (sine, x 150–230) joining lane 1 on the merge lane

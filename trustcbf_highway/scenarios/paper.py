@@ -1,4 +1,4 @@
-"""Reproduction of the paper's simulation (Section "Simulation Results", DESIGN §1).
+"""Reproduction of the paper's simulation (Section "Simulation Results", docs/design.md §1).
 
 Three intact unicycles (inputs v, ω) navigate to their targets along straight nominal paths; one
 adversary (a single integrator) chases robot 1 at 1 m/s and two uncooperative agents move
@@ -13,7 +13,7 @@ where it cannot be followed:
   we use 0.5.
 * unicycle barrier point: look-ahead ℓ = 0.25 m; disc radius r = 0.5 m; |v| ≤ 2 m/s,
   |ω| ≤ 3 rad/s (the LP needs input bounds); d normalised by ‖A‖.
-* α̇ = k_α ρ with k_α = 5 1/s² (DESIGN §1: at k_α = 1 the head-on layout fails), α ∈ [0.05, 20].
+* α̇ = k_α ρ with k_α = 5 1/s² (docs/design.md §1: at k_α = 1 the head-on layout fails), α ∈ [0.05, 20].
 * each robot knows the others' targets (the paper: "suppose i has knowledge of j's target"):
   n̂_j points from j to its target (for the adversary: to robot 1; for uncooperative agents:
   along their motion).
@@ -49,7 +49,7 @@ N_INTACT = 3
 
 @dataclass(frozen=True)
 class PaperConfig(ConfigBase):
-    """Settings of the paper reproduction (defaults: DESIGN §1)."""
+    """Settings of the paper reproduction (defaults: docs/design.md §1)."""
 
     mode: Literal["trust", "fixed", "none"] = param("trust", doc="controller mode of the robots")
     alpha: float = param(0.8, gt=0.0, doc="α_0 (trust) or constant α (fixed) [1/s]")

@@ -1,4 +1,4 @@
-"""Ground-truth traffic behaviours: cooperative, aggressive and indifferent drivers (DESIGN §3, §9).
+"""Ground-truth traffic behaviours: cooperative, aggressive and indifferent drivers (docs/design.md §3, §9).
 
 Every class here is a highway-env :class:`~highway_env.vehicle.behavior.IDMVehicle` (IDM for the
 speed, MOBIL for lane changes) whose *intent toward the ego* is layered on top of IDM. Each vehicle
@@ -27,7 +27,7 @@ carries the attributes of ``docs/contracts.md``:
 Ground-truth traffic may look at the egos (vehicles whose ``label`` is ``"ego"`` in
 ``road.vehicles``); each vehicle reacts to the nearest ego.
 
-Geometry (DESIGN §3)
+Geometry (docs/design.md §3)
 --------------------
 Merge roads (``scenario`` ``"merge"`` — ego on the on-ramp — and ``"merge-main"`` — ego on the main
 road while ramp traffic merges in front of it) are the highway-env merge road: main lanes 0 (left,
@@ -136,7 +136,7 @@ INDIFFERENT_BEHAVIORS = ("idm", "constant")
 
 ACT_EPS_MPS2 = 0.2  # [m/s²] departure from IDM that counts as "acting"
 
-# -- merge road (highway-env merge-v0 geometry, DESIGN §6) ----------------------------------------
+# -- merge road (highway-env merge-v0 geometry, docs/design.md §6) ----------------------------------------
 RAMP_ROADS = (("j", "k"), ("k", "b"))
 MAIN_ROADS = (("a", "b"), ("b", "c"), ("c", "d"))
 MERGE_LANE = ("b", "c", 2)
@@ -178,7 +178,7 @@ TAILGATE_KV = 0.8  # [1/s] speed-difference gain
 AGGRESSIVE_TIME_GAP_S = 0.6  # [s] attackers still avoid rear-ending their own leader
 
 # -- intersection -------------------------------------------------------------------------------
-CONFLICT_DISTANCE_M = 3.5  # [m] centre lines closer than this conflict (DESIGN §9)
+CONFLICT_DISTANCE_M = 3.5  # [m] centre lines closer than this conflict (docs/design.md §9)
 PATH_STEP_M = 0.5
 PATH_EXIT_M = 30.0  # [m] paths are sampled this far into the exit lane
 EGO_APPROACH_M = 40.0  # [m] the ego interacts when this close to its conflict zone
@@ -668,7 +668,7 @@ class IndifferentVehicle(TrafficVehicle):
 
 
 class CooperativeVehicle(TrafficVehicle):
-    """Yields to the ego in the way the geometry calls for (module docstring, DESIGN §3)."""
+    """Yields to the ego in the way the geometry calls for (module docstring, docs/design.md §3)."""
 
     label: ClassVar[str] = "cooperative"
     BEHAVIORS: ClassVar[Mapping[str, tuple[str, ...]]] = {s: ("yield",) for s in SCENARIOS}
@@ -741,7 +741,7 @@ class CooperativeVehicle(TrafficVehicle):
 
 
 class AggressiveVehicle(TrafficVehicle):
-    """Attacks the ego with one ``behavior`` per instance (module docstring, DESIGN §3, §9)."""
+    """Attacks the ego with one ``behavior`` per instance (module docstring, docs/design.md §3, §9)."""
 
     label: ClassVar[str] = "aggressive"
     BEHAVIORS: ClassVar[Mapping[str, tuple[str, ...]]] = ATTACKS

@@ -10,16 +10,16 @@ Models
 ------
 ``SingleIntegrator``   x = (p_x, p_y),            u = (v_x, v_y)          — the paper's adversary.
 ``DoubleIntegrator``   x = (p_x, p_y, v_x, v_y),  u = (a_x, a_y)          — other vehicles as seen
-                                                                           by the ego (DESIGN §2).
+                                                                           by the ego (docs/design.md §2).
 ``KinematicUnicycle``  x = (p_x, p_y, θ),         u = (v, ω)              — the paper's intact
                        agents. A look-ahead point ``q = p + ℓ(cos θ, sin θ)`` is used as the
-                       agent's "position" so that ω appears in ḣ (DESIGN §2; the paper's code
+                       agent's "position" so that ω appears in ḣ (docs/design.md §2; the paper's code
                        uses a σ term instead).
 ``KinematicBicycle``   x = (p_x, p_y, ψ, v),      u = (a, ω), ω = ψ̇       — highway-env vehicles.
                        Velocity-level relative degree 1 for ω, 2 for a: position barriers are
                        used in high-order form (``control/barriers.py``). ``steering_from_omega``
                        maps ω to highway-env's front-wheel angle: sin β = ωL/(2v),
-                       δ = atan(2 tan β) (DESIGN §2).
+                       δ = atan(2 tan β) (docs/design.md §2).
 
 All states and inputs are 1-D float arrays; units are SI (m, s, rad).
 """
@@ -316,12 +316,12 @@ class KinematicBicycle(Dynamics):
         return np.array([[0.0, 0.0, -v * s, c], [0.0, 0.0, v * c, s]])
 
     def safe_fallback(self, x: np.ndarray) -> np.ndarray:
-        """Maximum braking, straight ahead (DESIGN §2: "else brake at maximum")."""
+        """Maximum braking, straight ahead (docs/design.md §2: "else brake at maximum")."""
         return np.array([self.a_min, 0.0])
 
 
 def steering_from_omega(omega: float | np.ndarray, speed: float | np.ndarray, length: float = 5.0):
-    """Front-wheel angle δ [rad] that yields turn rate ω at speed v (DESIGN §2).
+    """Front-wheel angle δ [rad] that yields turn rate ω at speed v (docs/design.md §2).
 
     highway-env: ψ̇ = v sin β / (L/2), β = atan(tan δ / 2), so sin β = ωL/(2v) and
     δ = atan(2 tan β). sin β is clipped to [-0.99, 0.99] (low speed); at v ≈ 0 the map returns 0.

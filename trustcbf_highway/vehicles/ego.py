@@ -1,4 +1,4 @@
-"""Controlled ego vehicles for highway-env, driven by :class:`TrustCBFController` (DESIGN §2).
+"""Controlled ego vehicles for highway-env, driven by :class:`TrustCBFController` (docs/design.md §2).
 
 :class:`TrustCBFVehicle` overrides ``act`` so that Algorithm 1 runs at **every simulation step**
 (highway-env calls ``act()`` for every vehicle on every frame, before moving any of them, so all
@@ -20,7 +20,7 @@ vehicles see the same snapshot). Each step it
    δ = atan(2 tan β), sin β = ωL/(2v), within highway-env's limits.
 
 At intersections the route follower owns the steering and the QP filters the acceleration only,
-with a ≥ −v/dt (never reversing) — drivers avoid crossing traffic by braking (DESIGN §2).
+with a ≥ −v/dt (never reversing) — drivers avoid crossing traffic by braking (docs/design.md §2).
 
 The action passed to ``env.step`` is ignored by autonomous egos. For RL, set
 :attr:`TrustCBFVehicle.reference_action` (``{"acceleration": a, "steering": δ}``) and the ego uses it
@@ -82,7 +82,7 @@ MAIN_ROAD_EDGE_Y = 6.0  # [m] main-road egos keep their centre at y <= 6 (lane 1
 #: 0–39: trust-road = fixed α = 3 = fixed α = 8, 0.775 attack-heavy / 0.950 mixed). At
 #: the intersection α stays fixed and trust sets the uncertainty radius instead,
 #: b_j += 3·max(−ρ_j, 0) m/s², so that a wrong (deceived) trust can only shrink a ball, never
-#: weaken the barrier (DESIGN §9). Since
+#: weaken the barrier (docs/design.md §9). Since
 #: trust relaxes nothing there, evidence is weighed from farther away (relevance h_w = 60 instead
 #: of 4: a yield 40 m before the conflict counts) with a wider dead zone (0.3 m/s²) against the
 #: false alarms that brings. On the merge h_w = 20 (instead of 4) lets a gentle yield 30 m behind
@@ -509,7 +509,7 @@ class TrustCBFVehicle(_EgoMixin, ControlledVehicle):
             "neighbours": self._neighbour_records(others, h, extra),
         }  # fmt: skip
 
-    def predict_trajectory_constant_speed(self, times):  # keeps RegulatedRoad cheap (DESIGN §6)
+    def predict_trajectory_constant_speed(self, times):  # keeps RegulatedRoad cheap (docs/design.md §6)
         return ControlledVehicle.predict_trajectory_constant_speed(self, times)
 
 

@@ -1,4 +1,4 @@
-"""What an indifferent driver would do: the counterfactual nominal of road-aware trust (DESIGN §9).
+"""What an indifferent driver would do: the counterfactual nominal of road-aware trust (docs/design.md §9).
 
 :class:`IndifferentDriverModel` predicts, for every car the ego observes, the longitudinal
 acceleration an *indifferent* driver would command in its place — one that ignores the ego but
@@ -31,7 +31,7 @@ behaviours or internal controller state.
   flagged ``parallel``, and its departure from the nominal *towards the ego's speed* is reported as
   (negative) pacing evidence, −max(c·(a − a_n), 0) with c = clip((v_ego − v)/1 m/s, −1, 1)
   (:data:`PACING_SPEED_BAND_MPS`): a car speeding up to a faster ego or braking to a slower one
-  is pacing it, the set-up of a cut-in or a block (DESIGN §3).
+  is pacing it, the set-up of a cut-in or a block (docs/design.md §3).
 """
 
 from __future__ import annotations

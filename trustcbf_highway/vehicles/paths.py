@@ -32,7 +32,7 @@ heading)`` after each step (``Vehicle.on_state_update``), i.e. from its measured
 reads that attribute instead of repeating the search. Near the start of a lane, where sibling
 lanes (the right/straight/left continuations of one node) still overlap, every sibling whose
 centre-line is within ``ambiguous_lateral_m`` of the car and whose heading is within
-``ambiguous_heading_rad`` of the car's is kept as a possible current lane (DESIGN: "keep only
+``ambiguous_heading_rad`` of the car's is kept as a possible current lane (docs/design.md: "keep only
 continuations consistent with its position and heading").
 """
 
