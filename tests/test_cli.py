@@ -176,10 +176,10 @@ def spec_of(argv):
 
 def test_quick_preset_spec():
     spec = spec_of(["--preset", "quick"])
-    assert spec.scenarios == ("trustcbf/merge-v0",)
-    assert spec.controllers == ("trust", "trust-road", "fixed:5", "idm")
-    assert list(spec.mixes) == ["mixed"]
-    assert spec.seeds == (0, 1, 2)
+    assert spec.scenarios == ("trustcbf/merge-v0", "trustcbf/intersection-v0")
+    assert spec.controllers == ("none", "fixed:5", "trust-road", "tactical")
+    assert list(spec.mixes) == ["mostly_aggressive"]
+    assert spec.seeds == (5, 6, 7)
     assert spec.record_steps
 
 

@@ -76,8 +76,10 @@ DEFAULT_SEEDS = 3  # when neither a preset, a config file nor a flag gives seeds
 _HEADLINE = (
     ("success", "success"),
     ("collided", "collision"),
-    ("min_h", "min h"),
+    ("ego_at_fault", "at fault"),
+    ("stuck", "stuck"),
     ("time_to_goal_s", "goal [s]"),
+    ("trust_accuracy_acted", "trust acc."),
 )
 
 
@@ -326,6 +328,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _preset_seeds(d: dict[str, Any]) -> str:
+    from trustcbf_highway.analysis.seeds import format_seeds
+
+    if d.get("seeds"):
+        return f"seeds {format_seeds(d['seeds'])}"
+    return f"{d['episodes']} seeds"
+
+
 def _preset_line(name: str) -> str:
     from trustcbf_highway.analysis.presets import preset_dict
 
@@ -333,7 +343,7 @@ def _preset_line(name: str) -> str:
     scenarios = ",".join(s.split("/")[-1] for s in d["scenarios"])
     return (
         f"{scenarios} x {','.join(d['controllers'])} x {','.join(d['mixes'])} x "
-        f"{d['episodes']} seeds, {d['duration_s']:g} s, {d['vehicles_count']} vehicles"
+        f"{_preset_seeds(d)}, {d['duration_s']:g} s, {d['vehicles_count']} vehicles"
     )
 
 

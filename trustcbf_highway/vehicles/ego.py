@@ -259,7 +259,7 @@ class _EgoMixin:
         gap = np.maximum(along - self.LENGTH, across - self.WIDTH)
         dist = np.maximum(np.linalg.norm(r, axis=1), 1e-9)
         closing = -np.einsum("mi,mi->m", r, V - self.velocity) / dist
-        with np.errstate(divide="ignore", invalid="ignore"):  # masked by the where
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # masked below
             ttc = np.where((closing > 1e-6) & (gap > 0), np.maximum(gap, 0.0) / closing, np.inf)
         ttc = np.where(gap <= 0, 0.0, ttc)
         return gap, ttc
