@@ -207,8 +207,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--controllers",
         type=_csv,
         metavar="LIST",
-        help="comma list of trust, trust-road, fixed:<alpha [1/s]>, none, idm; trust:<a0> and "
-        "trust-road:<a0> set the initial alpha (e.g. trust,trust-road,fixed:5,idm)",
+        help="comma list of trust, trust-road, fixed:<alpha [1/s]>, none, idm, tactical, "
+        "tactical-optimistic, tactical-pessimistic, tactical-oracle, tactical-fixed:<alpha> "
+        "(docs/tactical.md); trust:<a0> and trust-road:<a0> set the initial alpha (e.g. "
+        "trust,trust-road,fixed:5,idm)",
     )
     grid.add_argument(
         "--mixes",

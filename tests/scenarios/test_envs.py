@@ -25,6 +25,7 @@ EGO_KEYS = {
     "ego", "controller", "x_m", "y_m", "heading_rad", "speed_mps", "u", "u_ref", "qp_status",
     "solve_time_us", "fallback", "slack", "goal_reached", "crashed", "collision_with",
     "collision_label", "ego_at_fault", "failure", "blocked_by", "neighbours",
+    "stalls", "path_fallbacks",  # tactical layer counters (None for the other controllers)
 }  # fmt: skip
 NEIGHBOUR_KEYS = {
     "id", "label", "h", "alpha", "rho", "rho_d", "rho_theta", "d", "gap_m", "ttc_s", "acting",
