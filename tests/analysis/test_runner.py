@@ -234,6 +234,37 @@ def test_one_and_two_loky_workers_give_equal_frames(reference):
     pd.testing.assert_frame_equal(two.episodes, reference.episodes)
 
 
+def _backend_available(backend):
+    """(available, reason): the distributed backends are optional extras ([dist])."""
+    module = {"dask": "dask.distributed", "ray": "ray"}.get(backend)
+    if module is None:
+        return True, ""
+    try:
+        __import__(module)
+    except ImportError:
+        return False, f"{module} cannot be imported: pip install 'trustcbf-highway[dist]'"
+    return True, ""
+
+
+@pytest.mark.parametrize("backend", ["sequential", "loky", "dask", "ray"])
+def test_backend_matrix_gives_the_same_table_and_streams(backend, reference, tmp_path):
+    ok, reason = _backend_available(backend)
+    if not ok:
+        pytest.skip(reason)
+    spec = small_spec(scenarios=("toy-merge-v0",), controllers=("trust", "none"))
+    result = run(spec, backend=backend, n_jobs=2, out_dir=tmp_path)
+    expected = reference.episodes[
+        (reference.episodes["scenario"] == "toy-merge-v0")
+        & reference.episodes["controller"].isin(["trust", "none"])
+    ].reset_index(drop=True)
+    pd.testing.assert_frame_equal(result.episodes, expected)
+    # every episode was streamed to its own file, and a rerun resumes them all
+    assert len(list((tmp_path / "episodes").glob("*.json"))) == len(spec)
+    again = run(spec, backend=backend, n_jobs=2, out_dir=tmp_path)
+    assert again.resumed == len(spec)
+    pd.testing.assert_frame_equal(again.episodes, expected)
+
+
 def test_dask_cluster_gives_the_loky_frame(reference):
     distributed = pytest.importorskip("dask.distributed")
     with (
@@ -491,6 +522,33 @@ def test_spec_file_is_accepted(tmp_path, reference):
     )
     result = run(str(path), backend="sequential")
     pd.testing.assert_frame_equal(result.episodes, reference.episodes)
+
+
+def test_one_run_per_out_dir_and_a_dead_runs_lock_and_temp_files_are_taken_over(tmp_path):
+    import subprocess
+    import sys
+
+    holder = (
+        "import sys, time\n"
+        "from trustcbf_highway.analysis.files import FolderLock\n"
+        "FolderLock(sys.argv[1]).acquire(); print('locked', flush=True); time.sleep(60)\n"
+    )
+    spec = small_spec(episodes=1, scenarios=("toy-merge-v0",), controllers=("none",))
+    run(spec, out_dir=tmp_path, backend="sequential")
+    proc = subprocess.Popen([sys.executable, "-c", holder, str(tmp_path)], stdout=subprocess.PIPE,
+                            text=True)  # fmt: skip
+    try:
+        assert proc.stdout.readline().strip() == "locked"
+        with pytest.raises(BenchmarkError, match=rf"in use by another run \(pid {proc.pid} "):
+            run(spec, out_dir=tmp_path, backend="sequential")
+        live_tmp = tmp_path / "episodes" / f".x.json.{proc.pid}-00ff.tmp"
+        live_tmp.write_text("being written")
+    finally:
+        proc.kill()
+        proc.wait()
+    # the holder died without clean-up: its lock is free; its pid is dead, so its temp file goes
+    again = run(spec, out_dir=tmp_path, backend="sequential")
+    assert again.resumed == len(spec) and not live_tmp.exists()
 
 
 # -- env keys scoped to one scenario -------------------------------------------------------------

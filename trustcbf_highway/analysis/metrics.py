@@ -1,6 +1,6 @@
 """Per-step records and per-episode metrics of trust-CBF episodes.
 
-Data flows one way (DESIGN §4): the per-step ``info["trustcbf"]`` dicts of an episode
+Data flows one way (docs/design.md §4): the per-step ``info["trustcbf"]`` dicts of an episode
 (``docs/contracts.md``) → :func:`step_records` (two tidy frames) → :func:`episode_metrics` (one row
 per episode and ego) → benchmark tables. Every metric is one small named function registered in
 :data:`EPISODE_METRICS`, with a one-line definition and unit in :data:`METRIC_DOCS` (the README and
@@ -34,7 +34,7 @@ Definitions chosen here (where the design left a choice)
   estimator's verdict 2 s after the onset: the ρ of the last step with ``onset_s ≤ t_s ≤ onset_s +
   2 s`` (``onset_s`` = the first step the neighbour's behaviour acted on its intent), put through
   the same thresholds, must give the label (if the interaction ends earlier, its last step counts). It is NA for interactions that never acted, so that scores are taken where the
-  behaviour could be told from an indifferent car at all (DESIGN §9).
+  behaviour could be told from an indifferent car at all (docs/design.md §9).
   ``correct_within_2s_of_attack`` is the same verdict from the onset of the *decisive* phase
   (``attack_onset_s``: the first ``attacking`` step, see ``vehicles/behaviors.py``): for a cut-in
   its lane change rather than the speed adjustment before it, for a brake-check its braking, for a
@@ -125,6 +125,7 @@ EGO_STEP_DTYPES: dict[str, str | None] = {
     "solve_time_us": "float64",
     "fallback": "bool",
     "slack": "float64",
+    "nonfinite_inputs": "int64",
     "goal_reached": "bool",
     "crashed": "bool",
     "collision_with": "Int64",
@@ -259,6 +260,7 @@ def step_records(
                 "solve_time_us": _nan(entry.get("solve_time_us")),
                 "fallback": bool(entry.get("fallback", False)),
                 "slack": _nan(entry.get("slack")),
+                "nonfinite_inputs": int(entry.get("nonfinite_inputs", 0)),
                 "goal_reached": bool(entry.get("goal_reached", False)),
                 "crashed": bool(entry.get("crashed", False)),
                 "collision_with": None if collision_with is None else int(collision_with),
@@ -832,6 +834,13 @@ def fallback_steps(ep: EgoEpisode) -> int:
     return int(ep.steps["fallback"].sum())
 
 
+def nonfinite_inputs(ep: EgoEpisode) -> int:
+    """Neighbour readings with a NaN/inf the controller met in the episode (each cost one
+    fallback frame); the per-step column is the running count, so this is its last value."""
+    col = ep.steps["nonfinite_inputs"]
+    return int(col.max()) if len(col) else 0
+
+
 def stuck(ep: EgoEpisode) -> bool:
     """Slower than 0.5 m/s for ≥ 3 s in a row, before goal and crash (a deadlock)."""
     slow = (
@@ -936,6 +945,7 @@ EPISODE_METRICS: dict[str, MetricFn] = {
     "mean_abs_jerk_mps3": mean_abs_jerk_mps3,
     "qp_infeasible_steps": qp_infeasible_steps,
     "fallback_steps": fallback_steps,
+    "nonfinite_inputs": nonfinite_inputs,
     "stuck": stuck,
     "stalls": stalls,
     "path_fallbacks": path_fallbacks,
@@ -968,6 +978,8 @@ METRIC_DOCS: dict[str, str] = {
     "mean_abs_jerk_mps3": "mean |da/dt| between consecutive policy steps [m/s^3]",
     "qp_infeasible_steps": "steps whose QP was infeasible as posed (status relaxed/fallback) [count]",
     "fallback_steps": "steps on which the controller fell back to braking [count]",
+    "nonfinite_inputs": "neighbour readings with NaN/inf met by the controller (each made that "
+    "simulation frame fall back, memory untouched) [count of readings over all frames]",
     "stuck": "slower than 0.5 m/s for >= 3 s in a row before goal and crash (bool)",
     "stalls": "stalls (slower than 0.5 m/s > 2 s, no car able to arrive first) the tactical "
     "layer's liveness guard detected and broke [count]; NA without the layer",
@@ -1001,6 +1013,7 @@ METRIC_DTYPES: dict[str, str | None] = {
     "mean_abs_jerk_mps3": "float64",
     "qp_infeasible_steps": "Int64",
     "fallback_steps": "Int64",
+    "nonfinite_inputs": "Int64",
     "stuck": "boolean",
     "stalls": "Int64",
     "path_fallbacks": "Int64",

@@ -3,7 +3,7 @@
 A :class:`BenchmarkSpec` names the grid; :meth:`BenchmarkSpec.tasks` expands it into
 :class:`EpisodeTask` s (cartesian product, in the order scenarios → controllers → mixes → seeds);
 :func:`run_benchmark` runs them with ``episode_fn`` (default :func:`run_episode`) through joblib —
-loky on one machine, Dask or Ray for clusters (DESIGN §5) — and returns a :class:`BenchmarkResult`
+loky on one machine, Dask or Ray for clusters (docs/design.md §5) — and returns a :class:`BenchmarkResult`
 (tidy pandas tables, one row per episode and ego).
 
 Guarantees
@@ -16,12 +16,15 @@ Guarantees
 * **Streaming and resume.** With ``out_dir``, every finished episode is written at once (in the main
   process, atomically: a temporary file in the same folder, then :func:`os.replace`); re-running with
   the same ``out_dir`` skips the tasks already on disk. A folder written for a different spec is
-  refused unless ``overwrite=True``. One run per ``out_dir`` at a time.
+  refused unless ``overwrite=True``. One run per ``out_dir`` at a time: a second run into a
+  folder in use fails at once with a :class:`BenchmarkError` naming the other run's pid (lock
+  file ``.lock``, released by the OS when its owner dies, so a killed run's folder resumes).
 
 Layout of ``out_dir``
 ---------------------
 ::
 
+    .lock                      pid, host and start time of the run using the folder (flock)
     spec.yaml                  the BenchmarkSpec (BenchmarkSpec.from_file reads it back)
     episodes/<key>.json        one per finished task: {"format", "key", "task", "rows", "error",
                                "wall_time_s"}; rows = metric dicts, one per ego (Python JSON: NaN
@@ -35,6 +38,7 @@ Layout of ``out_dir``
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import difflib
 import json
@@ -42,6 +46,7 @@ import math
 import os
 import re
 import shutil
+import sys
 import time
 import traceback
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
@@ -52,7 +57,13 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from trustcbf_highway.analysis.files import atomic_write, write_text
+from trustcbf_highway.analysis.files import (
+    LOCK_NAME,
+    FolderLock,
+    atomic_write,
+    remove_stale_temp_files,
+    write_text,
+)
 from trustcbf_highway.analysis.metrics import (
     EGO_STEP_DTYPES,
     METRIC_DOCS,
@@ -65,6 +76,7 @@ from trustcbf_highway.analysis.metrics import (
 )
 from trustcbf_highway.analysis.seeds import parse_seeds
 from trustcbf_highway.config import ConfigBase, did_you_mean, param
+from trustcbf_highway.controllers import CONTROLLER_KINDS, ControllerChoice, parse_controller
 from trustcbf_highway.errors import BenchmarkError, ConfigError
 
 __all__ = [
@@ -84,18 +96,6 @@ __all__ = [
     "BenchmarkResult",
 ]
 
-CONTROLLER_KINDS = (
-    "trust", "trust-road", "fixed", "none", "idm",
-    "tactical", "tactical-optimistic", "tactical-pessimistic", "tactical-oracle", "tactical-fixed",
-)  # fmt: skip
-#: tactical-layer controller names -> env config (docs/tactical.md)
-_TACTICAL_KINDS = {
-    "tactical": {"controller": "tactical", "trust_model": "road"},
-    "tactical-optimistic": {"controller": "tactical", "trust_model": "optimistic"},
-    "tactical-pessimistic": {"controller": "tactical", "trust_model": "pessimistic"},
-    "tactical-oracle": {"controller": "tactical", "trust_model": "oracle"},
-    "tactical-fixed": {"controller": "tactical-fixed", "trust_model": "road"},
-}
 #: Traffic mixes by name: label -> fraction of the non-ego vehicles.
 MIX_PRESETS: dict[str, dict[str, float]] = {
     "mostly_cooperative": {"cooperative": 0.7, "aggressive": 0.1, "indifferent": 0.2},
@@ -110,7 +110,13 @@ ID_COLUMNS = ("episode", "scenario", "controller", "mix", "seed", "ego")
 _RESERVED_ROW_KEYS = ("scenario", "controller", "mix", "seed", "error")
 _RECORD_FORMAT = 1
 _SAFE = re.compile(r"[^A-Za-z0-9._-]+")
-_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")  # fullmatch: no trailing newline
+#: Limits of a grid (a spec asking for more is a typo or a hostile file, not a benchmark).
+MAX_SEED = 2**63 - 1  # seeds are stored as int64
+MAX_EPISODES = 100_000
+MAX_TASKS = 1_000_000
+MAX_VEHICLES = 200
+MAX_DURATION_S = 24 * 3600.0
 _HEADLINE_METRICS = (
     "success",
     "collided",
@@ -125,82 +131,7 @@ _HEADLINE_METRICS = (
 )
 
 
-# -- controllers and mixes -----------------------------------------------------------------------
-@dataclass(frozen=True)
-class ControllerChoice:
-    """A parsed controller name: ``"trust[:<alpha0>]"``, ``"trust-road[:<alpha0>]"``,
-    ``"fixed:<alpha>"``, ``"none"`` or ``"idm"`` (``alpha``: the fixed rate, or the initial rate
-    of a trust controller)."""
-
-    name: str
-    kind: str
-    alpha: float | None = None
-
-    def env_config(self) -> dict[str, Any]:
-        """The env config keys for this controller (``controller`` and, if fixed, ``alpha``)."""
-        if self.kind == "trust-road":
-            out: dict[str, Any] = {"controller": "trust", "trust_model": "road"}
-        elif self.kind in _TACTICAL_KINDS:
-            out = dict(_TACTICAL_KINDS[self.kind])
-        else:
-            out = {"controller": self.kind}
-        if self.alpha is not None:
-            out["alpha"] = self.alpha
-        return out
-
-
-def parse_controller(name: str) -> ControllerChoice:
-    """Parse a controller name; :class:`ConfigError` names what is wrong.
-
-    ``"trust"`` (trust-tuned rates with the paper's trust metric), ``"trust-road"`` (the road-aware
-    trust estimator with its per-scenario defaults, ``vehicles/ego.py:ROAD_TRUST_DEFAULTS``),
-    ``"fixed:<alpha>"`` (fixed CBF rate α > 0 [1/s], e.g.
-    ``"fixed:0.5"``), ``"none"`` (reference input, no filter) and ``"idm"`` (highway-env's IDM).
-    ``"trust:<alpha0>"`` and ``"trust-road:<alpha0>"`` set the initial rate α_ij(0) [1/s] of the
-    trust controllers (default: the env's ``alpha``, 1.0; trust-road clips it into its per-scenario
-    [α_min, α_max]).
-
-    The tactical layer (docs/tactical.md): ``"tactical"`` (crossing order decided by road-aware
-    trust, trust-tuned α on every row), its ablations ``"tactical-optimistic"`` (every car
-    trusted), ``"tactical-pessimistic"`` (every car distrusted) and ``"tactical-oracle"``
-    (ground-truth labels: an upper bound, not deployable), and ``"tactical-fixed:<alpha>"`` (the
-    layer with fixed α on its rows). The first four take an optional ``:<alpha0>`` too.
-    """
-    if not isinstance(name, str):
-        raise ConfigError(f"a controller must be a string like 'trust' or 'fixed:5', got {name!r}")
-    kind, sep, arg = name.partition(":")
-    if kind not in CONTROLLER_KINDS:
-        close = difflib.get_close_matches(kind, CONTROLLER_KINDS, n=1, cutoff=0.6)
-        hint = (
-            f"; did you mean {(close[0] + ':' + arg) if sep else close[0]!r}?"
-            if close
-            else "; valid controllers are 'trust', 'trust-road', 'fixed:<alpha>', 'none', 'idm', "
-            "'tactical', 'tactical-optimistic', 'tactical-pessimistic', 'tactical-oracle', "
-            "'tactical-fixed:<alpha>'"
-        )
-        raise ConfigError(f"unknown controller {name!r}{hint}")
-    if kind in ("none", "idm"):
-        if sep:
-            raise ConfigError(f"controller {name!r}: {kind!r} takes no ':' parameter")
-        return ControllerChoice(name, kind)
-    if kind not in ("fixed", "tactical-fixed") and not sep:
-        return ControllerChoice(name, kind)
-    if not sep:
-        raise ConfigError(
-            f"controller {name!r} needs its rate, e.g. '{kind}:5' (alpha in 1/s)"
-        )
-    try:
-        alpha = float(arg)
-    except ValueError:
-        alpha = math.nan
-    if not (math.isfinite(alpha) and alpha > 0):
-        raise ConfigError(
-            f"controller {name!r}: the rate after '{kind}:' must be a positive number, "
-            f"e.g. '{kind}:5', got {arg!r}"
-        )
-    return ControllerChoice(name, kind, alpha)
-
-
+# -- mixes -------------------------------------------------------------------------------------
 def resolve_mix(mix: str | Mapping[str, float], name: str = "") -> dict[str, float]:
     """Fractions of a mix: a preset name of :data:`MIX_PRESETS` or a label → fraction mapping.
 
@@ -242,7 +173,7 @@ def resolve_mixes(
     items = mixes.items() if isinstance(mixes, Mapping) else ((m, m) for m in mixes)
     out: dict[str, dict[str, float]] = {}
     for name, value in items:
-        if not isinstance(name, str) or not _NAME.match(name):
+        if not isinstance(name, str) or not _NAME.fullmatch(name):
             raise ConfigError(
                 f"mix name {name!r} must be letters, digits, '.', '_' or '-' (it names files)"
             )
@@ -268,7 +199,7 @@ def _plain(value: Any, where: str) -> Any:
 
 
 def _safe(text: str) -> str:
-    return _SAFE.sub("-", text).strip("-") or "x"
+    return _SAFE.sub("-", text).lstrip(".-").rstrip("-") or "x"  # no hidden or ".." names
 
 
 # -- the grid ------------------------------------------------------------------------------------
@@ -292,10 +223,18 @@ class BenchmarkSpec(ConfigBase):
     mixes: Mapping[str, Any] | tuple[str, ...] = param(
         ("mixed",), doc="preset names or name -> {label: fraction}"
     )
-    seeds: tuple[int, ...] = param((), ge=0, doc="episode seeds (or give episodes)")
-    episodes: int | None = param(None, ge=1, doc="seeds 0..episodes-1 when seeds is empty")
-    duration_s: float | None = param(None, gt=0.0, doc="episode length [s] (env 'duration')")
-    vehicles_count: int | None = param(None, ge=1, doc="vehicles per episode (env default if None)")
+    seeds: tuple[int, ...] = param(
+        (), ge=0, le=MAX_SEED, doc="episode seeds (or give episodes), 0 <= seed < 2**63"
+    )
+    episodes: int | None = param(
+        None, ge=1, le=MAX_EPISODES, doc="seeds 0..episodes-1 when seeds is empty"
+    )
+    duration_s: float | None = param(
+        None, gt=0.0, le=MAX_DURATION_S, doc="episode length [s] (env 'duration'), finite"
+    )
+    vehicles_count: int | None = param(
+        None, ge=1, le=MAX_VEHICLES, doc="vehicles per episode (env default if None)"
+    )
     env_config: Mapping[str, Any] = param(default_factory=dict, doc="extra env config keys")
     record_steps: bool = param(False, doc="also store the per-step frames")
     steps_format: str = param(
@@ -332,6 +271,12 @@ class BenchmarkSpec(ConfigBase):
         elif self.episodes is not None and self.seeds != tuple(range(self.episodes)):
             raise ConfigError("give BenchmarkSpec.seeds or BenchmarkSpec.episodes, not both")
         _no_duplicates(self.seeds, "seeds")
+        total = len(self.scenarios) * len(self.controllers) * len(self.mixes) * len(self.seeds)
+        if total > MAX_TASKS:
+            raise ConfigError(
+                f"BenchmarkSpec has {total} episodes (scenarios x controllers x mixes x seeds); "
+                f"at most MAX_TASKS = {MAX_TASKS} per grid: split it into several runs"
+            )
         for scenario in self.scenarios:
             scenario_env_config(self.env_config, scenario, self.scenarios)
         for key in (k.rpartition(".")[2] for k in self.env_config):
@@ -525,6 +470,33 @@ def _policy_dt_s(env: Any) -> float | None:
     return 1.0 / float(frequency) if frequency else None
 
 
+#: Env config key that switches highway-env's observation off (scenarios.config.ScenarioConfig).
+OBSERVATION_KEY = "compute_observation"
+
+
+def _without_observation(env_id: str, config: dict[str, Any]) -> dict[str, Any]:
+    """``config`` with ``compute_observation=False`` when ``env_id``'s env has that key.
+
+    The runner's policy is the zero action, which reads no observation; envs without the key
+    (other gymnasium IDs) and an explicit ``env_config`` value are left alone.
+    """
+    if OBSERVATION_KEY in config:
+        return config
+    import gymnasium as gym
+    from gymnasium.envs.registration import load_env_creator
+
+    try:
+        creator = gym.spec(env_id).entry_point
+        if isinstance(creator, str):
+            creator = load_env_creator(creator)
+        defaults = creator.default_config()  # type: ignore[union-attr]
+    except Exception:  # not a highway-env style env: keep its observation
+        return config
+    if isinstance(defaults, Mapping) and OBSERVATION_KEY in defaults:
+        return {**config, OBSERVATION_KEY: False}
+    return config
+
+
 def run_episode(task: EpisodeTask) -> EpisodeOutcome:
     """Run one episode of a registered env and compute its metrics (the default ``episode_fn``).
 
@@ -533,6 +505,9 @@ def run_episode(task: EpisodeTask) -> EpisodeOutcome:
     (``docs/contracts.md``); metrics by
     :func:`~trustcbf_highway.analysis.metrics.episode_metrics` with ``dt_s = 1/policy_frequency``.
     Never raises: any exception becomes :attr:`EpisodeOutcome.error`.
+
+    Our envs run with ``compute_observation=False`` unless ``env_config`` sets it: the zero action
+    reads no observation, and the episode is the same without it (tested).
     """
     start = time.perf_counter()
     try:
@@ -540,7 +515,8 @@ def run_episode(task: EpisodeTask) -> EpisodeOutcome:
 
         import trustcbf_highway  # noqa: F401  (registers the env IDs)
 
-        env = gym.make(task.scenario, config=task.make_config())
+        config = _without_observation(task.scenario, task.make_config())
+        env = gym.make(task.scenario, config=config)
         try:
             env.reset(seed=task.seed)
             action = zero_action(env.action_space)
@@ -630,10 +606,48 @@ def _as_outcome(task: EpisodeTask, result: Any) -> EpisodeOutcome:
     return outcome
 
 
+_WATCHED: list[int] = []  # the parent pid a worker process watches (set once per process)
+
+
+def _watch_parent(pid: int, period_s: float = 0.5) -> None:
+    """In a worker process: exit as soon as process ``pid`` (the run's main process) is gone.
+
+    The main process may die without any clean-up (SIGKILL, the OOM killer); loky's workers
+    would then idle for minutes, each keeping its resource tracker alive. A daemon thread polls
+    ``pid`` every ``period_s`` seconds and ends the worker with ``os._exit`` when it has died
+    (or when the worker was re-parented away from it). Started once per process; a no-op in the
+    main process itself.
+    """
+    if pid == os.getpid() or _WATCHED:
+        return
+    _WATCHED.append(pid)
+    import threading
+
+    from trustcbf_highway.analysis.files import pid_alive
+
+    child_of_main = os.getppid() == pid
+
+    def watch() -> None:
+        while True:
+            time.sleep(period_s)
+            if not pid_alive(pid) or (child_of_main and os.getppid() != pid):
+                os._exit(70)  # EX_SOFTWARE: the parent run is gone
+
+    threading.Thread(target=watch, name="trustcbf-parent-watch", daemon=True).start()
+
+
 def _run_task(
-    index: int, task: EpisodeTask, episode_fn: Callable[[EpisodeTask], Any]
+    index: int,
+    task: EpisodeTask,
+    episode_fn: Callable[[EpisodeTask], Any],
+    parent_pid: int | None = None,
 ) -> tuple[int, EpisodeOutcome]:
-    """Worker side: run one task and never raise (an Exception becomes the outcome's error)."""
+    """Worker side: run one task and never raise (an Exception becomes the outcome's error).
+
+    With ``parent_pid`` (loky: workers on this machine), the worker exits when that process
+    dies (:func:`_watch_parent`)."""
+    if parent_pid is not None:
+        _watch_parent(parent_pid)
     start = time.perf_counter()
     try:
         outcome = _as_outcome(task, episode_fn(task))
@@ -734,7 +748,7 @@ def _prepare_out_dir(out: Path, spec: BenchmarkSpec, overwrite: bool) -> None:
             _clear(out)
         elif overwrite:
             _clear(out)
-    elif out.is_dir() and any(out.iterdir()):
+    elif out.is_dir() and any(p.name != LOCK_NAME for p in out.iterdir()):
         if not overwrite:
             raise BenchmarkError(
                 f"out_dir {str(out)!r} is not empty and holds no spec.yaml; use a new folder, "
@@ -745,10 +759,8 @@ def _prepare_out_dir(out: Path, spec: BenchmarkSpec, overwrite: bool) -> None:
     if spec.record_steps:
         (out / "steps").mkdir(exist_ok=True)
         (out / "pairs").mkdir(exist_ok=True)
-    for sub in ("episodes", "steps", "pairs"):
-        if (out / sub).is_dir():
-            for stale in (out / sub).glob(".*.tmp"):  # left by a killed run
-                stale.unlink(missing_ok=True)
+    for sub in (".", "episodes", "steps", "pairs"):
+        remove_stale_temp_files(out / sub)  # left by killed runs; a live writer's are kept
     if not spec_path.exists():
         _write_spec(spec_path, spec)
 
@@ -779,7 +791,7 @@ def _check_backend(backend: str, n_jobs: int) -> None:
             ) from exc
     if backend == "ray":
         try:
-            import ray.util.joblib  # noqa: F401
+            import ray  # noqa: F401
         except ImportError as exc:
             raise BenchmarkError(
                 "backend='ray' needs ray: pip install 'trustcbf-highway[dist]' (or 'ray')"
@@ -801,7 +813,8 @@ def _iter_outcomes(
         return
     from joblib import Parallel, delayed, parallel_config
 
-    calls = (delayed(_run_task)(index, task, episode_fn) for index, task in pending)
+    main = os.getpid() if backend == "loky" else None  # loky workers die with this process
+    calls = (delayed(_run_task)(index, task, episode_fn, main) for index, task in pending)
     return_as = _joblib_return_as()
     if backend == "loky":
         yield from Parallel(n_jobs=n_jobs, backend="loky", return_as=return_as)(calls)
@@ -822,12 +835,66 @@ def _iter_outcomes(
             if cluster is not None:
                 client.close()
                 cluster.close()
-    else:  # ray
-        from ray.util.joblib import register_ray
+    else:
+        yield from _ray_outcomes(pending, episode_fn, n_jobs)
 
-        register_ray()
-        with parallel_config(backend="ray"):
-            yield from Parallel(n_jobs=n_jobs, return_as=return_as)(calls)
+
+def _ray_outcomes(
+    pending: Sequence[tuple[int, EpisodeTask]],
+    episode_fn: Callable[[EpisodeTask], Any],
+    n_jobs: int,
+) -> Iterator[tuple[int, EpisodeOutcome]]:
+    """Run the tasks as ray tasks and yield them as they finish (at most 2 per CPU in flight).
+
+    Ray's joblib backend cannot stream (it refuses joblib's ``return_as="generator*"``), so the
+    runner submits :func:`_run_task` with ``ray.remote`` itself and collects with ``ray.wait``:
+    every episode is written as soon as it finishes, as with loky and dask. Uses the ray
+    instance of the process if one is running (``ray.init`` before the call, e.g. a cluster);
+    otherwise starts a local one with ``n_jobs`` CPUs (all cores for -1) and shuts it down.
+    """
+    import ray
+
+    started = not ray.is_initialized()
+    if started:
+        _start_ray(ray, n_jobs if n_jobs > 0 else (os.cpu_count() or 1))
+    try:
+        remote = ray.remote(num_cpus=1, max_retries=0)(_run_task)
+        limit = 2 * max(1, int(ray.available_resources().get("CPU", 1)))
+        queue = list(pending)[::-1]
+        running: list[Any] = []
+        while queue or running:
+            while queue and len(running) < limit:
+                index, task = queue.pop()
+                running.append(remote.remote(index, task, episode_fn))
+            done, running = ray.wait(running, num_returns=1)
+            yield ray.get(done[0])
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def _start_ray(ray: Any, cpus: int, attempts: int = 3) -> None:
+    """``ray.init`` of a local instance with ``cpus`` CPUs; retried, since ray gives its node
+    30 s to register and a busy machine can miss that; BenchmarkError if it never starts."""
+    for attempt in range(1, attempts + 1):
+        try:
+            ray.init(
+                num_cpus=cpus,
+                include_dashboard=False,
+                log_to_driver=False,
+                configure_logging=False,
+                # the driver's import path, so workers find episode functions of its modules
+                runtime_env={"env_vars": {"PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}},
+            )
+            return
+        except Exception as exc:  # ray raises bare Exceptions for start-up time-outs
+            ray.shutdown()
+            if attempt == attempts:
+                raise BenchmarkError(
+                    f"backend='ray' could not start a local ray instance ({attempts} attempts): "
+                    f"{type(exc).__name__}: {exc}; start one yourself (ray.init() or "
+                    "`ray start --head`) and run again"
+                ) from exc
 
 
 def _check_scenarios(scenarios: Iterable[str]) -> None:
@@ -869,7 +936,7 @@ def run_benchmark(
         without ``dask_client``; ignored by ``"sequential"``.
     backend
         ``"loky"`` (joblib, one machine), ``"dask"`` (joblib's dask backend on ``dask_client`` or
-        on a LocalCluster it starts and stops), ``"ray"`` (ray's joblib backend) or
+        on a LocalCluster it starts and stops), ``"ray"`` (ray tasks, on a running ray instance or a local one it starts and stops) or
         ``"sequential"`` (in this process, no pickling).
     episode_fn
         Top-level (picklable) function of an :class:`EpisodeTask` returning an
@@ -907,6 +974,30 @@ def run_benchmark(
     out = Path(out_dir) if out_dir is not None else None
     records: dict[int, dict[str, Any]] = {}
     frames: dict[int, tuple[pd.DataFrame | None, pd.DataFrame | None]] = {}
+    with contextlib.ExitStack() as owned:
+        if out is not None:  # one run per folder: BenchmarkError naming the other run's pid
+            owned.enter_context(FolderLock(out, "benchmark output folder"))
+        return _run_locked(
+            spec, tasks, out, records, frames, n_jobs, backend, episode_fn, progress,
+            dask_client, overwrite, retry_errors,
+        )  # fmt: skip
+
+
+def _run_locked(
+    spec: BenchmarkSpec,
+    tasks: Sequence[EpisodeTask],
+    out: Path | None,
+    records: dict[int, dict[str, Any]],
+    frames: dict[int, tuple[pd.DataFrame | None, pd.DataFrame | None]],
+    n_jobs: int,
+    backend: str,
+    episode_fn: Callable[[EpisodeTask], Any],
+    progress: bool,
+    dask_client: Any,
+    overwrite: bool,
+    retry_errors: bool,
+) -> BenchmarkResult:
+    """The body of :func:`run_benchmark`, with ``out`` (if any) locked by this process."""
     if out is not None:
         _prepare_out_dir(out, spec, overwrite)
         for index, task in enumerate(tasks):
@@ -1045,6 +1136,10 @@ class BenchmarkResult:
         Keys of tasks without a stored result (:meth:`load` of an interrupted run).
     resumed : int
         Episodes :func:`run_benchmark` took from ``out_dir`` instead of running them.
+    unreadable : dict of str to str
+        Per-step files of ``out_dir`` that could not be read when :attr:`steps` / :attr:`pairs`
+        were loaded (e.g. truncated by a full disk): path relative to ``out_dir`` → error. They
+        are left out of those frames, and reports name them.
     """
 
     spec: BenchmarkSpec | None
@@ -1054,6 +1149,7 @@ class BenchmarkResult:
     _pairs: pd.DataFrame | None = field(default=None, repr=False)
     missing: tuple[str, ...] = ()
     resumed: int = 0
+    unreadable: dict[str, str] = field(default_factory=dict)
 
     # -- frames ---------------------------------------------------------------------------------
     def _load_steps(self, sub: str, dtypes: Mapping[str, str | None]) -> pd.DataFrame | None:
@@ -1064,7 +1160,10 @@ class BenchmarkResult:
         for key in dict.fromkeys(self.episodes["episode"]):
             path = self.out_dir / sub / f"{key}{suffix}"
             if path.exists():
-                frames.append(_read_frame(path, self.spec.steps_format, dtypes))
+                try:
+                    frames.append(_read_frame(path, self.spec.steps_format, dtypes))
+                except Exception as exc:  # one bad file must not hide all the others
+                    self.unreadable[f"{sub}/{path.name}"] = f"{type(exc).__name__}: {exc}"
         return _concat(frames, dtypes)
 
     @property

@@ -26,8 +26,9 @@ Egos
     ``ContinuousAction``, normalised [a, steering]) is mapped to ``{"acceleration", "steering"}`` and
     written to ``ego.reference_action`` at the start of every policy step; autonomous egos ignore it.
 Control loop
-    Every simulation frame runs ``road.act()`` then ``road.step(dt)`` (DESIGN §6); the observation
-    is computed once per policy step (highway-env's ``step``). ``policy_frequency`` defaults to
+    Every simulation frame runs ``road.act()`` then ``road.step(dt)`` (docs/design.md §6); the observation
+    is computed once per policy step (highway-env's ``step``) — or not at all with
+    ``compute_observation=False`` (:class:`SkippedObservation`). ``policy_frequency`` defaults to
     5 Hz (highway-env: 1 Hz) so that the per-step info resolves the interactions; the action
     space is highway-env's ``ContinuousAction`` (ignored by autonomous egos).
 Collisions
@@ -64,13 +65,16 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any, ClassVar
 
 import numpy as np
+from gymnasium import spaces
 from highway_env.envs.common.action import ContinuousAction, MultiAgentAction
+from highway_env.envs.common.observation import ObservationType
 from highway_env.road.regulation import RegulatedRoad
 from highway_env.road.road import LaneIndex, Road, Route
 from highway_env.vehicle.kinematics import Vehicle
-from highway_env.vehicle.objects import RoadObject
+from highway_env.vehicle.objects import Landmark, RoadObject
 
 from trustcbf_highway.config import check_keys
+from trustcbf_highway.controllers import controller_env_keys
 from trustcbf_highway.errors import ConfigError
 from trustcbf_highway.scenarios.config import SCENARIO_KEYS, ScenarioConfig
 from trustcbf_highway.scenarios.failures import FailureMonitor, road_status
@@ -86,6 +90,8 @@ __all__ = [
     "NaN",
     "NAN",
     "HIGHWAY_KEY_DOCS",
+    "SkippedObservation",
+    "zero_observation",
 ]
 
 FAULT_SPEED_TOL_MPS = 0.1  # [m/s] closing speeds closer than this do not decide a fault
@@ -281,6 +287,74 @@ class ContactRecordingRoad(Road):
         self.contact_callback: Callable[[RoadObject, RoadObject], None] | None = None
         self._contact_pairs: set[tuple[int, int]] = set()
         self._velocity_before: dict[int, np.ndarray] = {}
+        self._neighbour_memo: dict[tuple, tuple] | None = None
+        self._lane_tables: dict[LaneIndex, tuple[Any, list[tuple[Any, float]]]] = {}
+
+    def act(self) -> None:
+        """highway-env's ``Road.act`` with :meth:`neighbour_vehicles` memoised for its duration.
+
+        No vehicle moves while the vehicles decide, so within one ``act`` the leader/follower of a
+        (vehicle, lane) pair cannot change: the traffic's own IDM/MOBIL look-ups and the egos'
+        (reference input, the road-aware trust's nominal model of every observed car) share one
+        search per pair and frame. Results are the very objects highway-env's search returns.
+        """
+        self._neighbour_memo, self._lane_tables = {}, {}
+        try:
+            super().act()
+        finally:
+            self._neighbour_memo, self._lane_tables = None, {}
+
+    def neighbour_vehicles(
+        self, vehicle: Vehicle, lane_index: LaneIndex | None = None
+    ) -> tuple[Vehicle | None, Vehicle | None]:
+        """highway-env's leader/follower search; during :meth:`act` memoised per (vehicle, lane,
+        position) and run on a per-frame table of each lane's objects and their ``s`` (the same
+        loop and comparisons, so the same result). With ``neighbour_vehicles_connected_lanes``
+        highway-env's search runs unchanged."""
+        memo = getattr(self, "_neighbour_memo", None)
+        if memo is None or self.neighbour_vehicles_connected_lanes:
+            return super().neighbour_vehicles(vehicle, lane_index)
+        lane_index = lane_index or vehicle.lane_index
+        if not lane_index:
+            return None, None
+        p = vehicle.position
+        key = (id(vehicle), lane_index, float(p[0]), float(p[1]))
+        hit = memo.get(key)
+        if hit is not None and hit[0] is vehicle:  # the object too: ids of temporaries recur
+            return hit[1]
+        lane, on_lane = self._lane_table(lane_index)
+        s = lane.local_coordinates(vehicle.position)[0]
+        s_front = s_rear = None
+        v_front = v_rear = None
+        for v, s_v in on_lane:  # highway-env's loop, on the frame's table of the lane
+            if v is vehicle:
+                continue
+            if s <= s_v and (s_front is None or s_v <= s_front):
+                s_front = s_v
+                v_front = v
+            if s_v < s and (s_rear is None or s_v > s_rear):
+                s_rear = s_v
+                v_rear = v
+        found = (v_front, v_rear)
+        memo[key] = (vehicle, found)
+        return found
+
+    def _lane_table(self, lane_index: LaneIndex) -> tuple[Any, list[tuple[Any, float]]]:
+        """The lane and, in road order, every (object, s) on it (highway-env's on_lane test with
+        margin 1 m), computed once per lane during :meth:`act`."""
+        tables = self._lane_tables
+        entry = tables.get(lane_index)
+        if entry is None:
+            lane = self.network.get_lane(lane_index)
+            rows = []
+            for v in self.vehicles + self.objects:
+                if isinstance(v, Landmark):
+                    continue
+                s_v, lat_v = lane.local_coordinates(v.position)
+                if lane.on_lane(v.position, s_v, lat_v, margin=1):
+                    rows.append((v, s_v))
+            entry = tables[lane_index] = (lane, rows)
+        return entry
 
     def velocity_before(self, obj: RoadObject) -> np.ndarray:
         """``obj``'s velocity [m/s] at the start of the last simulated frame (now if unknown)."""
@@ -291,13 +365,35 @@ class ContactRecordingRoad(Road):
         self._velocity_before = {id(v): np.array(v.velocity, float) for v in self.vehicles}
         for vehicle in self.vehicles:
             vehicle.step(dt)
-        for i, vehicle in enumerate(self.vehicles):
-            for other in self.vehicles[i + 1 :]:
-                self._collide(vehicle, other, dt)
-            for other in self.objects:
-                self._collide(vehicle, other, dt)
+        for a, b in self._pairs_in_reach(dt):
+            self._collide(a, b, dt)
         self.sim_steps += 1
         self.time_s = self.sim_steps * dt
+
+    def _pairs_in_reach(self, dt: float) -> list[tuple[RoadObject, RoadObject]]:
+        """highway-env's collision pairs (each vehicle with the later vehicles, then with every
+        object; same order) less those its own spherical pre-check rejects for sure.
+
+        ``handle_collisions`` does nothing when ``|p_b - p_a| > (diag_a + diag_b)/2 + v_a dt``;
+        the pairs dropped here miss that bound by more than 1e-6 (1 + bound) m, far beyond
+        rounding, and every other pair goes through highway-env's exact check — one vectorised
+        distance matrix instead of a Python call per pair, with the same contacts.
+        """
+        vehicles, objects = self.vehicles, self.objects
+        n = len(vehicles)
+        everything = vehicles + objects
+        if n == 0 or len(everything) < 2:
+            return []
+        pos = np.array([o.position for o in everything], dtype=float)
+        diag = np.array([o.diagonal for o in everything], dtype=float)
+        reach = np.array([v.speed for v in vehicles], dtype=float) * dt
+        dist = np.hypot(
+            pos[None, :, 0] - pos[:n, None, 0], pos[None, :, 1] - pos[:n, None, 1]
+        )  # (n, n + objects)
+        bound = (diag[:n, None] + diag[None, :]) / 2 + reach[:, None]
+        near = dist <= bound + 1e-6 * (1.0 + np.abs(bound))
+        near[:, :n] &= np.triu(np.ones((n, n), dtype=bool), k=1)  # vehicle pairs a < b
+        return [(everything[i], everything[j]) for i, j in zip(*np.nonzero(near))]
 
     def _collide(self, a: RoadObject, b: RoadObject, dt: float) -> None:
         before = (a.crashed, b.crashed, getattr(a, "impact", None), getattr(b, "impact", None))
@@ -336,6 +432,60 @@ def _rehost_road(road: Road, cls: type[ContactRecordingRoad]) -> ContactRecordin
     for obj in [*new.vehicles, *new.objects]:
         obj.road = new
     return new
+
+
+def zero_observation(space: spaces.Space) -> Any:
+    """The all-zero element of an observation space (zeros clipped into a Box's bounds).
+
+    Box → ``zeros`` of its shape and dtype clipped to ``[low, high]``; Discrete → ``start``;
+    MultiBinary → zeros; MultiDiscrete → ``start`` (zeros); Tuple / Dict → element-wise.
+    """
+    if isinstance(space, spaces.Box):
+        return np.clip(np.zeros(space.shape, dtype=space.dtype), space.low, space.high)
+    if isinstance(space, spaces.Discrete):
+        return np.int64(space.start)
+    if isinstance(space, spaces.MultiBinary):
+        return np.zeros(space.shape, dtype=space.dtype)
+    if isinstance(space, spaces.MultiDiscrete):
+        return np.array(getattr(space, "start", np.zeros_like(space.nvec)), dtype=space.dtype)
+    if isinstance(space, spaces.Tuple):
+        return tuple(zero_observation(s) for s in space.spaces)
+    if isinstance(space, spaces.Dict):
+        return {k: zero_observation(s) for k, s in space.spaces.items()}
+    raise ConfigError(f"compute_observation=False: no zero observation for space {space!r}")
+
+
+class SkippedObservation(ObservationType):
+    """Stands in for highway-env's observation when ``compute_observation=False``.
+
+    ``space()`` is the configured observation's space (so ``observation_space`` is unchanged);
+    ``observe()`` computes nothing and returns a fresh copy of :func:`zero_observation` of that
+    space — never a stale real observation. ``inner`` is the configured observation type (not
+    used for observing). The simulation does not depend on the observation, so trajectories and
+    ``info`` are identical either way (tested).
+    """
+
+    def __init__(self, env: Any, inner: ObservationType) -> None:
+        super().__init__(env)
+        self.inner = inner
+        self._space = inner.space()
+        self._zero = zero_observation(self._space)
+
+    def space(self) -> spaces.Space:
+        return self._space
+
+    def observe(self) -> Any:
+        return _copy_zero(self._zero)
+
+
+def _copy_zero(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.copy()
+    if isinstance(value, tuple):
+        return tuple(_copy_zero(v) for v in value)
+    if isinstance(value, dict):
+        return {k: _copy_zero(v) for k, v in value.items()}
+    return value
 
 
 class TrustCBFEnv:
@@ -396,6 +546,8 @@ class TrustCBFEnv:
                 f"other_vehicles_type is not used by {type(self).__name__}: traffic behaviours "
                 "come from traffic_mix, aggressive_behaviors and indifferent_behaviors"
             )
+        if "controller" in config:  # the controller vocabulary: 'trust-road', 'fixed:5', ...
+            config.update(controller_env_keys(config))
         merged = {**self.config, **config}
         scenario_config = ScenarioConfig.from_dict({k: merged[k] for k in SCENARIO_KEYS})
         self._validate(scenario_config, merged)
@@ -436,6 +588,12 @@ class TrustCBFEnv:
                     f"{name}: action_mode='reference' with {sc.controlled_vehicles} egos needs "
                     "action type 'MultiAgentAction' (one ContinuousAction per ego)"
                 )
+
+    def define_spaces(self) -> None:
+        """highway-env's spaces; with ``compute_observation=False`` a :class:`SkippedObservation`."""
+        super().define_spaces()  # type: ignore[misc]
+        if not self.config["compute_observation"]:
+            self.observation_type = SkippedObservation(self, self.observation_type)
 
     # -- episode ----------------------------------------------------------------------------------
     def _reset(self) -> None:
@@ -553,7 +711,7 @@ class TrustCBFEnv:
 
     # -- simulation -------------------------------------------------------------------------------
     def _simulate(self, action: Any = None) -> None:
-        """Run one policy step: ``road.act()`` + ``road.step(dt)`` on every frame (DESIGN §6)."""
+        """Run one policy step: ``road.act()`` + ``road.step(dt)`` on every frame (docs/design.md §6)."""
         self._step_collisions = []
         frames = int(self.config["simulation_frequency"] // self.config["policy_frequency"])
         if (
@@ -563,6 +721,9 @@ class TrustCBFEnv:
         ):
             self._apply_reference(action)
         for frame in range(frames):
+            # info["trustcbf"] reports the last frame: the egos skip their diagnostics before it
+            for ego in self.controlled_vehicles:
+                ego.record_info = frame == frames - 1
             self.road.act()
             self.road.step(self.dt)
             self._wrecks.update(self.road, self.time_s, self._is_ego)
@@ -724,6 +885,7 @@ class TrustCBFEnv:
                 "solve_time_us": WallTime(step.get("solve_time_us", nan)),
                 "fallback": bool(step.get("fallback", False)),
                 "slack": float(step.get("slack", 0.0)),
+                "nonfinite_inputs": int(step.get("nonfinite_inputs", 0)),
                 "goal_reached": bool(self._goal[ego.vid]),
                 "stalls": step.get("stalls"),  # tactical layer only (docs/tactical.md)
                 "path_fallbacks": step.get("path_fallbacks"),

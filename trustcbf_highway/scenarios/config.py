@@ -60,18 +60,25 @@ class ScenarioConfig(ConfigBase):
     controller: str = param(
         "trust",
         choices=CONTROLLERS,
-        doc="ego controller: trust-tuned α, fixed α, no filter, highway-env's IDM driver, or the "
-        "tactical layer (path conflicts + crossing order, docs/tactical.md) with trust-tuned or "
-        "fixed α",
+        doc="ego controller, any name of the vocabulary (trustcbf_highway/controllers.py): "
+        "'trust-road' (default), 'trust', 'fixed:<α>', 'tactical', 'tactical-optimistic', "
+        "'tactical-pessimistic', 'tactical-oracle', 'tactical-fixed:<α>', 'none', 'idm'; or a "
+        "mode ('trust', 'fixed', 'none', 'idm', 'tactical', 'tactical-fixed') with alpha and "
+        "trust_model",
     )
     alpha: float = param(1.0, gt=0.0, doc="initial (trust) or fixed (fixed) CBF rate α [1/s]")
     traffic_mix: Mapping[str, float] = param(
         default_factory=lambda: dict(DEFAULT_TRAFFIC_MIX),
         doc="fraction of traffic per label (cooperative/aggressive/indifferent), sums to 1",
     )
-    vehicles_count: int = param(8, ge=0, doc="number of traffic vehicles at reset")
+    vehicles_count: int = param(8, ge=0, le=200, doc="number of traffic vehicles at reset")
     controlled_vehicles: int = param(1, ge=1, doc="number of egos (vids 0..n-1)")
-    duration: float = param(20.0, gt=0.0, doc="episode length [s]; the env truncates after it")
+    duration: float = param(
+        20.0,
+        gt=0.0,
+        le=86400.0,
+        doc="episode length [s] (at most a day); the env truncates after it",
+    )
     settle_time: float = param(
         0.0,
         ge=0.0,
@@ -80,7 +87,10 @@ class ScenarioConfig(ConfigBase):
     )
     solver: str = param("daqp", choices=SOLVERS, doc="QP backend of the ego controller")
     trust_model: str = param(
-        "paper", choices=TRUST_MODELS, doc="trust metric: the paper's or the road-aware one"
+        "road",
+        choices=TRUST_MODELS,
+        doc="trust estimator: 'road' (road-aware, default) or 'paper' (the paper's metric); "
+        "the tactical layer also takes 'optimistic', 'pessimistic', 'oracle'",
     )
     controller_config: Mapping[str, Any] = param(
         default_factory=dict,
@@ -106,6 +116,11 @@ class ScenarioConfig(ConfigBase):
         ("idm",),
         choices=INDIFFERENT_BEHAVIORS,
         doc="behaviours indifferent cars draw from: idm (IDM/MOBIL) or constant (speed)",
+    )
+    compute_observation: bool = param(
+        True,
+        doc="compute highway-env's observation in reset/step; False: an all-zero observation "
+        "of observation_space instead (the benchmark runner's setting: autonomous egos read none)",
     )
 
     def validate(self) -> None:

@@ -1,4 +1,4 @@
-"""Controlled ego vehicles for highway-env, driven by :class:`TrustCBFController` (DESIGN §2).
+"""Controlled ego vehicles for highway-env, driven by :class:`TrustCBFController` (docs/design.md §2).
 
 :class:`TrustCBFVehicle` overrides ``act`` so that Algorithm 1 runs at **every simulation step**
 (highway-env calls ``act()`` for every vehicle on every frame, before moving any of them, so all
@@ -20,7 +20,7 @@ vehicles see the same snapshot). Each step it
    δ = atan(2 tan β), sin β = ωL/(2v), within highway-env's limits.
 
 At intersections the route follower owns the steering and the QP filters the acceleration only,
-with a ≥ −v/dt (never reversing) — drivers avoid crossing traffic by braking (DESIGN §2).
+with a ≥ −v/dt (never reversing) — drivers avoid crossing traffic by braking (docs/design.md §2).
 
 The action passed to ``env.step`` is ignored by autonomous egos. For RL, set
 :attr:`TrustCBFVehicle.reference_action` (``{"acceleration": a, "steering": δ}``) and the ego uses it
@@ -82,7 +82,7 @@ MAIN_ROAD_EDGE_Y = 6.0  # [m] main-road egos keep their centre at y <= 6 (lane 1
 #: 0–39: trust-road = fixed α = 3 = fixed α = 8, 0.775 attack-heavy / 0.950 mixed). At
 #: the intersection α stays fixed and trust sets the uncertainty radius instead,
 #: b_j += 3·max(−ρ_j, 0) m/s², so that a wrong (deceived) trust can only shrink a ball, never
-#: weaken the barrier (DESIGN §9). Since
+#: weaken the barrier (docs/design.md §9). Since
 #: trust relaxes nothing there, evidence is weighed from farther away (relevance h_w = 60 instead
 #: of 4: a yield 40 m before the conflict counts) with a wider dead zone (0.3 m/s²) against the
 #: false alarms that brings. On the merge h_w = 20 (instead of 4) lets a gentle yield 30 m behind
@@ -177,6 +177,9 @@ class _EgoMixin:
     """Observation, barrier geometry and diagnostics shared by the trust and IDM egos."""
 
     label = "ego"
+    #: Build the ``step_info`` diagnostics in ``act`` (the env clears it on the frames of a policy
+    #: step whose info nobody reads: all but the last; the decision is computed either way).
+    record_info = True
     vid: int
     scenario: str
     ego_config: EgoConfig
@@ -456,22 +459,26 @@ class TrustCBFVehicle(_EgoMixin, ControlledVehicle):
             x, u_ref, nb, dt, static=self._static_barriers(x), lb=lb, ub=ub
         )
         self.last_decision = dec
+        # neighbour readings that were NaN/inf (those frames fell back), over the episode
+        self.nonfinite_inputs = getattr(self, "nonfinite_inputs", 0) + dec.nonfinite_inputs
         a, omega = float(dec.u[0]), float(dec.u[1])
         delta = float(steering_from_omega(omega, self.speed, self.LENGTH))
         delta = float(np.clip(delta, -self.MAX_STEERING_ANGLE, self.MAX_STEERING_ANGLE))
         self.action = {"steering": delta, "acceleration": a}
-        extra = {k: r for k, r in enumerate(dec.neighbour_records())}
-        # diagnostics for all observed cars (the ignored followers get h from the same barrier)
-        rel_ids = {int(i): k for k, i in enumerate(ids)}
-        h_all, merged = self._diagnostic_h(others_all, keep, dec.h), {}
-        for k, v in enumerate(others_all):
-            j = rel_ids.get(int(getattr(v, "vid", -1)))
-            if j is not None:
-                rec = dict(extra[j])
-                rec.pop("id", None)
-                rec.pop("h0", None)
-                merged[k] = rec
-        self.last_info = self._info_dict(dec, others_all, h_all, merged, time.perf_counter() - t0)
+        if self.record_info:
+            extra = {k: r for k, r in enumerate(dec.neighbour_records())}
+            # diagnostics for all observed cars (the ignored followers get h from the same barrier)
+            rel_ids = {int(i): k for k, i in enumerate(ids)}
+            h_all, merged = self._diagnostic_h(others_all, keep, dec.h), {}
+            for k, v in enumerate(others_all):
+                j = rel_ids.get(int(getattr(v, "vid", -1)))
+                if j is not None:
+                    rec = dict(extra[j])
+                    rec.pop("id", None)
+                    rec.pop("h0", None)
+                    merged[k] = rec
+            elapsed = time.perf_counter() - t0
+            self.last_info = self._info_dict(dec, others_all, h_all, merged, elapsed)
         self.time += dt
 
     def _diagnostic_h(self, others: list, keep: list, h_kept: np.ndarray) -> np.ndarray:
@@ -498,24 +505,39 @@ class TrustCBFVehicle(_EgoMixin, ControlledVehicle):
             "solve_time_us": float(elapsed * 1e6),
             "fallback": bool(dec.fallback) if dec is not None else False,
             "slack": float(dec.slack) if dec is not None else 0.0,
+            "nonfinite_inputs": int(getattr(self, "nonfinite_inputs", 0)),
             "neighbours": self._neighbour_records(others, h, extra),
         }  # fmt: skip
 
-    def predict_trajectory_constant_speed(self, times):  # keeps RegulatedRoad cheap (DESIGN §6)
+    def predict_trajectory_constant_speed(self, times):  # keeps RegulatedRoad cheap (docs/design.md §6)
         return ControlledVehicle.predict_trajectory_constant_speed(self, times)
 
 
-class _IDMReference:
-    """IDM parameters used for the ego's reference (highway-env's defaults, fixed δ = 4)."""
+#: The ego's own IDM/MOBIL parameters: highway-env 1.12's class defaults as literals, never read
+#: from ``IDMVehicle`` (highway-env's intersection-v0 rewrites its class attributes for the whole
+#: process, which must not change our egos).
+IDM_PARAMETERS: dict[str, float] = {
+    "ACC_MAX": 6.0,  # [m/s²]
+    "COMFORT_ACC_MAX": 3.0,  # [m/s²]
+    "COMFORT_ACC_MIN": -5.0,  # [m/s²]
+    "DISTANCE_WANTED": 10.0,  # [m] jam distance (5 m + vehicle length), centre to centre
+    "TIME_WANTED": 1.5,  # [s]
+    "DELTA": 4.0,
+    "POLITENESS": 0.0,
+    "LANE_CHANGE_MIN_ACC_GAIN": 0.2,  # [m/s²]
+    "LANE_CHANGE_MAX_BRAKING_IMPOSED": 2.0,  # [m/s²]
+    "LANE_CHANGE_DELAY": 1.0,  # [s]
+}
 
-    COMFORT_ACC_MAX = IDMVehicle.COMFORT_ACC_MAX
-    COMFORT_ACC_MIN = IDMVehicle.COMFORT_ACC_MIN
-    DISTANCE_WANTED = IDMVehicle.DISTANCE_WANTED
-    TIME_WANTED = IDMVehicle.TIME_WANTED
-    DELTA = IDMVehicle.DELTA
+
+class _IDMReference:
+    """IDM parameters used for the ego's reference (:data:`IDM_PARAMETERS`, fixed δ = 4)."""
+
     desired_gap = IDMVehicle.desired_gap
 
 
+for _name, _value in IDM_PARAMETERS.items():
+    setattr(_IDMReference, _name, _value)
 _IDM_REFERENCE = _IDMReference()
 
 
@@ -523,6 +545,8 @@ class IDMEgoVehicle(_EgoMixin, IDMVehicle):
     """highway-env's IDM/MOBIL driver as an ego (controller ``"idm"``), with the same diagnostics.
 
     Like our traffic it never reverses (:func:`~trustcbf_highway.vehicles.behaviors.no_reverse`).
+    Its IDM/MOBIL constants are its own (:data:`IDM_PARAMETERS`, set on the class below), not
+    ``IDMVehicle``'s.
     """
 
     def __init__(self, road, position, heading=0.0, speed=0.0, target_lane_index=None,
@@ -547,21 +571,26 @@ class IDMEgoVehicle(_EgoMixin, IDMVehicle):
         self.action["acceleration"] = no_reverse(
             self.action["acceleration"], self.speed, self.sim_dt
         )
-        others = self._observed()
-        h = np.zeros(0)
-        if others:
-            y = np.array([[*v.position, *v.velocity] for v in others])
-            h = pairwise_barrier(self._shape(others), self.dynamics, self.state_vector(), y).h
-        a = float(self.action.get("acceleration", 0.0))
-        omega = float(
-            omega_from_steering(self.action.get("steering", 0.0), self.speed, self.LENGTH)
-        )
-        self.last_info = {
-            "u": [a, omega], "u_ref": [a, omega], "qp_status": "none",
-            "solve_time_us": float((time.perf_counter() - t0) * 1e6), "fallback": False,
-            "slack": 0.0, "neighbours": self._neighbour_records(others, h),
-        }  # fmt: skip
+        if self.record_info:
+            others = self._observed()
+            h = np.zeros(0)
+            if others:
+                y = np.array([[*v.position, *v.velocity] for v in others])
+                h = pairwise_barrier(self._shape(others), self.dynamics, self.state_vector(), y).h
+            a = float(self.action.get("acceleration", 0.0))
+            omega = float(
+                omega_from_steering(self.action.get("steering", 0.0), self.speed, self.LENGTH)
+            )
+            self.last_info = {
+                "u": [a, omega], "u_ref": [a, omega], "qp_status": "none",
+                "solve_time_us": float((time.perf_counter() - t0) * 1e6), "fallback": False,
+                "slack": 0.0, "neighbours": self._neighbour_records(others, h),
+            }  # fmt: skip
         self.time += self.sim_dt
+
+
+for _name, _value in IDM_PARAMETERS.items():  # shadow IDMVehicle's process-global attributes
+    setattr(IDMEgoVehicle, _name, _value)
 
 
 def make_ego_vehicle(
