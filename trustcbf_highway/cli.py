@@ -433,14 +433,14 @@ def _check_env_keys(spec: Any) -> None:
 
 
 def _headline(result: Any) -> str:
-    from trustcbf_highway.analysis.reports import format_mean_ci
+    from trustcbf_highway.analysis.reports import format_summary_cell
 
     metrics = [m for m, _ in _HEADLINE if m in result.episodes.columns]
     table = result.summary(("scenario", "controller"), metrics)
     header = ["scenario", "controller", "n", *(dict(_HEADLINE)[m] for m in metrics)]
     rows = [
         [str(r["scenario"]).split("/")[-1], str(r["controller"]), str(r["n"])]
-        + [format_mean_ci(r[f"{m}_mean"], r[f"{m}_ci95"], 2) for m in metrics]
+        + [format_summary_cell(r, m, 2) for m in metrics]
         for _, r in table.iterrows()
     ]
     widths = [max([len(h), *(len(row[i]) for row in rows)]) for i, h in enumerate(header)]

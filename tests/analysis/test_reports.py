@@ -295,3 +295,18 @@ def test_paired_section_lists_only_the_controllers_compared_with_fixed_alphas():
     # safest = best: fixed:3 has no at-fault crash, fixed:1 has two
     assert len(table) == 1 and table[0].startswith("| **trust-road** | (pooled) = m | +33.3 [")
     assert "| fixed:3 | 66.7 % | 0.00 % | – | yes | safest, best |" in lines
+
+
+def test_rates_get_wilson_intervals_inside_0_1(run_dir):
+    from trustcbf_highway.analysis.reports import format_summary_cell
+
+    _, result, _ = run_dir
+    table = result.summary(("scenario", "controller", "mix"), ["success", "min_h"])
+    assert {"success_lo", "success_hi"} <= set(table.columns)
+    assert "min_h_lo" not in table.columns  # not a rate
+    ok = table.dropna(subset=["success_lo"])
+    assert ((ok["success_lo"] >= 0) & (ok["success_hi"] <= 1)).all()
+    assert ((ok["success_lo"] <= ok["success_mean"]) & (ok["success_mean"] <= ok["success_hi"])).all()
+    row = {"success_mean": 0.0, "success_ci95": 0.0, "success_lo": 0.0, "success_hi": 0.4}
+    assert format_summary_cell(row, "success") == "0 [0, 0.4]"
+    assert format_summary_cell({"x_mean": 2.0, "x_ci95": 0.5}, "x") == "2 ± 0.5"

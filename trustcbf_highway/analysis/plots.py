@@ -32,6 +32,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 
+from trustcbf_highway.analysis.stats import wilson_interval
+
 __all__ = [
     "LABEL_COLORS",
     "PlotFile",
@@ -117,14 +119,13 @@ def _short(scenario: str) -> str:
     return str(scenario).rsplit("/", 1)[-1]
 
 
-def _rate_ci(values: np.ndarray) -> tuple[float, float]:
-    """Mean and 95 % CI half-width (1.96·sd/√n, the runner's summary convention)."""
+def _rate_ci(values: np.ndarray) -> tuple[float, float, float]:
+    """Rate and its 95 % Wilson interval (inside [0, 1], valid at 0 or n events)."""
     values = values[np.isfinite(values)]
     if not values.size:
-        return math.nan, math.nan
-    if values.size < 2:
-        return float(values.mean()), 0.0
-    return float(values.mean()), float(1.96 * values.std(ddof=1) / math.sqrt(values.size))
+        return math.nan, math.nan, math.nan
+    iv = wilson_interval(float(values.sum()), float(values.size))
+    return float(values.mean()), iv.low, iv.high
 
 
 def _is_trust(name: Any) -> bool:
@@ -156,18 +157,19 @@ def _draw_outcome_rates(episodes: pd.DataFrame | None) -> Figure:
         for row, (metric, title) in enumerate(metrics):
             ax = axes[row, col]
             for k, mix in enumerate(mixes):
-                means, cis = [], []
+                means, lows, highs = [], [], []
                 for controller in controllers:
                     cell = sub[(sub["controller"] == controller) & (sub["mix"] == mix)]
                     vals = cell[metric].to_numpy(dtype=float, na_value=np.nan)
-                    m, c = _rate_ci(vals)
+                    m, lo, hi = _rate_ci(vals)
                     means.append(m)
-                    cis.append(c)
+                    lows.append(m - lo)
+                    highs.append(hi - m)
                 ax.bar(
                     x + (k - (len(mixes) - 1) / 2) * bar_w,
                     np.nan_to_num(means, nan=0.0),
                     bar_w,
-                    yerr=np.nan_to_num(cis, nan=0.0),
+                    yerr=np.nan_to_num([lows, highs], nan=0.0),
                     capsize=2,
                     label=str(mix),
                 )
@@ -181,7 +183,8 @@ def _draw_outcome_rates(episodes: pd.DataFrame | None) -> Figure:
             ax.set_ylabel(f"{title} [fraction of episodes]")
     handles, labels = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, labels, title="traffic mix", loc="outside right upper", fontsize=8)
-    fig.suptitle("Outcome rates by controller and traffic mix\n(mean ± 95 % CI)", fontsize=11)
+    fig.suptitle("Outcome rates by controller and traffic mix\n(rate, 95 % Wilson interval)",
+                 fontsize=11)  # fmt: skip
     return fig
 
 
@@ -201,7 +204,7 @@ def plot_outcome_rates(
     -------
     Figure or None
         Rows of panels: success rate, collision rate; one column per scenario. Error bars are
-        95 % CIs (1.96·sd/√n). ``None`` when no episode has outcomes.
+        95 % Wilson intervals. ``None`` when no episode has outcomes.
     """
     fig = _guarded(_draw_outcome_rates, _frame(episodes, "episodes"))
     return None if fig is None else _finish(fig, path)

@@ -115,6 +115,18 @@ def format_mean_ci(mean: float, ci: float, digits: int = 3) -> str:
     return f"{_num(mean, digits)} ± {_num(ci, 2)}"
 
 
+def format_summary_cell(row: Any, metric: str, digits: int = 3) -> str:
+    """A cell of a summary table: ``"0.33 [0.06, 0.79]"`` (mean and Wilson interval) for a rate,
+    ``"mean ± ci"`` (:func:`format_mean_ci`) for any other metric."""
+    mean = row.get(f"{metric}_mean")
+    lo, hi = row.get(f"{metric}_lo"), row.get(f"{metric}_hi")
+    if lo is None or hi is None or not (np.isfinite(lo) and np.isfinite(hi)):
+        return format_mean_ci(mean, row.get(f"{metric}_ci95"), digits)
+    if mean is None or not np.isfinite(mean):
+        return "–"
+    return f"{_num(mean, 2)} [{_num(lo, 2)}, {_num(hi, 2)}]"
+
+
 def _md_table(header: Sequence[str], rows: Iterable[Sequence[Any]]) -> list[str]:
     def cell(x: Any) -> str:
         return str(x).replace("|", "\\|").replace("\n", " ")
@@ -341,14 +353,14 @@ def _results_section(derived: BenchmarkResult, scenario: str) -> list[str]:
     rows = []
     for _, row in table.iterrows():
         cells = [row["controller"], row["mix"], int(row["n"]), int(row["n_errors"])]
-        cells += [format_mean_ci(row[f"{m}_mean"], row[f"{m}_ci95"]) for m in metrics]
+        cells += [format_summary_cell(row, m) for m in metrics]
         rows.append(cells)
     return [f"### Results — {scenario}", "", *_md_table(header, rows), "",
             *_winnable_lines(derived.episodes, scenario)]  # fmt: skip
 
 
 def _winnable_lines(episodes: pd.DataFrame, scenario: str) -> list[str]:
-    """"Winnable episodes: k of n (blocked by a wreck a, gridlock b; c traffic crashes)"."""
+    """ "Winnable episodes: k of n (blocked by a wreck a, gridlock b; c traffic crashes)"."""
     if "blocked_by" not in episodes.columns:
         return []
     ep = episodes[episodes["scenario"] == scenario]
@@ -358,7 +370,9 @@ def _winnable_lines(episodes: pd.DataFrame, scenario: str) -> list[str]:
     crashes = ""
     if "traffic_collisions" in ep.columns:
         total = ep["traffic_collisions"].dropna()
-        crashes = f"; {int(total.sum())} traffic–traffic crashes in {int((total > 0).sum())} episodes"
+        crashes = (
+            f"; {int(total.sum())} traffic–traffic crashes in {int((total > 0).sum())} episodes"
+        )
     return [
         f"Winnable episodes (ego path never blocked): {int(ep['blocked_by'].isna().sum())} of "
         f"{len(ep)} (blocked by a wreck: {int(blocked.get('wreck', 0))}, by gridlock: "

@@ -75,6 +75,7 @@ from trustcbf_highway.analysis.metrics import (
     step_records,
 )
 from trustcbf_highway.analysis.seeds import parse_seeds
+from trustcbf_highway.analysis.stats import wilson_interval
 from trustcbf_highway.config import ConfigBase, did_you_mean, param
 from trustcbf_highway.controllers import CONTROLLER_KINDS, ControllerChoice, parse_controller
 from trustcbf_highway.errors import BenchmarkError, ConfigError
@@ -1199,7 +1200,9 @@ class BenchmarkResult:
 
         For each numeric or boolean metric: ``<m>_mean`` and ``<m>_ci95`` = 1.96·sd/√k (normal
         approximation; sd with ddof = 1; k = number of finite values of the metric in the group,
-        NaN and ±inf left out; NaN CI when k < 2). Booleans are fractions. ``n`` counts the rows
+        NaN and ±inf left out; NaN CI when k < 2). Booleans are fractions and also get the 95 %
+        Wilson interval ``<m>_lo``, ``<m>_hi`` (inside [0, 1], valid at 0 or k events), which the
+        tables print. ``n`` counts the rows
         of episodes that ran, ``n_errors`` the failed episodes. Groups keep the task order.
         """
         by = [by] if isinstance(by, str) else list(by)
@@ -1214,6 +1217,9 @@ class BenchmarkResult:
             if m not in frame.columns:
                 raise BenchmarkError(f"unknown metric {m!r}{did_you_mean(m, map(str, frame))}")
         failed = frame["error"].notna()
+        # rates (boolean metrics) also get a Wilson interval, which stays inside [0, 1] and is
+        # valid at 0 or n events, unlike mean ± 1.96·sd/√k
+        rates = {m for m in names if pd.api.types.is_bool_dtype(frame[m])}
         out_rows = []
         for key, group in frame.groupby(by, sort=False, dropna=False):
             key = key if isinstance(key, tuple) else (key,)
@@ -1224,8 +1230,17 @@ class BenchmarkResult:
             for m in names:
                 values = ok[m].to_numpy(dtype=float, na_value=np.nan)
                 row[f"{m}_mean"], row[f"{m}_ci95"] = _mean_ci95(values)
+                if m in rates:
+                    finite = values[np.isfinite(values)]
+                    if finite.size:
+                        iv = wilson_interval(float(finite.sum()), float(finite.size))
+                        row[f"{m}_lo"], row[f"{m}_hi"] = iv.low, iv.high
+                    else:
+                        row[f"{m}_lo"] = row[f"{m}_hi"] = math.nan
             out_rows.append(row)
-        columns = [*by, "n", "n_errors"] + [f"{m}_{s}" for m in names for s in ("mean", "ci95")]
+        columns = [*by, "n", "n_errors"]
+        for m in names:
+            columns += [f"{m}_mean", f"{m}_ci95"] + ([f"{m}_lo", f"{m}_hi"] if m in rates else [])
         return pd.DataFrame(out_rows, columns=columns)
 
     def to_markdown(
