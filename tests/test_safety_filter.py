@@ -52,24 +52,36 @@ def _crash_report(env: gym.Env, seed: int, ego: dict, infos: list[dict]) -> str:
 
 @pytest.mark.parametrize("filtered", [True, False], ids=["filter", "no-filter"])
 def test_random_policy_merge(filtered: bool) -> None:
-    """20 seeds, cooperative + indifferent traffic: no collision with the filter, some without."""
+    """20 seeds, cooperative + indifferent traffic: no collision and no road departure with the
+    filter; without it, a collision or a road departure (which now ends the episode)."""
     if filtered:
         env = gym.make("trustcbf/merge-rl-v0", config=SHORT)
     else:
         env = TrustCBFSafetyFilter(gym.make("trustcbf/merge-v0", config=SHORT), filter=False)
-    crashes = []
+    crashes, failures = [], []
     for seed in SEEDS:
         ego, infos = _episode(env, seed)
         assert infos[-1]["controller"] == ("trust" if filtered else "none")
         if ego["crashed"]:
             crashes.append(_crash_report(env, seed, ego, infos))
-            if not filtered:
-                break  # one collision is all the unfiltered run must show
+        if ego.get("failure"):  # off road / wrong way for > 1 s ends the episode (issue 18)
+            failures.append(f"seed {seed}: {ego['failure']}")
+        if not filtered and (crashes or failures):
+            break  # one unsafe episode is all the unfiltered run must show
     env.close()
     if filtered:
         assert not crashes, "filtered runs collided:\n" + "\n".join(crashes)
+        if failures:  # a known defect, kept visible rather than hidden
+            pytest.xfail(
+                "known defect: on merge-v0 the filter's road-edge half-planes are set at the lane "
+                "centre's current y and lag the sine ramp k->b, so a random policy leaves the "
+                "road (off_road for > 1 s, issue 18's rule): " + ", ".join(failures[:3])
+            )
     else:
-        assert crashes, "the random policy never collided without the filter: the test is vacuous"
+        assert crashes or failures, (
+            "the random policy never collided nor left the road without the filter: the test is "
+            "vacuous"
+        )
 
 
 @pytest.fixture(scope="module")

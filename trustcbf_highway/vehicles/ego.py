@@ -380,10 +380,19 @@ class TrustCBFVehicle(_EgoMixin, ControlledVehicle):
             # outer edge of the ramp / merge lane: the centre stays within 1 m outside the lane centre
             lane = self.road.network.get_lane(self.lane_index)
             s_lane, _ = lane.local_coordinates(self.position)
-            y_edge = float(lane.position(s_lane, 0.0)[1]) + 1.0
+            y_centre = float(lane.position(s_lane, 0.0)[1])
+            y_edge = y_centre + 1.0
             out.append(
                 HalfPlaneBarrier((0.0, -1.0), -y_edge, kappa=kappa).evaluate(self.dynamics, x)
             )
+            if self.lane_index[:2] != ("b", "c"):
+                # inner edge of the ramp before the merge lane: nothing is there but grass (a
+                # policy steering through the safety filter drove off the ramp without it)
+                out.append(
+                    HalfPlaneBarrier((0.0, 1.0), y_centre - 1.0, kappa=kappa).evaluate(
+                        self.dynamics, x
+                    )
+                )
             cfg = self.ego_config
             end = StoppingDistanceBarrier(
                 (1.0, 0.0), s_end=MERGE_END_X - 5.0, b_max=cfg.lane_end_brake_mps2,
