@@ -112,6 +112,22 @@ class DiscBarrier(QuadraticBarrier):
         return np.eye(2), self.radius**2
 
 
+def rotated_ellipse_matrices(
+    heading: float | np.ndarray, semi_long: float | np.ndarray, semi_lat: float | np.ndarray, m: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(M, c)`` of the ellipse ``rᵀ M r − 1`` with semi-axes a, b [m] (scalars or (m,)) whose
+    long axis points along φ [rad]: M = R(φ) diag(1/a², 1/b²) R(φ)ᵀ, shape (m, 2, 2); c = 1."""
+    phi = np.broadcast_to(heading, (m,))
+    c, s = np.cos(phi), np.sin(phi)
+    ia = 1.0 / np.asarray(semi_long, dtype=float) ** 2
+    ib = 1.0 / np.asarray(semi_lat, dtype=float) ** 2
+    M = np.empty((m, 2, 2))
+    M[:, 0, 0] = ia * c * c + ib * s * s
+    M[:, 1, 1] = ia * s * s + ib * c * c
+    M[:, 0, 1] = M[:, 1, 0] = (ia - ib) * c * s
+    return M, np.ones(m)
+
+
 class EllipseBarrier(QuadraticBarrier):
     """h0 = (r_∥/a)² + (r_⊥/b)² - 1 in the frame rotated by φ (road or other car heading).
 
@@ -133,14 +149,7 @@ class EllipseBarrier(QuadraticBarrier):
         self.heading = np.asarray(heading, dtype=float)
 
     def matrices(self, m: int) -> tuple[np.ndarray, np.ndarray]:
-        phi = np.broadcast_to(self.heading, (m,))
-        c, s = np.cos(phi), np.sin(phi)
-        ia, ib = 1.0 / self.semi_long**2, 1.0 / self.semi_lat**2
-        M = np.empty((m, 2, 2))
-        M[:, 0, 0] = ia * c * c + ib * s * s
-        M[:, 1, 1] = ia * s * s + ib * c * c
-        M[:, 0, 1] = M[:, 1, 0] = (ia - ib) * c * s
-        return M, np.ones(m)
+        return rotated_ellipse_matrices(self.heading, self.semi_long, self.semi_lat, m)
 
     def compact(self, m: int) -> tuple[np.ndarray, float | np.ndarray]:
         if self.heading.ndim:  # one heading per neighbour

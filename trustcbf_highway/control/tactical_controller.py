@@ -28,7 +28,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from trustcbf_highway.control.barriers import QuadraticBarrier, StaticEval, pairwise_barrier
+from trustcbf_highway.control.barriers import (
+    QuadraticBarrier,
+    StaticEval,
+    pairwise_barrier,
+    rotated_ellipse_matrices,
+)
 from trustcbf_highway.control.cbf import static_rows, worst_case_rows
 from trustcbf_highway.control.controller import (
     ControllerConfig,
@@ -88,13 +93,7 @@ class FootprintEllipse(QuadraticBarrier):
         self.heading = np.asarray(heading, float)
 
     def matrices(self, m: int) -> tuple[np.ndarray, np.ndarray]:
-        c, s = np.cos(self.heading), np.sin(self.heading)
-        ia, ib = 1.0 / self.semi_long**2, 1.0 / self.semi_lat**2
-        M = np.empty((m, 2, 2))
-        M[:, 0, 0] = ia * c * c + ib * s * s
-        M[:, 1, 1] = ia * s * s + ib * c * c
-        M[:, 0, 1] = M[:, 1, 0] = (ia - ib) * c * s
-        return M, np.ones(m)
+        return rotated_ellipse_matrices(self.heading, self.semi_long, self.semi_lat, m)
 
 
 @dataclass(frozen=True)
