@@ -556,8 +556,11 @@ def test_scoped_env_keys_apply_to_their_scenario_only():
     from trustcbf_highway.analysis.runner import scenario_env_config
 
     grid = ("trustcbf/merge-v0", "trustcbf/intersection-v0")
-    cfg = {"intersection.destination": "o2", "vehicles_density": 1.5,
-           "trustcbf/merge-v0.vehicles_density": 2.0}
+    cfg = {
+        "intersection.destination": "o2",
+        "vehicles_density": 1.5,
+        "trustcbf/merge-v0.vehicles_density": 2.0,
+    }
     assert scenario_env_config(cfg, grid[1], grid) == {"destination": "o2", "vehicles_density": 1.5}
     assert scenario_env_config(cfg, grid[0], grid) == {"vehicles_density": 2.0}
     spec = BenchmarkSpec(scenarios=grid, controllers=("none",), seeds=(0,), env_config=cfg)
@@ -568,8 +571,31 @@ def test_scoped_env_keys_apply_to_their_scenario_only():
 
 def test_scoped_env_key_outside_the_grid_is_refused():
     with pytest.raises(ConfigError, match="scoped to 'trustcbf/intersection-v0', which is not in"):
-        BenchmarkSpec(scenarios=("trustcbf/merge-v0",), controllers=("none",), seeds=(0,),
-                      env_config={"intersection.destination": "o2"})
+        BenchmarkSpec(
+            scenarios=("trustcbf/merge-v0",),
+            controllers=("none",),
+            seeds=(0,),
+            env_config={"intersection.destination": "o2"},
+        )
     with pytest.raises(ConfigError, match="unknown scenario 'intersectoin'"):
-        BenchmarkSpec(scenarios=("trustcbf/merge-v0",), controllers=("none",), seeds=(0,),
-                      env_config={"intersectoin.destination": "o2"})
+        BenchmarkSpec(
+            scenarios=("trustcbf/merge-v0",),
+            controllers=("none",),
+            seeds=(0,),
+            env_config={"intersectoin.destination": "o2"},
+        )
+
+
+def test_a_truncated_episode_file_is_set_aside_and_rerun(tmp_path, reference):
+    spec = small_spec()
+    run(spec, out_dir=tmp_path, backend="sequential")
+    bad = tmp_path / "episodes" / f"{spec.tasks()[3].key}.json"
+    bad.write_text(bad.read_text()[:40])  # a crash mid-write on an old run, or a full disk
+    with pytest.warns(RuntimeWarning, match="counted as missing"):
+        loaded = BenchmarkResult.load(tmp_path)  # a report still reads the others
+    assert loaded.missing == (spec.tasks()[3].key,)
+    with pytest.warns(RuntimeWarning, match=r"moved to .*\.json\.corrupt; its episode runs again"):
+        resumed = run(spec, out_dir=tmp_path, backend="sequential")
+    assert (tmp_path / "episodes" / f"{bad.name}.corrupt").exists()
+    assert resumed.resumed == len(spec) - 1
+    pd.testing.assert_frame_equal(resumed.episodes, reference.episodes)

@@ -49,6 +49,7 @@ import shutil
 import sys
 import time
 import traceback
+import warnings
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -705,6 +706,24 @@ def _read_record(path: Path) -> dict[str, Any]:
     return record
 
 
+def _read_or_set_aside(path: Path, move: bool = True) -> dict[str, Any] | None:
+    """The episode record at ``path``, or ``None`` (with a warning) when it cannot be read — a
+    file truncated by a crash or a full disk. With ``move`` (a resuming run) the file is renamed
+    to ``<name>.corrupt`` so that its episode runs again and the bad bytes stay for inspection;
+    a report (``move=False``) only counts the episode as missing."""
+    try:
+        return _read_record(path)
+    except BenchmarkError as exc:
+        if move:
+            aside = path.with_name(path.name + ".corrupt")
+            os.replace(path, aside)
+            where = f"moved to {aside.name}; its episode runs again"
+        else:
+            where = "its episode is counted as missing; re-run the benchmark to redo it"
+        warnings.warn(f"{exc} — {where}", RuntimeWarning, stacklevel=3)
+        return None
+
+
 _OWN_ENTRIES = ("spec.yaml", "episodes", "steps", "pairs")
 
 
@@ -1004,8 +1023,8 @@ def _run_locked(
         for index, task in enumerate(tasks):
             path = out / "episodes" / f"{task.key}.json"
             if path.exists():
-                record = _read_record(path)
-                if not (retry_errors and record.get("error")):
+                record = _read_or_set_aside(path)
+                if record is not None and not (retry_errors and record.get("error")):
                     records[index] = record
     pending = [(i, t) for i, t in enumerate(tasks) if i not in records]
     resumed = len(records)
@@ -1325,8 +1344,9 @@ class BenchmarkResult:
         ordered, missing = [], []
         for task in spec.tasks():
             path = out / "episodes" / f"{task.key}.json"
-            if path.exists():
-                ordered.append((task, _read_record(path)))
+            record = _read_or_set_aside(path, move=False) if path.exists() else None
+            if record is not None:
+                ordered.append((task, record))
             else:
                 missing.append(task.key)
         return cls(
