@@ -385,9 +385,10 @@ class TrustCBFVehicle(_EgoMixin, ControlledVehicle):
             out.append(
                 HalfPlaneBarrier((0.0, -1.0), -y_edge, kappa=kappa).evaluate(self.dynamics, x)
             )
-            if self.lane_index[:2] != ("b", "c"):
-                # inner edge of the ramp before the merge lane: nothing is there but grass (a
-                # policy steering through the safety filter drove off the ramp without it)
+            if self.lane_index[:2] == ("j", "k"):
+                # inner edge of the straight ramp: nothing is there but grass (a policy steering
+                # through the safety filter drove off the ramp without it). Not on the sine lane
+                # k->b: a fixed-y half-plane there would forbid following the lane down.
                 out.append(
                     HalfPlaneBarrier((0.0, 1.0), y_centre - 1.0, kappa=kappa).evaluate(
                         self.dynamics, x
