@@ -534,7 +534,9 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     n_failed = result.errors["episode"].nunique()
     print(_headline(result))
     resumed = f", {result.resumed} of them resumed from {out}" if result.resumed else ""
-    print(f"\n{n_tasks} episodes in {wall:.1f} s ({n_failed} failed{resumed}); mean ± 95 % CI")
+    print(
+        f"\n{n_tasks} episodes in {wall:.1f} s ({n_failed} failed{resumed}); rates: value [95 % Wilson interval], others: mean ± 95 % CI"
+    )
     print(f"report: {report}")
     if n_tasks and n_failed == n_tasks:
         first = str(result.errors["error"].iloc[0]).partition("\n")[0]
