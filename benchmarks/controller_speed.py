@@ -72,7 +72,7 @@ import numpy as np
 
 from trustcbf_highway.control.barriers import EllipseBarrier
 from trustcbf_highway.control.controller import Neighbours, TrustCBFController
-from trustcbf_highway.vehicles.dynamics import KinematicBicycle
+from trustcbf_highway.control.dynamics import KinematicBicycle
 
 COUNTS = (1, 5, 10, 20)
 DT = 1.0 / 15.0

@@ -14,10 +14,10 @@ import time
 import numpy as np
 
 from trustcbf_highway.control.controller import Neighbours
+from trustcbf_highway.control.dynamics import KinematicBicycle
 from trustcbf_highway.control.gaps import GapConfig
 from trustcbf_highway.control.tactical import ConflictSet, TacticalConfig
 from trustcbf_highway.control.tactical_controller import TacticalController, TacticalScene
-from trustcbf_highway.vehicles.dynamics import KinematicBicycle
 from trustcbf_highway.vehicles.merge_gaps import (
     MERGE_POINT_X,
     MERGE_ZONE_END,

@@ -25,9 +25,9 @@ import numpy as np
 
 from trustcbf_highway.control.barriers import EllipseBarrier
 from trustcbf_highway.control.controller import ControllerConfig, Neighbours, TrustCBFController
+from trustcbf_highway.control.dynamics import KinematicBicycle
 from trustcbf_highway.control.tactical import ConflictSet
 from trustcbf_highway.control.tactical_controller import TacticalController, TacticalScene
-from trustcbf_highway.vehicles.dynamics import KinematicBicycle
 
 DT = 1.0 / 15.0
 UNCERTAIN = np.array([False, False, True, True])

@@ -22,8 +22,8 @@ import gymnasium as gym
 import numpy as np
 
 from trustcbf_highway.config import did_you_mean
+from trustcbf_highway.control.dynamics import omega_from_steering, steering_from_omega
 from trustcbf_highway.errors import ConfigError, TrustCBFError
-from trustcbf_highway.vehicles.dynamics import omega_from_steering, steering_from_omega
 
 __all__ = [
     "TrustCBFSafetyFilter",

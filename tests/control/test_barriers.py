@@ -9,13 +9,13 @@ from trustcbf_highway.control.barriers import (
     pairwise_barrier,
 )
 from trustcbf_highway.control.cbf import actual_motion, worst_case_rows
-from trustcbf_highway.errors import ConfigError
-from trustcbf_highway.vehicles.dynamics import (
+from trustcbf_highway.control.dynamics import (
     DoubleIntegrator,
     KinematicBicycle,
     KinematicUnicycle,
     SingleIntegrator,
 )
+from trustcbf_highway.errors import ConfigError
 
 
 def _fd(fun, x, eps=1e-6):

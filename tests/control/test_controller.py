@@ -5,8 +5,8 @@ from hypothesis import strategies as st
 
 from trustcbf_highway.control.barriers import DiscBarrier, EllipseBarrier, HalfPlaneBarrier
 from trustcbf_highway.control.controller import ControllerConfig, Neighbours, TrustCBFController
+from trustcbf_highway.control.dynamics import KinematicBicycle, KinematicUnicycle, SingleIntegrator
 from trustcbf_highway.errors import ConfigError
-from trustcbf_highway.vehicles.dynamics import KinematicBicycle, KinematicUnicycle, SingleIntegrator
 
 
 def _nb(pos, vel, radius=0.0, ids=None):

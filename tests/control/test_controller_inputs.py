@@ -6,9 +6,9 @@ import pytest
 
 from trustcbf_highway.control.barriers import DiscBarrier, EllipseBarrier
 from trustcbf_highway.control.controller import Neighbours, TrustCBFController
+from trustcbf_highway.control.dynamics import KinematicBicycle, SingleIntegrator
 from trustcbf_highway.control.qp import ProblemError
 from trustcbf_highway.errors import ConfigError
-from trustcbf_highway.vehicles.dynamics import KinematicBicycle, SingleIntegrator
 
 DT = 1.0 / 15.0
 UNCERTAIN = np.array([False, False, True, True])

@@ -33,8 +33,9 @@ def test_reach_is_monotone_in_time(v0, a, lim, t, dt):
 
 def _two_gaps(rho_lag):
     # lead 20 m ahead of the ego (projected), lag 15 m behind, one more car 45 m behind it
-    cars = GapSet.build(s=[230.0, 195.0, 150.0], v=[20.0, 20.0, 20.0], rho=[0.0, rho_lag, 0.0],
-                        ids=[10, 11, 12])
+    cars = GapSet.build(
+        s=[230.0, 195.0, 150.0], v=[20.0, 20.0, 20.0], rho=[0.0, rho_lag, 0.0], ids=[10, 11, 12]
+    )
     return cars
 
 
@@ -59,8 +60,9 @@ def test_a_gap_that_closes_is_left_for_the_later_one():
     first = chooser.choose(ego_s, 20.0, _two_gaps(0.0), ZONE)
     assert (first.lead_id, first.lag_id) == (10, 11)
     # the lag car closes up to 3 m behind its lead: the gap is gone
-    closed = GapSet.build(s=[230.0, 222.0, 150.0], v=[20.0, 22.0, 20.0], rho=[0, 0, 0],
-                          ids=[10, 11, 12])
+    closed = GapSet.build(
+        s=[230.0, 222.0, 150.0], v=[20.0, 22.0, 20.0], rho=[0, 0, 0], ids=[10, 11, 12]
+    )
     later = chooser.choose(ego_s, 20.0, closed, ZONE)
     assert later.switched
     assert (later.lead_id, later.lag_id) == (11, 12)
@@ -90,8 +92,9 @@ def test_hysteresis_delays_the_switch_between_two_good_gaps():
 def test_hysteresis_does_not_keep_an_infeasible_gap():
     chooser = GapChooser(GapConfig(hysteresis=1e6))
     chooser.choose(210.0, 20.0, _two_gaps(0.0), ZONE)
-    closed = GapSet.build(s=[230.0, 223.0, 150.0], v=[20.0, 20.0, 20.0], rho=[0, 0, 0],
-                          ids=[10, 11, 12])
+    closed = GapSet.build(
+        s=[230.0, 223.0, 150.0], v=[20.0, 20.0, 20.0], rho=[0, 0, 0], ids=[10, 11, 12]
+    )
     assert chooser.choose(210.0, 20.0, closed, ZONE).lag_id == 12
 
 
@@ -102,8 +105,12 @@ def test_switching_back_to_the_later_gap_when_the_front_gap_becomes_infeasible_o
     ego_s, ego_v = 210.0, 20.0
     dt = 0.5
     for _ in range(10):
-        cars = GapSet.build(s=[230.0 + 20.0 * dt * len(seen), s_lag, 150.0], v=[20, v_lag, 20],
-                            rho=[0, 0, 0], ids=[10, 11, 12])
+        cars = GapSet.build(
+            s=[230.0 + 20.0 * dt * len(seen), s_lag, 150.0],
+            v=[20, v_lag, 20],
+            rho=[0, 0, 0],
+            ids=[10, 11, 12],
+        )
         ch = chooser.choose(ego_s, ego_v, cars, ZONE)
         seen.append(ch.lag_id)
         # the lag car accelerates hard towards its lead

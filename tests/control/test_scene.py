@@ -5,10 +5,10 @@ from hypothesis import strategies as st
 
 from trustcbf_highway.control.barriers import DiscBarrier
 from trustcbf_highway.control.controller import ControllerConfig, Neighbours, TrustCBFController
+from trustcbf_highway.control.dynamics import SingleIntegrator
 from trustcbf_highway.control.estimators import TrustEstimator, TrustOutput
 from trustcbf_highway.control.scene import SceneAlert, SceneConfig
 from trustcbf_highway.errors import ConfigError
-from trustcbf_highway.vehicles.dynamics import SingleIntegrator
 
 
 def test_off_by_default_and_never_raised():

@@ -7,6 +7,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from trustcbf_highway.control.controller import ControllerConfig, Neighbours
+from trustcbf_highway.control.dynamics import KinematicBicycle
 from trustcbf_highway.control.tactical import (
     EGO_FIRST,
     NO_CONFLICT,
@@ -22,7 +23,6 @@ from trustcbf_highway.control.tactical import (
 )
 from trustcbf_highway.control.tactical_controller import TacticalController, TacticalScene
 from trustcbf_highway.errors import ConfigError
-from trustcbf_highway.vehicles.dynamics import KinematicBicycle
 from trustcbf_highway.vehicles.paths import conflict_intervals
 
 WIDEN = 3.5
@@ -46,7 +46,7 @@ def _crossing_conflict(ego_pos, other_pos):
     """Ego drives north on x = 0 from y = ego_pos; the other east on y = 0 from x = other_pos."""
     s_e, p_e = _line((0, ego_pos), (0, 60))
     s_o, p_o = _line((other_pos, 0), (60, 0))
-    (a_in, a_out, b_in, b_out), = conflict_intervals(s_e, p_e, s_o, p_o, 3.2)
+    ((a_in, a_out, b_in, b_out),) = conflict_intervals(s_e, p_e, s_o, p_o, 3.2)
     return ConflictSet.build([0], [a_in - WIDEN], [a_out + WIDEN], [b_in - WIDEN], [b_out + WIDEN])
 
 
@@ -143,7 +143,9 @@ def test_priority_lets_the_ego_pass_a_neutral_car_but_not_a_distrusted_one():
     assert CrossingOrder().decide(c, 6.0, np.array([6.0]), np.array([-0.9])).order[0] == OTHER_FIRST
     # the other car can no longer stop before its entry: priority does not help
     fast = ConflictSet.build([0], [20.0], [32.0], [8.0], [20.0], priority=[1])
-    assert CrossingOrder().decide(fast, 6.0, np.array([10.0]), np.array([0.0])).order[0] == OTHER_FIRST
+    assert (
+        CrossingOrder().decide(fast, 6.0, np.array([10.0]), np.array([0.0])).order[0] == OTHER_FIRST
+    )
 
 
 def test_left_turn_against_oncoming_waits_and_a_car_inside_goes_first():
@@ -303,7 +305,9 @@ def test_controller_ablations_and_oracle_input():
     ctrl, _ = _controller("oracle")
     with pytest.raises(ConfigError, match="oracle"):
         ctrl.decide(x, np.array([1.0, 0.0]), nb, scene, 0.1)
-    dec = ctrl.decide(x, np.array([1.0, 0.0]), nb, TacticalScene(c, np.array([2.0]), rho=np.ones(1)), 0.1)
+    dec = ctrl.decide(
+        x, np.array([1.0, 0.0]), nb, TacticalScene(c, np.array([2.0]), rho=np.ones(1)), 0.1
+    )
     assert dec.car_order[0] == EGO_FIRST and dec.rho[0] == 1.0
 
 
@@ -341,8 +345,9 @@ def test_stop_line_moves_the_stopping_point_back_but_not_forward():
 
 def test_a_car_queued_behind_a_yielding_car_cannot_arrive_first():
     # car 0 stands at its yield point (trusted); car 1 follows it 4 m behind at 3 m/s
-    c = ConflictSet.build([0, 1], [10.0, 10.0], [22.0, 22.0], [2.0, 11.0], [14.0, 23.0],
-                          priority=[-1, -1])
+    c = ConflictSet.build(
+        [0, 1], [10.0, 10.0], [22.0, 22.0], [2.0, 11.0], [14.0, 23.0], priority=[-1, -1]
+    )
     speeds, rho = np.array([0.0, 3.0]), np.array([0.9, 0.0])
     plain = CrossingOrder().decide(c, 5.0, speeds, rho)
     assert plain.order.tolist() == [EGO_FIRST, OTHER_FIRST]

@@ -42,7 +42,7 @@ def test_no_control_module_reads_labels():
     assert control
     for path in control:
         assert not _reads(path), f"{path.name} reads ground truth: {_reads(path)}"
-    for name in ("paths.py", "tactical_ego.py", "nominal.py", "dynamics.py"):
+    for name in ("paths.py", "tactical_ego.py", "nominal.py"):  # dynamics.py is in control/
         assert not _reads(PKG / "vehicles" / name), f"vehicles/{name} reads ground truth"
     assert _reads(PKG / "vehicles" / "oracle.py") == {"label"}
 

@@ -1,7 +1,7 @@
 """Barrier functions h_ij with gradients w.r.t. both agents (paper §III, Eq. (cbf_condition)).
 
 Pairwise barriers are written for **m neighbours at once** (arrays with a leading axis m), on the
-position and velocity that every :class:`~trustcbf_highway.vehicles.dynamics.Dynamics` exposes, so
+position and velocity that every :class:`~trustcbf_highway.control.dynamics.Dynamics` exposes, so
 one implementation serves the unicycle, the bicycle and the integrators.
 
 Position barriers are quadratic forms of the relative position ``r = p_i - p_j``:
@@ -33,8 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from trustcbf_highway.control.dynamics import Dynamics
 from trustcbf_highway.errors import ConfigError
-from trustcbf_highway.vehicles.dynamics import Dynamics
 
 __all__ = [
     "BarrierEval",

@@ -49,6 +49,7 @@ import numpy as np
 from trustcbf_highway.config import ConfigBase, param
 from trustcbf_highway.control.barriers import QuadraticBarrier, StaticEval, pairwise_barrier
 from trustcbf_highway.control.cbf import _row_norm, static_rows, worst_case_rows
+from trustcbf_highway.control.dynamics import Dynamics
 from trustcbf_highway.control.estimators import PaperTrust, TrustContext, TrustEstimator
 from trustcbf_highway.control.qp import (
     LP_METHODS,
@@ -63,7 +64,6 @@ from trustcbf_highway.control.scene import SceneAlert, SceneConfig
 from trustcbf_highway.control.solvers import get_solver
 from trustcbf_highway.control.trust import TrustConfig
 from trustcbf_highway.errors import ConfigError
-from trustcbf_highway.vehicles.dynamics import Dynamics
 
 __all__ = ["ControllerConfig", "Neighbours", "Decision", "TrustCBFController"]
 

@@ -314,8 +314,7 @@ class GapChooser:
         rho_lag = np.ones(m + 1)
         rho_lag[:m] = rho
         gap_ids = [
-            (int(ids[g - 1]) if g > 0 else -1, int(ids[g]) if g < m else -1)
-            for g in range(m + 1)
+            (int(ids[g - 1]) if g > 0 else -1, int(ids[g]) if g < m else -1) for g in range(m + 1)
         ]
         cost = (c.time_weight * T - c.size_weight * np.minimum(size, c.size_cap_m)
                 - c.trust_weight * rho_lag)  # fmt: skip

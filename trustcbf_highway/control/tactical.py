@@ -229,9 +229,7 @@ def footprint_axes(
     return (half_l + half_l * c + half_w * s + m) * k, (half_w + half_l * s + half_w * c + m) * k
 
 
-def travel_time(
-    distance: np.ndarray, v0: np.ndarray, accel: float, v_max: float
-) -> np.ndarray:
+def travel_time(distance: np.ndarray, v0: np.ndarray, accel: float, v_max: float) -> np.ndarray:
     """Time [s] to cover ``distance`` [m] from speed ``v0`` [m/s], accelerating at ``accel``
     [m/s²] up to ``v_max`` [m/s] (then constant). 0 for distance ≤ 0, inf if never (standing
     with no acceleration)."""

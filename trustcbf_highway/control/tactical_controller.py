@@ -43,6 +43,7 @@ from trustcbf_highway.control.controller import (
     _euler_step,
     _normalise_rows,
 )
+from trustcbf_highway.control.dynamics import Dynamics
 from trustcbf_highway.control.estimators import TrustContext
 from trustcbf_highway.control.qp import QPProblem, solve_safe
 from trustcbf_highway.control.road_trust import RoadTrust
@@ -60,7 +61,6 @@ from trustcbf_highway.control.tactical import (
     stopping_rows,
 )
 from trustcbf_highway.errors import ConfigError
-from trustcbf_highway.vehicles.dynamics import Dynamics
 
 __all__ = [
     "TacticalScene",
@@ -404,4 +404,3 @@ class TacticalController:
         """Number of conflicts of the last step the ego took second (diagnostics)."""
         last = self.order._last
         return sum(1 for o in last.values() if o == OTHER_FIRST)
-

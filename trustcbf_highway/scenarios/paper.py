@@ -36,10 +36,10 @@ import numpy as np
 from trustcbf_highway.config import ConfigBase, param
 from trustcbf_highway.control.barriers import DiscBarrier
 from trustcbf_highway.control.controller import ControllerConfig, Neighbours, TrustCBFController
+from trustcbf_highway.control.dynamics import KinematicUnicycle
 from trustcbf_highway.control.estimation import MotionTracker
 from trustcbf_highway.control.rates import RateConfig
 from trustcbf_highway.control.trust import TrustConfig
-from trustcbf_highway.vehicles.dynamics import KinematicUnicycle
 
 __all__ = ["PaperConfig", "PaperResult", "run_paper_scenario", "AGENT_NAMES"]
 

@@ -1,8 +1,9 @@
-"""Vehicles: ego abstractions and controller (``dynamics``, ``ego``) and ground-truth traffic
-behaviours (``behaviors``).
+"""Vehicles: the highway-env egos driven by the controller (``ego``, ``tactical_ego``) and
+ground-truth traffic behaviours (``behaviors``). The ego abstractions they use
+(``KinematicBicycle``, ...) live in the control core, ``trustcbf_highway.control.dynamics``.
 
-The traffic classes are exported lazily so that importing this package (e.g. for
-``vehicles.dynamics``) does not import highway-env.
+The traffic classes are exported lazily so that importing this package does not import
+highway-env.
 """
 
 from __future__ import annotations

@@ -48,14 +48,14 @@ from trustcbf_highway.control.barriers import (
     pairwise_barrier,
 )
 from trustcbf_highway.control.controller import ControllerConfig, Neighbours, TrustCBFController
-from trustcbf_highway.control.estimation import MotionEstimate, MotionTracker
-from trustcbf_highway.errors import ConfigError
-from trustcbf_highway.vehicles.behaviors import no_reverse
-from trustcbf_highway.vehicles.dynamics import (
+from trustcbf_highway.control.dynamics import (
     KinematicBicycle,
     omega_from_steering,
     steering_from_omega,
 )
+from trustcbf_highway.control.estimation import MotionEstimate, MotionTracker
+from trustcbf_highway.errors import ConfigError
+from trustcbf_highway.vehicles.behaviors import no_reverse
 from trustcbf_highway.vehicles.nominal import (
     HIGHWAY_IDM,
     INTERSECTION_IDM,

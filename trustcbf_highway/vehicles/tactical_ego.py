@@ -256,7 +256,7 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         delta = self.steering_control(self.target_lane_index)
         a = _idm(self.speed, self.target_speed, *self._path_leader)
         a = float(np.clip(a, self.dynamics.a_min, self.dynamics.a_max))
-        from trustcbf_highway.vehicles.dynamics import omega_from_steering
+        from trustcbf_highway.control.dynamics import omega_from_steering
 
         return np.array([a, float(omega_from_steering(delta, self.speed, self.LENGTH))])
 
@@ -344,7 +344,7 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         self.time += dt
 
     def _apply(self, dec) -> None:
-        from trustcbf_highway.vehicles.dynamics import steering_from_omega
+        from trustcbf_highway.control.dynamics import steering_from_omega
 
         a, omega = float(dec.u[0]), float(dec.u[1])
         delta = float(steering_from_omega(omega, self.speed, self.LENGTH))

@@ -5,8 +5,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from trustcbf_highway.errors import ConfigError
-from trustcbf_highway.vehicles.dynamics import (
+from trustcbf_highway.control.dynamics import (
     DoubleIntegrator,
     KinematicBicycle,
     KinematicUnicycle,
@@ -14,6 +13,7 @@ from trustcbf_highway.vehicles.dynamics import (
     omega_from_steering,
     steering_from_omega,
 )
+from trustcbf_highway.errors import ConfigError
 
 MODELS = [SingleIntegrator(), DoubleIntegrator(), KinematicUnicycle(), KinematicBicycle()]
 
