@@ -17,6 +17,7 @@ from trustcbf_highway.control.tactical import (
     LivenessGuard,
     TacticalConfig,
     car_orders,
+    peer_order,
     rear_end_row,
     stopping_rows,
     travel_time,
@@ -183,6 +184,64 @@ def test_committed_ego_keeps_going_first():
     c2 = ConflictSet.build([0], [5.0], [15.0], [10.0], [20.0], key=[1])
     res = order.decide(c2, 10.0, np.array([12.0]), np.array([-1.0]))
     assert res.committed[0] and res.order[0] == EGO_FIRST
+
+
+def test_a_law_abiding_car_is_capped_at_its_speed_limit_a_speeding_one_not():
+    # other 60 m before the crossing at 9 m/s, lane limit 10 m/s; ego 25 m before at 8 m/s
+    c = ConflictSet.build([0], [25.0], [37.0], [60.0], [72.0], priority=[-1])
+    limit = np.array([10.0])
+    capped = CrossingOrder().decide(c, 8.0, np.array([9.0]), np.array([0.0]), speed_limit=limit)
+    free = CrossingOrder().decide(c, 8.0, np.array([9.0]), np.array([0.0]))
+    assert capped.t_arrive[0] == pytest.approx(travel_time(np.array([60.0]), np.array([9.0]),
+                                                           4.0, 10.0)[0])  # fmt: skip
+    assert capped.t_arrive[0] > free.t_arrive[0]
+    assert capped.order[0] == EGO_FIRST and free.order[0] == OTHER_FIRST
+    # faster than its limit (plus the tolerance), or distrusted: the 15 m/s worst case again
+    speeding = CrossingOrder().decide(c, 8.0, np.array([12.0]), np.array([0.0]), speed_limit=limit)
+    assert speeding.t_arrive[0] == pytest.approx(
+        travel_time(np.array([60.0]), np.array([12.0]), 4.0, 15.0)[0])
+    bad = CrossingOrder().decide(c, 8.0, np.array([9.0]), np.array([-0.9]), speed_limit=limit)
+    assert bad.t_arrive[0] == pytest.approx(free.t_arrive[0])
+
+
+def test_a_forced_order_wins_over_every_rule():
+    c = ConflictSet.build([0, 1], [5.0, 30.0], [15.0, 40.0], [-2.0, 90.0], [8.0, 100.0])
+    res = CrossingOrder().decide(c, 3.0, np.array([8.0, 8.0]), np.array([0.0, 0.0]),
+                                 forced=np.array([EGO_FIRST, OTHER_FIRST]))  # fmt: skip
+    assert res.order.tolist() == [EGO_FIRST, OTHER_FIRST]
+    assert res.reasons() == ["peer", "peer"]
+
+
+# -- the peer rule between egos ----------------------------------------------------------------
+_CFG = TacticalConfig()
+
+
+def test_peer_rule_first_to_arrive_then_priority_then_id():
+    assert peer_order(10.0, 30.0, 8.0, 8.0, 0, 1, 2, _CFG) == EGO_FIRST
+    assert peer_order(30.0, 10.0, 8.0, 8.0, 1, 1, 2, _CFG) == OTHER_FIRST
+    # a tie (same arrival time): priority, then the lower id
+    assert peer_order(20.0, 20.0, 8.0, 8.0, -1, 1, 2, _CFG) == OTHER_FIRST
+    assert peer_order(20.0, 20.0, 8.0, 8.0, 0, 1, 2, _CFG) == EGO_FIRST
+    assert peer_order(20.0, 20.0, 8.0, 8.0, 0, 3, 2, _CFG) == OTHER_FIRST
+    # an ego that can no longer stop goes first even if it arrives later
+    assert peer_order(3.0, 1.0, 9.0, 0.0, -1, 5, 2, _CFG) == EGO_FIRST
+
+
+def test_peer_rule_hysteresis_keeps_a_decision_within_the_tie():
+    # 0.8 s later than the other: from scratch the other goes first; kept if it went first
+    assert peer_order(20.0, 13.6, 8.0, 8.0, 0, 1, 2, _CFG) == OTHER_FIRST
+    assert peer_order(20.0, 13.6, 8.0, 8.0, 0, 1, 2, _CFG, previous=EGO_FIRST) == EGO_FIRST
+    assert peer_order(20.0, 5.0, 8.0, 8.0, 0, 1, 2, _CFG, previous=EGO_FIRST) == OTHER_FIRST
+
+
+@given(st.floats(-5, 60), st.floats(-5, 60), st.floats(0, 12), st.floats(0, 12),
+       st.sampled_from([-1, 0, 1]), st.sampled_from([0, EGO_FIRST, OTHER_FIRST]))
+def test_peer_rule_is_antisymmetric_so_two_egos_never_wait_for_each_other(
+    d1, d2, v1, v2, prio, prev
+):
+    a = peer_order(d1, d2, v1, v2, prio, 1, 2, _CFG, previous=prev)
+    b = peer_order(d2, d1, v2, v1, -prio, 2, 1, _CFG, previous=-prev)
+    assert {a, b} == {EGO_FIRST, OTHER_FIRST}
 
 
 def test_merge_point_order_against_lead_and_lag():

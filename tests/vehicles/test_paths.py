@@ -81,3 +81,15 @@ def test_bad_options(network):
         ConflictTable(network, step_m=0.0)
     with pytest.raises(ConfigError, match="depth"):
         ConflictTable(network, depth=0)
+
+
+def test_an_exit_lane_does_not_continue_into_the_approach_beside_it(network):
+    table = ConflictTable.for_network(network)
+    # il0 → o0 ends at node o0, where the approach o0 → ir0 starts 4 m away (the other side)
+    assert table.next_lanes(("il0", "o0", 0)) == []
+    assert table.paths_from(("il0", "o0", 0)) == ((("il0", "o0", 0),),)
+    assert len(table.next_lanes(("o0", "ir0", 0))) == 3
+    loose = ConflictTable(network, continuity_m=10.0)
+    assert loose.next_lanes(("il0", "o0", 0)) == [("o0", "ir0", 0)]
+    with pytest.raises(ConfigError, match="continuity_m"):
+        ConflictTable(network, continuity_m=0.0)

@@ -17,8 +17,10 @@ Order of one conflict (ego speed v, car speed v_j, trust ρ_j)
    never gets a stopping row for that conflict, so it never stops inside a conflict zone.
 2. *Physics (gap acceptance)*: ego first when ``t_clear + margin ≤ t_arrive``, with t_clear the
    ego's time to the conflict's exit accelerating at ``ego_accel`` up to ``ego_speed_max`` and
-   t_arrive the car's earliest arrival at the entry when it accelerates at ``other_accel`` up to
-   ``other_speed_max`` from its measured speed (0 if it is inside). Switching to ego first needs
+   t_arrive the car's earliest arrival at the entry when it accelerates at ``other_accel`` from
+   its measured speed up to its lane's speed limit (or its speed, if higher) — or up to
+   ``other_speed_max`` if it is distrusted or already faster than its limit plus
+   ``limit_tolerance`` (0 if it is inside). Switching to ego first needs
    ``hysteresis_s`` more margin than staying ego first.
 3. *Trust*: a **trusted** car (ρ ≥ ``trust_threshold``) that can still stop comfortably before
    its entry (``v_j² /(2 yield_brake) ≤ other_in − yield_margin``), or stands (slower than
@@ -72,6 +74,7 @@ __all__ = [
     "stopping_rows",
     "rear_end_row",
     "car_orders",
+    "peer_order",
 ]
 
 EGO_FIRST = 1
@@ -81,7 +84,7 @@ NO_CONFLICT = 0
 #: Why a conflict got its order (``OrderResult.reason``).
 REASONS = (
     "other-inside", "committed", "physics", "trusted-yield", "priority", "released", "wait",
-    "queued",
+    "queued", "peer",
 )  # fmt: skip
 _R = {name: k for k, name in enumerate(REASONS)}
 
@@ -95,12 +98,17 @@ class TacticalConfig(ConfigBase):
     ego_accel_mps2: float = param(3.0, gt=0.0, doc="ego acceleration assumed to clear [m/s²]")
     ego_speed_max_mps: float = param(10.0, gt=0.0, doc="ego speed cap when clearing [m/s]")
     other_accel_mps2: float = param(4.0, ge=0.0, doc="worst-case acceleration of a car [m/s²]")
-    other_speed_max_mps: float = param(15.0, gt=0.0, doc="worst-case speed of a car [m/s]")
-    time_margin_s: float = param(1.0, ge=0.0, doc="gap acceptance margin [s]")
-    hysteresis_s: float = param(0.5, ge=0.0, doc="extra margin to switch to ego first [s]")
+    other_speed_max_mps: float = param(
+        15.0, gt=0.0, doc="worst-case speed of a distrusted car or one above its limit [m/s]"
+    )
+    limit_tolerance_mps: float = param(
+        1.0, ge=0.0, doc="a car faster than its lane's limit plus this is not law-abiding [m/s]"
+    )
+    time_margin_s: float = param(0.5, ge=0.0, doc="gap acceptance margin [s]")
+    hysteresis_s: float = param(0.3, ge=0.0, doc="extra margin to switch to ego first [s]")
     distrust_margin_s: float = param(1.0, ge=0.0, doc="extra margin against distrusted cars [s]")
     yield_brake_mps2: float = param(3.0, gt=0.0, doc="braking a yielding car is assumed to use")
-    yield_margin_m: float = param(1.0, ge=0.0, doc="a yielding car stops this far before [m]")
+    yield_margin_m: float = param(0.0, ge=0.0, doc="a yielding car stops this far before [m]")
     stop_brake_mps2: float = param(5.0, gt=0.0, doc="b of the ego's stopping row [m/s²]")
     commit_brake_mps2: float = param(6.0, gt=0.0, doc="ego's hardest braking (commitment) [m/s²]")
     stop_margin_m: float = param(1.5, ge=0.0, doc="ego stops this far before an entry [m]")
@@ -121,6 +129,10 @@ class TacticalConfig(ConfigBase):
         6.0, gt=0.0, doc="after this long a stall also releases standing cars with priority [s]"
     )
     release_distrusted: bool = param(False, doc="the guard may also pass distrusted cars")
+    peer_floor_speed_mps: float = param(
+        2.0, gt=0.0, doc="speed floor of the egos' arrival times in the peer rule [m/s]"
+    )
+    peer_tie_s: float = param(0.5, ge=0.0, doc="arrival times this close are a tie [s]")
 
     def validate(self) -> None:
         if self.distrust_threshold >= self.trust_threshold:
@@ -229,10 +241,12 @@ def footprint_axes(
     return (half_l + half_l * c + half_w * s + m) * k, (half_w + half_l * s + half_w * c + m) * k
 
 
-def travel_time(distance: np.ndarray, v0: np.ndarray, accel: float, v_max: float) -> np.ndarray:
+def travel_time(
+    distance: np.ndarray, v0: np.ndarray, accel: float, v_max: float | np.ndarray
+) -> np.ndarray:
     """Time [s] to cover ``distance`` [m] from speed ``v0`` [m/s], accelerating at ``accel``
-    [m/s²] up to ``v_max`` [m/s] (then constant). 0 for distance ≤ 0, inf if never (standing
-    with no acceleration)."""
+    [m/s²] up to ``v_max`` [m/s] (scalar or one per entry; then constant). 0 for distance ≤ 0,
+    inf if never (standing with no acceleration)."""
     d = np.maximum(np.asarray(distance, dtype=float), 0.0)
     v0 = np.clip(np.asarray(v0, dtype=float), 0.0, None)
     v_top = np.maximum(v0, v_max)
@@ -281,6 +295,8 @@ class CrossingOrder:
         released: np.ndarray | None = None,
         queue_leader: np.ndarray | None = None,
         queue_gap: np.ndarray | None = None,
+        speed_limit: np.ndarray | None = None,
+        forced: np.ndarray | None = None,
     ) -> OrderResult:
         """Order of every conflict.
 
@@ -301,6 +317,15 @@ class CrossingOrder:
             before it (no overtaking): its conflicts there are ego first too ("queued").
         queue_gap : (m,) ndarray, optional
             Distance to that car along the lane [m].
+        speed_limit : (m,) ndarray, optional
+            Speed limit of each car's lane [m/s] (inf or NaN: none). A car that is not
+            distrusted and drives at most ``limit_tolerance_mps`` above its limit is assumed to
+            stay below ``max(limit, its speed)`` in the worst case; any other car (and every
+            car without it) may reach ``other_speed_max_mps``.
+        forced : (n,) int ndarray, optional
+            Per conflict: EGO_FIRST / OTHER_FIRST decided by the caller (e.g. :func:`peer_order`
+            between two egos running this layer), 0 where the layer decides. A forced order
+            wins over every rule above (reason ``"peer"``).
         """
         cfg = self.config
         n = len(conflicts)
@@ -318,11 +343,16 @@ class CrossingOrder:
         committed = c.ego_in < v * v / (2.0 * cfg.commit_brake_mps2) + 0.5 * cfg.stop_margin_m
         inside = (c.other_in <= 0.0) & (c.other_out > 0.0)
         t_clear = travel_time(c.ego_out, np.full(n, v), cfg.ego_accel_mps2, cfg.ego_speed_max_mps)
-        t_arr = travel_time(c.other_in, vj, cfg.other_accel_mps2, cfg.other_speed_max_mps)
-        t_arr = np.where(inside, 0.0, t_arr)
-        margin = cfg.time_margin_s + np.where(prev == EGO_FIRST, 0.0, cfg.hysteresis_s)
         trusted = r >= cfg.trust_threshold
         distrusted = r <= cfg.distrust_threshold
+        v_cap = np.full(n, cfg.other_speed_max_mps)
+        if speed_limit is not None:
+            lim = np.nan_to_num(np.asarray(speed_limit, float)[j], nan=np.inf)
+            lawful = ~distrusted & (vj <= lim + cfg.limit_tolerance_mps)
+            v_cap = np.where(lawful, np.minimum(np.maximum(lim, vj), v_cap), v_cap)
+        t_arr = travel_time(c.other_in, vj, cfg.other_accel_mps2, v_cap)
+        t_arr = np.where(inside, 0.0, t_arr)
+        margin = cfg.time_margin_s + np.where(prev == EGO_FIRST, 0.0, cfg.hysteresis_s)
         margin = margin + np.where(distrusted, cfg.distrust_margin_s, 0.0)
         physics = t_clear + margin <= t_arr
         can_yield = vj * vj / (2.0 * cfg.yield_brake_mps2) <= c.other_in - cfg.yield_margin_m
@@ -365,6 +395,11 @@ class CrossingOrder:
         if queue_leader is not None and queue_gap is not None:
             order, reason = self._queued(c, order, reason, committed, other_speed, queue_leader,
                                          queue_gap)  # fmt: skip
+        if forced is not None:
+            forced = np.asarray(forced, int)
+            f = forced != 0
+            order = np.where(f, forced, order)
+            reason = np.where(f, _R["peer"], reason)
         self._last = dict(zip(c.key.tolist(), order.tolist()))
         return OrderResult(order, reason, committed, t_clear, t_arr)
 
@@ -389,6 +424,74 @@ class CrossingOrder:
             order = np.where(new, EGO_FIRST, order)
             reason = np.where(new, _R["queued"], reason)
         return order, reason
+
+
+def peer_order(
+    entry_ego: float,
+    entry_other: float,
+    speed_ego: float,
+    speed_other: float,
+    priority: int,
+    id_ego: int,
+    id_other: int,
+    config: TacticalConfig,
+    previous: int = 0,
+) -> int:
+    """Who goes first between two egos that run this layer: a rule both compute the same.
+
+    Each ego evaluates it on the same physical conflict with the roles swapped, from states
+    both observe, so the two answers are always opposite (no wait for each other, no race):
+
+    1. *Committed*: an ego that can no longer stop before the entry at its hardest braking
+       (``entry < v²/(2 b_commit) + stop_margin/2``) goes first; if both are, the nearer one.
+    2. *First to arrive*: arrival time ``entry / max(v, peer_floor_speed)``; the earlier goes
+       first, unless the two are within ``peer_tie_s`` (plus the tie again to overturn the
+       previous decision: hysteresis).
+    3. *Ties*: the road's priority (``priority`` +1: the ego's lane), then the lower id.
+
+    Parameters
+    ----------
+    entry_ego, entry_other : float
+        Distance of each ego to the conflict's entry along its own route, *unwidened* (the
+        same interval both see) [m].
+    speed_ego, speed_other : float
+        [m/s]
+    priority : int
+        +1 the ego's lane has priority, −1 the other's, 0 equal.
+    id_ego, id_other : int
+        Vehicle ids (distinct).
+    config : TacticalConfig
+    previous : int, optional
+        The last decision for this pair (EGO_FIRST / OTHER_FIRST, 0 none).
+
+    Returns
+    -------
+    int
+        EGO_FIRST or OTHER_FIRST.
+    """
+    cfg = config
+    v_e, v_o = max(float(speed_ego), 0.0), max(float(speed_other), 0.0)
+    half = 0.5 * cfg.stop_margin_m
+    com_e = entry_ego < v_e * v_e / (2.0 * cfg.commit_brake_mps2) + half
+    com_o = entry_other < v_o * v_o / (2.0 * cfg.commit_brake_mps2) + half
+    if com_e != com_o:
+        return EGO_FIRST if com_e else OTHER_FIRST
+    if com_e and com_o:
+        return EGO_FIRST if (entry_ego, id_ego) < (entry_other, id_other) else OTHER_FIRST
+    t_e = max(float(entry_ego), 0.0) / max(v_e, cfg.peer_floor_speed_mps)
+    t_o = max(float(entry_other), 0.0) / max(v_o, cfg.peer_floor_speed_mps)
+    tie = cfg.peer_tie_s
+    if previous == EGO_FIRST and t_e <= t_o + 2.0 * tie:
+        return EGO_FIRST
+    if previous == OTHER_FIRST and t_o <= t_e + 2.0 * tie:
+        return OTHER_FIRST
+    if t_e < t_o - tie:
+        return EGO_FIRST
+    if t_o < t_e - tie:
+        return OTHER_FIRST
+    if priority != 0:
+        return EGO_FIRST if priority > 0 else OTHER_FIRST
+    return EGO_FIRST if id_ego < id_other else OTHER_FIRST
 
 
 def car_orders(conflicts: ConflictSet, order: np.ndarray, m: int) -> np.ndarray:

@@ -120,6 +120,12 @@ class TacticalScene:
     stop_line_m : float
         The ego's remaining distance to the junction's stop line [m] (inf: none ahead); the ego
         waits there for the cars it takes second (:func:`stopping_rows`).
+    speed_limit : (m,) ndarray, optional
+        Speed limit of each car's lane [m/s] (the worst-case arrival of a law-abiding car,
+        :meth:`CrossingOrder.decide`).
+    forced : (n,) int ndarray, optional
+        Orders decided outside the layer, one per conflict (0: the layer decides), e.g. the
+        peer rule between egos (:func:`~trustcbf_highway.control.tactical.peer_order`).
     """
 
     conflicts: ConflictSet
@@ -131,6 +137,8 @@ class TacticalScene:
     queue_leader: np.ndarray | None = None
     queue_gap: np.ndarray | None = None
     stop_line_m: float = float("inf")
+    speed_limit: np.ndarray | None = None
+    forced: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -311,7 +319,7 @@ class TacticalController:
         alpha = self.alpha_of(ids)
         released = self.guard.released_mask(ids) if m else None
         res = self.order.decide(conflicts, v, other_speed, rho, released, scene.queue_leader,
-                                scene.queue_gap)  # fmt: skip
+                                scene.queue_gap, scene.speed_limit, scene.forced)  # fmt: skip
         per_car = car_orders(conflicts, res.order, m)
 
         f_x, g_x = dyn.f(x), dyn.g(x)

@@ -187,6 +187,12 @@ class ConflictTable:
         car that stops with its front at the edge of the zone is seen standing outside it).
     depth : int
         How many lanes deep a car's possible paths reach (its lane included).
+    ambiguous_s_m, ambiguous_lateral_m, ambiguous_heading_rad : float
+        :meth:`possible_lanes`: near a lane's start (s ≤ ``ambiguous_s_m`` [m]) every sibling
+        within ``ambiguous_lateral_m`` [m] and ``ambiguous_heading_rad`` [rad] stays possible.
+    continuity_m : float
+        A successor lane in the graph continues a lane only if it starts within this distance
+        of the lane's end [m] (:meth:`next_lanes`).
     """
 
     def __init__(
@@ -201,8 +207,10 @@ class ConflictTable:
         ambiguous_s_m: float = 8.0,
         ambiguous_lateral_m: float = 1.5,
         ambiguous_heading_rad: float = 0.3,
+        continuity_m: float = 1.0,
     ):
-        for name, value in (("step_m", step_m), ("distance_m", distance_m)):
+        for name, value in (("step_m", step_m), ("distance_m", distance_m),
+                            ("continuity_m", continuity_m)):  # fmt: skip
             if not value > 0:
                 raise ConfigError(f"ConflictTable.{name} must be > 0 m, got {value!r}")
         for name, value in (("widen_m", widen_m), ("widen_other_m", widen_other_m)):
@@ -219,6 +227,8 @@ class ConflictTable:
         self.ambiguous_s_m = float(ambiguous_s_m)
         self.ambiguous_lateral_m = float(ambiguous_lateral_m)
         self.ambiguous_heading_rad = float(ambiguous_heading_rad)
+        self.continuity_m = float(continuity_m)
+        self._next: dict[LaneIndex, list[LaneIndex]] = {}
         self._samples: dict[LaneIndex, tuple[np.ndarray, np.ndarray]] = {}
         self._pairs: dict[tuple[LaneIndex, LaneIndex], np.ndarray] = {}
         self._paths: dict[LaneIndex, tuple[Path, ...]] = {}
@@ -275,9 +285,22 @@ class ConflictTable:
         return out
 
     def next_lanes(self, index: LaneIndex) -> list[LaneIndex]:
-        _, to, _ = index
-        nxt = self.network.graph.get(to, {})
-        return [(to, c, k) for c, lanes in nxt.items() for k in range(len(lanes))]
+        """Lanes a car can drive onto from the end of ``index``: the graph's successors whose
+        start lies within ``continuity_m`` of its end (cached). highway-env's intersection
+        names an exit lane's end and the approach beside it with one node (``il0 → o0`` and
+        ``o0 → ir0``), 4 m apart: a car that leaves is not a car that comes back."""
+        out = self._next.get(index)
+        if out is None:
+            _, to, _ = index
+            end = np.asarray(self.lane(index).position(float(self.lane(index).length), 0.0))
+            out = []
+            for c, lanes in self.network.graph.get(to, {}).items():
+                for k in range(len(lanes)):
+                    start = np.asarray(self.lane((to, c, k)).position(0.0, 0.0))
+                    if float(np.hypot(*(start - end))) <= self.continuity_m:
+                        out.append((to, c, k))
+            self._next[index] = out
+        return out
 
     def paths_from(self, index: LaneIndex) -> tuple[Path, ...]:
         """Every path of ``depth`` lanes (or until the graph ends) starting with lane ``index``."""

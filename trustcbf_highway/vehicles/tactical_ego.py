@@ -31,7 +31,12 @@ from trustcbf_highway.config import check_keys
 from trustcbf_highway.control.barriers import pairwise_barrier
 from trustcbf_highway.control.controller import ControllerConfig, Neighbours
 from trustcbf_highway.control.estimation import MotionEstimate
-from trustcbf_highway.control.tactical import ConflictSet, TacticalConfig, footprint_axes
+from trustcbf_highway.control.tactical import (
+    ConflictSet,
+    TacticalConfig,
+    footprint_axes,
+    peer_order,
+)
 from trustcbf_highway.control.tactical_controller import (
     FootprintEllipse,
     TacticalController,
@@ -39,7 +44,7 @@ from trustcbf_highway.control.tactical_controller import (
 )
 from trustcbf_highway.errors import ConfigError
 from trustcbf_highway.vehicles.ego import ROAD_TRUST_DEFAULTS, EgoConfig, TrustCBFVehicle
-from trustcbf_highway.vehicles.paths import ConflictTable
+from trustcbf_highway.vehicles.paths import CarConflicts, ConflictTable
 
 __all__ = [
     "TacticalEgoVehicle",
@@ -135,6 +140,7 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         self.table = ConflictTable.for_network(road.network)
         self.network_graph = road.network.graph
         self.path_fallbacks = 0
+        self._peer_last: dict[int, int] = {}
         self._path_leader: tuple[float, float] = (np.inf, 0.0)
 
     # -- the ego owns its yielding ------------------------------------------------------------
@@ -180,25 +186,33 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         path_off = self._route_offsets[len(self.full_route) - len(path):] - offset
         parts, leader, gap = [], -1, np.inf
         lane_pos: dict[tuple, list] = {}
+        limit = np.full(m, np.inf)
         for k, v in enumerate(cars):
             try:
                 li = tuple(v.lane_index)
-                s_lane, _ = self.table.lane(li).local_coordinates(v.position)
+                lane = self.table.lane(li)
+                if getattr(lane, "speed_limit", None) is not None:
+                    limit[k] = float(lane.speed_limit)
+                s_lane, _ = lane.local_coordinates(v.position)
                 lane_pos.setdefault(li, []).append((float(s_lane), k))
                 if li in on_path:  # same path: ahead → leader candidate; behind → ignored
-                    s, _ = self.table.lane(li).local_coordinates(v.position)
-                    d = path_off[on_path[li]] + float(s) - ego_s
+                    d = path_off[on_path[li]] + float(s_lane) - ego_s
                     if d > 0 and d < gap:
                         leader, gap = k, d
                     continue
-                lanes = self.table.possible_lanes(li, v.position, float(v.heading))
-                c = self.table.car_conflicts(path, ego_s, ego_route_s - ego_s, lanes)
+                peer = self._peer_conflicts(v, path, ego_s, ego_route_s - ego_s)
+                if peer is not None:
+                    c, decision = peer
+                else:
+                    lanes = self.table.possible_lanes(li, v.position, float(v.heading))
+                    c = self.table.car_conflicts(path, ego_s, ego_route_s - ego_s, lanes)
+                    decision = 0
             except Exception:  # noqa: BLE001 - a bad lane never stops the control loop
                 degenerate[k] = True
                 continue
             if len(c):
                 key = int(getattr(v, "vid", k)) * 4096 + np.clip(c.route_s, 0, 4095).astype(int)
-                parts.append((np.full(len(c), k), c, key))
+                parts.append((np.full(len(c), k), c, key, np.full(len(c), decision)))
         self.path_fallbacks += int(degenerate.sum())
         if parts:
             cs = ConflictSet(
@@ -210,8 +224,10 @@ class TacticalEgoVehicle(TrustCBFVehicle):
                 priority=np.concatenate([p[1].priority for p in parts]),
                 key=np.concatenate([p[2] for p in parts]),
             )
+            forced = np.concatenate([p[3] for p in parts])
         else:
             cs = ConflictSet.empty()
+            forced = np.zeros(0, int)
         gap_m = gap - self.LENGTH if leader >= 0 else np.inf
         # stop line: STOP_LINE_M before the node where the ego's lane branches (a junction)
         stop_line = np.inf
@@ -222,7 +238,43 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         q_leader, q_gap = self._queues(lane_pos, m)
         return TacticalScene(cs, speed, leader=leader, leader_gap_m=float(gap_m),
                              degenerate=degenerate, queue_leader=q_leader,
-                             queue_gap=q_gap, stop_line_m=stop_line), speed  # fmt: skip
+                             queue_gap=q_gap, stop_line_m=stop_line, speed_limit=limit,
+                             forced=forced if forced.any() else None), speed  # fmt: skip
+
+    def _peer_conflicts(self, v, path: tuple, ego_s: float, offset: float):
+        """Conflicts with another ego of this layer, on *its* route, and the peer rule's order.
+
+        Egos of this layer share their routes (as connected automated vehicles do); each
+        computes :func:`~trustcbf_highway.control.tactical.peer_order` on the pair's first
+        conflict (the one nearest to both, unwidened entries) from states both observe, so the
+        two egos reach opposite decisions and never wait for each other. Returns None for a car
+        that is not such an ego (its possible paths are used instead)."""
+        if not isinstance(v, TacticalEgoVehicle) or getattr(v, "crashed", False):
+            return None
+        theirs = v._ego_path()
+        if theirs is None:
+            return None
+        t = self.table
+        other_path, other_s, _ = theirs
+        pc = t.path_pair(path, other_path)
+        e_in, e_out = pc.ego_in - ego_s, pc.ego_out - ego_s
+        o_in, o_out = pc.other_in - other_s, pc.other_out - other_s
+        keep = (e_out > 0) & (o_out > 0)
+        vid = int(getattr(v, "vid", -1))
+        if not keep.any():
+            self._peer_last.pop(vid, None)
+            return CarConflicts.empty(), 0
+        e_in, e_out, o_in, o_out = e_in[keep], e_out[keep], o_in[keep], o_out[keep]
+        raw_e, raw_o = e_in + t.widen_m, o_in + t.widen_other_m
+        first = int(np.argmin(np.maximum(raw_e, 0.0) + np.maximum(raw_o, 0.0)))
+        prio = int(np.sign(pc.ego_priority[keep][first] - pc.other_priority[keep][first]))
+        decision = peer_order(float(raw_e[first]), float(raw_o[first]), float(self.speed),
+                              float(v.speed), prio, int(getattr(self, "vid", -1)), vid,
+                              self.tactical_config, self._peer_last.get(vid, 0))  # fmt: skip
+        self._peer_last[vid] = decision
+        pr = np.sign(pc.ego_priority[keep] - pc.other_priority[keep]).astype(int)
+        c = CarConflicts(e_in, e_out, o_in, o_out, pr, pc.ego_in[keep] + offset)
+        return c, decision
 
     def _queues(self, lane_pos: dict, m: int) -> tuple[np.ndarray, np.ndarray]:
         """The car directly ahead of each car on its lane or on a lane it leads onto, and the
