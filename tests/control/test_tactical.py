@@ -234,13 +234,25 @@ def test_peer_rule_hysteresis_keeps_a_decision_within_the_tie():
     assert peer_order(20.0, 5.0, 8.0, 8.0, 0, 1, 2, _CFG, previous=EGO_FIRST) == OTHER_FIRST
 
 
+def test_peer_rule_an_ego_held_by_traffic_lets_the_other_go():
+    assert peer_order(5.0, 30.0, 0.0, 8.0, 1, 1, 2, _CFG) == EGO_FIRST
+    assert peer_order(5.0, 30.0, 0.0, 8.0, 1, 1, 2, _CFG, held_ego=True) == OTHER_FIRST
+    assert peer_order(5.0, 30.0, 0.0, 8.0, 1, 1, 2, _CFG, previous=EGO_FIRST,
+                      held_ego=True) == OTHER_FIRST  # fmt: skip
+    # but not against an ego that can no longer stop
+    assert peer_order(0.5, 30.0, 1.0, 8.0, 1, 1, 2, _CFG, held_ego=True) == EGO_FIRST
+
+
 @given(st.floats(-5, 60), st.floats(-5, 60), st.floats(0, 12), st.floats(0, 12),
-       st.sampled_from([-1, 0, 1]), st.sampled_from([0, EGO_FIRST, OTHER_FIRST]))
+       st.sampled_from([-1, 0, 1]), st.sampled_from([0, EGO_FIRST, OTHER_FIRST]),
+       st.booleans(), st.booleans())
 def test_peer_rule_is_antisymmetric_so_two_egos_never_wait_for_each_other(
-    d1, d2, v1, v2, prio, prev
+    d1, d2, v1, v2, prio, prev, held1, held2
 ):
-    a = peer_order(d1, d2, v1, v2, prio, 1, 2, _CFG, previous=prev)
-    b = peer_order(d2, d1, v2, v1, -prio, 2, 1, _CFG, previous=-prev)
+    a = peer_order(d1, d2, v1, v2, prio, 1, 2, _CFG, previous=prev, held_ego=held1,
+                   held_other=held2)  # fmt: skip
+    b = peer_order(d2, d1, v2, v1, -prio, 2, 1, _CFG, previous=-prev, held_ego=held2,
+                   held_other=held1)  # fmt: skip
     assert {a, b} == {EGO_FIRST, OTHER_FIRST}
 
 

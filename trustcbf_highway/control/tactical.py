@@ -406,6 +406,8 @@ class CrossingOrder:
     def _queued(self, c, order, reason, committed, other_speed, leader, gap):
         cfg = self.config
         leader = np.asarray(leader, int)
+        if not (leader >= 0).any():
+            return order, reason
         gap = np.asarray(gap, float)
         speed = np.maximum(np.asarray(other_speed, float), 0.0)
         m = len(leader)
@@ -436,6 +438,8 @@ def peer_order(
     id_other: int,
     config: TacticalConfig,
     previous: int = 0,
+    held_ego: bool = False,
+    held_other: bool = False,
 ) -> int:
     """Who goes first between two egos that run this layer: a rule both compute the same.
 
@@ -444,10 +448,12 @@ def peer_order(
 
     1. *Committed*: an ego that can no longer stop before the entry at its hardest braking
        (``entry < v²/(2 b_commit) + stop_margin/2``) goes first; if both are, the nearer one.
-    2. *First to arrive*: arrival time ``entry / max(v, peer_floor_speed)``; the earlier goes
+    2. *Held*: an ego that stands waiting for traffic (``held_*``, from its last decision: slow
+       and taking some other car second) cannot arrive first; the other goes first.
+    3. *First to arrive*: arrival time ``entry / max(v, peer_floor_speed)``; the earlier goes
        first, unless the two are within ``peer_tie_s`` (plus the tie again to overturn the
        previous decision: hysteresis).
-    3. *Ties*: the road's priority (``priority`` +1: the ego's lane), then the lower id.
+    4. *Ties*: the road's priority (``priority`` +1: the ego's lane), then the lower id.
 
     Parameters
     ----------
@@ -463,6 +469,8 @@ def peer_order(
     config : TacticalConfig
     previous : int, optional
         The last decision for this pair (EGO_FIRST / OTHER_FIRST, 0 none).
+    held_ego, held_other : bool, optional
+        Each ego stands waiting for traffic (shared by the egos, like their routes).
 
     Returns
     -------
@@ -478,6 +486,8 @@ def peer_order(
         return EGO_FIRST if com_e else OTHER_FIRST
     if com_e and com_o:
         return EGO_FIRST if (entry_ego, id_ego) < (entry_other, id_other) else OTHER_FIRST
+    if bool(held_ego) != bool(held_other):
+        return OTHER_FIRST if held_ego else EGO_FIRST
     t_e = max(float(entry_ego), 0.0) / max(v_e, cfg.peer_floor_speed_mps)
     t_o = max(float(entry_other), 0.0) / max(v_o, cfg.peer_floor_speed_mps)
     tie = cfg.peer_tie_s

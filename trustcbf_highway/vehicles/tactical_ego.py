@@ -141,6 +141,8 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         self.network_graph = road.network.graph
         self.path_fallbacks = 0
         self._peer_last: dict[int, int] = {}
+        #: standing and waiting for traffic at the last step (shared with other egos' peer rule)
+        self.held = False
         self._path_leader: tuple[float, float] = (np.inf, 0.0)
 
     # -- the ego owns its yielding ------------------------------------------------------------
@@ -270,11 +272,21 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         prio = int(np.sign(pc.ego_priority[keep][first] - pc.other_priority[keep][first]))
         decision = peer_order(float(raw_e[first]), float(raw_o[first]), float(self.speed),
                               float(v.speed), prio, int(getattr(self, "vid", -1)), vid,
-                              self.tactical_config, self._peer_last.get(vid, 0))  # fmt: skip
+                              self.tactical_config, self._peer_last.get(vid, 0),
+                              self.held, bool(getattr(v, "held", False)))  # fmt: skip
         self._peer_last[vid] = decision
         pr = np.sign(pc.ego_priority[keep] - pc.other_priority[keep]).astype(int)
         c = CarConflicts(e_in, e_out, o_in, o_out, pr, pc.ego_in[keep] + offset)
         return c, decision
+
+    def _held_by_traffic(self, dec, scene: TacticalScene) -> bool:
+        """Slow and taking some car second that is not another ego (peer rule's ``held``)."""
+        if float(self.speed) >= self.tactical_config.peer_floor_speed_mps or dec.order is None:
+            return False
+        second = np.asarray(dec.order.order) < 0
+        if scene.forced is not None:
+            second &= np.asarray(scene.forced) == 0
+        return bool(second.any())
 
     def _queues(self, lane_pos: dict, m: int) -> tuple[np.ndarray, np.ndarray]:
         """The car directly ahead of each car on its lane or on a lane it leads onto, and the
@@ -377,6 +389,7 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         dec = ctrl.decide(x, u_ref, nb, scene, dt, static=self._static_barriers(x), lb=lb, ub=ub)
         self.last_decision = dec
         self._apply(dec)
+        self.held = self._held_by_traffic(dec, scene)
         recs = dec.neighbour_records()
         for k, rec in enumerate(recs):
             rec.pop("id", None)
