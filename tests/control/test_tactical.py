@@ -414,6 +414,18 @@ def test_stop_line_moves_the_stopping_point_back_but_not_forward():
     assert h_far[0] == h_past[0] == pytest.approx(20.0 - 1.5)
 
 
+def test_behind_a_car_inside_the_ego_stops_at_the_entry_not_at_the_stop_line():
+    cfg = TacticalConfig()
+    # car 0 is inside its conflict (passing), car 1 still approaches its own
+    c = ConflictSet.build([0, 1], [20.0, 25.0], [30.0, 35.0], [-3.0, 5.0], [8.0, 15.0])
+    order = np.array([OTHER_FIRST, OTHER_FIRST])
+    behind = np.array([True, False])
+    cars, _, _, h = stopping_rows(c, order, 0.0, np.array([2.0, 2.0]), cfg, stop_line_m=12.0,
+                                  behind=behind)  # fmt: skip
+    assert cars.tolist() == [0, 1]
+    assert h.tolist() == pytest.approx([20.0 - 1.5, 12.0 - 1.5])
+
+
 def test_a_car_queued_behind_a_yielding_car_cannot_arrive_first():
     # car 0 stands at its yield point (trusted); car 1 follows it 4 m behind at 3 m/s
     c = ConflictSet.build(

@@ -96,7 +96,9 @@ class TacticalConfig(ConfigBase):
     trust_threshold: float = param(0.3, ge=-1.0, le=1.0, doc="ρ at or above it: trusted [-]")
     distrust_threshold: float = param(-0.3, ge=-1.0, le=1.0, doc="ρ at or below: distrusted [-]")
     ego_accel_mps2: float = param(3.0, gt=0.0, doc="ego acceleration assumed to clear [m/s²]")
-    ego_speed_max_mps: float = param(10.0, gt=0.0, doc="ego speed cap when clearing [m/s]")
+    ego_speed_max_mps: float = param(
+        9.0, gt=0.0, doc="ego speed cap when clearing (the intersection ego's desired speed) [m/s]"
+    )
     other_accel_mps2: float = param(4.0, ge=0.0, doc="worst-case acceleration of a car [m/s²]")
     other_speed_max_mps: float = param(
         15.0, gt=0.0, doc="worst-case speed of a distrusted car or one above its limit [m/s]"
@@ -523,6 +525,7 @@ def stopping_rows(
     config: TacticalConfig,
     committed: np.ndarray | None = None,
     stop_line_m: float = float("inf"),
+    behind: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Stopping-distance rows for the cars the ego takes second (one per car, nearest entry).
 
@@ -542,6 +545,10 @@ def stopping_rows(
         Ego's remaining distance to a stop line (e.g. the junction's entry) [m]; while it is
         ahead (≥ 0) no stopping point lies beyond it: turning cars sweep wider than their
         centre-lines, so the ego waits at the stop line rather than at the conflict itself.
+    behind : (n,) bool ndarray, optional
+        Conflicts the ego passes *behind* a car that is inside and moving: their stopping point
+        stays the conflict's entry (the car is leaving; stopping at the stop line would only
+        cost speed).
 
     Returns
     -------
@@ -561,13 +568,14 @@ def stopping_rows(
         return np.zeros(0, int), z, z, z
     cars = conflicts.car[sel]
     entry = conflicts.ego_in[sel]
+    if 0.0 <= stop_line_m < np.inf:
+        clip = np.ones(len(entry), bool) if behind is None else ~np.asarray(behind, bool)[sel]
+        entry = np.where(clip, np.minimum(entry, stop_line_m), entry)
     # nearest entry per car
     idx = np.lexsort((entry, cars))
     cars, entry = cars[idx], entry[idx]
     first = np.concatenate(([True], cars[1:] != cars[:-1]))
     cars, entry = cars[first], entry[first]
-    if 0.0 <= stop_line_m < np.inf:
-        entry = np.minimum(entry, stop_line_m)
     v = max(float(ego_speed), 0.0)
     b_stop = config.stop_brake_mps2
     h = entry - v * v / (2.0 * b_stop) - config.stop_margin_m

@@ -326,8 +326,12 @@ class TacticalController:
         rows_A: list[np.ndarray] = []
         rows_b: list[np.ndarray] = []
         # stopping rows (ego second)
+        behind = None
+        if len(conflicts):  # the ego passes behind a car that is inside and moving
+            behind = ((conflicts.other_in <= 0.0) & (conflicts.other_out > 0.0)
+                      & (other_speed[conflicts.car] >= tac.stall_speed_mps))  # fmt: skip
         cars, a_coef, b_stop, h_stop_rows = stopping_rows(
-            conflicts, res.order, v, alpha, tac, res.committed, scene.stop_line_m
+            conflicts, res.order, v, alpha, tac, res.committed, scene.stop_line_m, behind
         )
         h_stop = np.full(m, np.nan)
         if len(cars):
