@@ -74,3 +74,22 @@ def test_controller_names():
         parse_controller("tactical-fixed")
     with pytest.raises(ConfigError, match="did you mean 'tactical'"):
         parse_controller("tactcal")
+
+
+def test_four_egos_decide_every_pair_oppositely_on_their_true_routes():
+    env, u, _ = _env(controlled_vehicles=4, vehicles_count=0, duration=4.0)
+    egos = u.controlled_vehicles
+    seen = 0
+    for _ in range(30):
+        env.step(None)
+        for a in egos:
+            for b in egos:
+                if a is b or int(b.vid) not in a._peer_last or int(a.vid) not in b._peer_last:
+                    continue  # (one ego may already have left the widened zone the other sees)
+                seen += 1
+                # the two egos' decisions on their pair are always opposite (peer rule)
+                assert a._peer_last[int(b.vid)] == -b._peer_last[int(a.vid)]
+    assert seen > 0
+    # an exit lane's end does not lead back into the approach beside it
+    assert egos[0].table.next_lanes(("il0", "o0", 0)) == []
+    env.close()

@@ -1,7 +1,7 @@
 # Held-out evaluation of the tactical layer (issue 14, second session): seeds 6000-6015,
 # never run before the design was frozen. Tuning seeds: 0-11.
 scenarios: [trustcbf/intersection-v0]
-controllers: [tactical, none, fixed:2]
+controllers: [tactical, none, fixed:5]
 mixes:
   all_cooperative: {cooperative: 1.0}
   all_indifferent: {indifferent: 1.0}
