@@ -461,3 +461,16 @@ def test_backstop_separates_a_diagonal_corner_contact():
     a, b = footprint_axes(np.array([car_heading]), ego_heading, cfg)
     h0 = FootprintEllipse(a, b, np.array([car_heading])).h0(r[None, :])
     assert h0[0] < 0.0
+
+
+def test_a_trusted_car_rolling_on_is_not_yet_yielding():
+    # a trusted car 8 m before its entry at 2 m/s: braking → yields; rolling on → not yet
+    c = ConflictSet.build([0], [10.0], [24.0], [8.0], [22.0], priority=[-1])
+    rho, v = np.array([1.0]), np.array([2.0])
+    braking = CrossingOrder().decide(c, 4.0, v, rho, other_accel=np.array([-1.0]))
+    rolling = CrossingOrder().decide(c, 4.0, v, rho, other_accel=np.array([0.0]))
+    assert braking.order[0] == EGO_FIRST and braking.reasons() == ["trusted-yield"]
+    assert rolling.order[0] == OTHER_FIRST
+    # standing at its yield point it yields whatever its acceleration reads
+    stand = CrossingOrder().decide(c, 4.0, np.array([0.0]), rho, other_accel=np.array([0.0]))
+    assert stand.order[0] == EGO_FIRST

@@ -111,6 +111,9 @@ class TacticalConfig(ConfigBase):
     distrust_margin_s: float = param(1.0, ge=0.0, doc="extra margin against distrusted cars [s]")
     yield_brake_mps2: float = param(3.0, gt=0.0, doc="braking a yielding car is assumed to use")
     yield_margin_m: float = param(0.0, ge=0.0, doc="a yielding car stops this far before [m]")
+    yield_evidence_mps2: float = param(
+        0.2, ge=0.0, doc="a moving trusted car yields only while braking this hard [m/s²]"
+    )
     stop_brake_mps2: float = param(5.0, gt=0.0, doc="b of the ego's stopping row [m/s²]")
     commit_brake_mps2: float = param(6.0, gt=0.0, doc="ego's hardest braking (commitment) [m/s²]")
     stop_margin_m: float = param(1.5, ge=0.0, doc="ego stops this far before an entry [m]")
@@ -299,6 +302,7 @@ class CrossingOrder:
         queue_gap: np.ndarray | None = None,
         speed_limit: np.ndarray | None = None,
         forced: np.ndarray | None = None,
+        other_accel: np.ndarray | None = None,
     ) -> OrderResult:
         """Order of every conflict.
 
@@ -328,6 +332,11 @@ class CrossingOrder:
             Per conflict: EGO_FIRST / OTHER_FIRST decided by the caller (e.g. :func:`peer_order`
             between two egos running this layer), 0 where the layer decides. A forced order
             wins over every rule above (reason ``"peer"``).
+        other_accel : (m,) ndarray, optional
+            Each car's measured acceleration along its path [m/s²]. When given, a trusted car
+            that still moves is taken to yield only while it brakes (at least
+            ``yield_evidence_mps2``): a car rolling on towards its entry is not yielding yet,
+            however much trust it earned (a fake-yielder rolls at constant speed to the zone).
         """
         cfg = self.config
         n = len(conflicts)
@@ -358,6 +367,10 @@ class CrossingOrder:
         margin = margin + np.where(distrusted, cfg.distrust_margin_s, 0.0)
         physics = t_clear + margin <= t_arr
         can_yield = vj * vj / (2.0 * cfg.yield_brake_mps2) <= c.other_in - cfg.yield_margin_m
+        yielding = np.ones(n, bool)
+        if other_accel is not None:
+            aj = np.nan_to_num(np.asarray(other_accel, float)[j], nan=0.0)
+            yielding = (aj <= -cfg.yield_evidence_mps2) | (vj < cfg.stall_speed_mps)
         ego_nearer = c.ego_in < c.other_in
         by_priority = (c.priority > 0) | ((c.priority == 0) & ego_nearer)
         neutral = ~trusted & ~distrusted
@@ -373,7 +386,7 @@ class CrossingOrder:
         for mask, name in (
             (rel, "released"),
             (neutral & by_priority & can_yield, "priority"),
-            (trusted & can_yield, "trusted-yield"),
+            (trusted & can_yield & yielding, "trusted-yield"),
             (physics, "physics"),
         ):
             order = np.where(mask, EGO_FIRST, order)

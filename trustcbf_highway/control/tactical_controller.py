@@ -319,7 +319,8 @@ class TacticalController:
         alpha = self.alpha_of(ids)
         released = self.guard.released_mask(ids) if m else None
         res = self.order.decide(conflicts, v, other_speed, rho, released, scene.queue_leader,
-                                scene.queue_gap, scene.speed_limit, scene.forced)  # fmt: skip
+                                scene.queue_gap, scene.speed_limit, scene.forced,
+                                _along_motion(neighbours))  # fmt: skip
         per_car = car_orders(conflicts, res.order, m)
 
         f_x, g_x = dyn.f(x), dyn.g(x)
@@ -416,3 +417,14 @@ class TacticalController:
         """Number of conflicts of the last step the ego took second (diagnostics)."""
         last = self.order._last
         return sum(1 for o in last.values() if o == OTHER_FIRST)
+
+
+def _along_motion(nb: Neighbours) -> np.ndarray | None:
+    """Each car's measured acceleration along its velocity [m/s²] (None without ``accel``)."""
+    if nb.accel is None or not len(nb):
+        return None
+    y = np.asarray(nb.y, float)
+    acc = np.asarray(nb.accel, float).reshape(len(nb), -1)
+    speed = np.hypot(y[:, 2], y[:, 3])
+    unit = y[:, 2:4] / np.maximum(speed, 1e-6)[:, None]
+    return np.where(speed > 1e-6, (acc[:, :2] * unit).sum(axis=1), 0.0)
