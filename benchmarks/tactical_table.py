@@ -1,6 +1,7 @@
 """Outcome table of tactical-layer benchmark runs (docs/results/tactical-*): one row per
-controller × mix with success, crashes, ego-at-fault crashes, median time to goal, stuck and
-stalls, from the runs' ``episodes/*.json`` records (partial runs included).
+controller × mix with success, winnable episodes and success among them (``blocked_by`` empty:
+no wreck on the ego's route, no gridlock), crashes, ego-at-fault crashes, median time to goal,
+stuck and stalls, from the runs' ``episodes/*.json`` records (partial runs included).
 
 Usage::
 
@@ -31,14 +32,18 @@ def load(run_dirs: list[str]) -> pd.DataFrame:
 
 def table(df: pd.DataFrame) -> str:
     lines = [
-        "| controller | mix | egos | success | collided | ego at fault | median time to goal [s] "
-        "| stuck | stalls (mean) | errors |",
-        "|---|---|--:|--:|--:|--:|--:|--:|--:|--:|",
+        "| controller | mix | egos | success | winnable | success of winnable | collided "
+        "| ego at fault | median time to goal [s] | stuck | stalls (mean) | errors |",
+        "|---|---|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|",
     ]
     for (ctrl, mix), g in df.groupby(["controller", "mix"], sort=True):
         ok = g[g["error"].isna()]
         n = len(ok)
-        succ = int(ok["success"].fillna(False).astype(bool).sum())
+        ok_s = ok["success"].fillna(False).astype(bool)
+        succ = int(ok_s.sum())
+        blocked = ok["blocked_by"] if "blocked_by" in ok else pd.Series([None] * n, index=ok.index)
+        win = blocked.isna() | (blocked.astype(str).isin(["", "None", "nan"]))
+        n_win, succ_win = int(win.sum()), int((ok_s & win).sum())
         coll = int(ok["collided"].fillna(False).astype(bool).sum())
         fault = int((ok["collided"].fillna(False).astype(bool)
                      & ok["ego_at_fault"].fillna(False).astype(bool)).sum())  # fmt: skip
@@ -48,7 +53,8 @@ def table(df: pd.DataFrame) -> str:
         stalls = pd.to_numeric(ok.get("stalls"), errors="coerce")
         st = f"{stalls.mean():.2f}" if stalls is not None and stalls.notna().any() else "NA"
         lines.append(
-            f"| {ctrl} | {mix} | {n} | {succ}/{n} | {coll} | {fault} | {med:.1f} | {stuck} | "
+            f"| {ctrl} | {mix} | {n} | {succ}/{n} | {n_win} | {succ_win}/{n_win} | {coll} | "
+            f"{fault} | {med:.1f} | {stuck} | "
             f"{st} | {int(g['error'].notna().sum())} |"
         )
     return "\n".join(lines)
