@@ -4,7 +4,8 @@ Without ``--seed`` the seed is chosen among ``0..--search-1`` (episodes run with
 the ego must reach its goal (merged) without crashing, and of those the seed with the most
 traffic cars within ``--near`` metres (rectangle gap, ``info["trustcbf"]``) on the step it merges
 wins (ties: the smaller seed). That episode is then rendered (``render_mode="rgb_array"``, one
-frame per policy step incl. the reset, headless) and saved as
+frame per policy step incl. the reset, headless; a legend strip naming the vehicle colours
+under each frame) and saved as
 
 * ``docs/img/merge.gif``: every 2nd frame at real-time speed, downscaled until it is ≤ 2 MB;
 * ``docs/img/merge_strip.png``: the frames at 0 %, 33 %, 66 % and 100 % of the episode, stacked,
@@ -34,6 +35,7 @@ import numpy as np  # noqa: E402
 from PIL import Image  # noqa: E402
 
 import trustcbf_highway  # noqa: E402, F401  (registers the env IDs)
+from trustcbf_highway.analysis.frames import add_legend  # noqa: E402
 
 ENV_ID = "trustcbf/merge-v0"
 CONFIG: dict[str, Any] = {"controller": "trust"}
@@ -43,10 +45,7 @@ VIEW: dict[str, Any] = {  # a taller view than highway-env's 600x150, so both ro
     "scaling": 5.0,
     "centering_position": [0.3, 0.55],
 }
-LEGEND = (
-    "ego yellow; traffic: cooperative green, aggressive orange, indifferent blue; "
-    "crashed red; yellow square: end of the merge lane"
-)
+NOTE = "colours: the strip under each frame; yellow square: end of the merge lane"
 MAX_GIF_BYTES = 2 * 1024 * 1024
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -96,7 +95,7 @@ def render_episode(seed: int) -> tuple[list[np.ndarray], list[float], list[float
         speeds.append(float(info["trustcbf"]["egos"][0]["speed_mps"]))
     policy_hz = env.unwrapped.config["policy_frequency"]
     env.close()
-    frames = [np.asarray(f) for f in frames]
+    frames = [add_legend(np.asarray(f)) for f in frames]  # the colour legend under each frame
     if max(float(f.mean()) for f in frames) < 5.0:
         raise SystemExit("rendered frames are black (no drawing under the dummy video driver?)")
     print(
@@ -139,7 +138,7 @@ def save_strip(
         ax.set_title(f"t = {times[k]:.1f} s  (ego {speeds[k]:.1f} m/s)", fontsize=10)
         ax.set_axis_off()
     fig.suptitle(f"{ENV_ID}, controller trust, seed {seed}", fontsize=11)
-    fig.text(0.5, 0.005, LEGEND, ha="center", va="bottom", fontsize=8)
+    fig.text(0.5, 0.005, NOTE, ha="center", va="bottom", fontsize=8)
     fig.tight_layout(rect=(0, 0.025, 1, 1))
     fig.savefig(path, dpi=100)
     plt.close(fig)

@@ -33,6 +33,8 @@ from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 
 from trustcbf_highway.analysis.stats import wilson_interval
+from trustcbf_highway.vehicles.palette import LABEL_COLORS as _FRAME_COLORS
+from trustcbf_highway.vehicles.palette import matplotlib_color
 
 __all__ = [
     "LABEL_COLORS",
@@ -44,8 +46,8 @@ __all__ = [
     "save_plots",
 ]
 
-#: Colour of each ground-truth traffic label.
-LABEL_COLORS = {"cooperative": "tab:green", "aggressive": "tab:red", "indifferent": "tab:gray"}
+#: Colour of each ground-truth traffic label: the rendered frames' (vehicles/palette.py).
+LABEL_COLORS = {label: matplotlib_color(rgb) for label, rgb in _FRAME_COLORS.items()}
 TRUST_TIME_BIN_S = 0.5  # [s] bin width of "time since first seen" in plot_trust_over_time
 MIN_INTERACTIONS_PER_BIN = 3  # bins backed by fewer interactions are not drawn (noisy tails)
 DPI = 110

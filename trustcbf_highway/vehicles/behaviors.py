@@ -98,6 +98,7 @@ from highway_env.vehicle.kinematics import Vehicle
 
 from trustcbf_highway.config import did_you_mean
 from trustcbf_highway.errors import ConfigError
+from trustcbf_highway.vehicles.palette import LABEL_COLORS, DrawnColor
 
 __all__ = [
     "SCENARIOS",
@@ -190,12 +191,6 @@ FAKE_ROLL_SPEED_MPS = 2.0
 FAKE_ATTACK_ACC_MPS2 = 6.0
 FAKE_COMMIT_DIST_M = 8.0
 ATTACK_MAX_SPEED_MPS = 15.0
-
-LABEL_COLORS = {
-    "cooperative": (50, 200, 80),
-    "aggressive": (230, 120, 30),
-    "indifferent": (100, 200, 255),
-}
 
 
 def no_reverse(acceleration: float, speed: float, dt: float) -> float:
@@ -341,9 +336,6 @@ class _CrossView:
     s_ego: float
 
 
-_NO_COLOR = object()
-
-
 class TrafficVehicle(IDMVehicle):
     """Base class of the ground-truth traffic: IDM/MOBIL plus a behaviour hook (module docstring).
 
@@ -471,23 +463,9 @@ class TrafficVehicle(IDMVehicle):
             scenario=getattr(vehicle, "scenario", "merge"),
         )
 
-    # highway-env draws ``vehicle.color`` if set and RegulatedRoad sets/deletes it while a car
-    # yields: keep the label colour as a default that the regulation can override, and fall back
-    # to highway-env's red once crashed.
-    @property
-    def color(self) -> tuple[int, int, int] | None:  # type: ignore[override]
-        override = self.__dict__.get("_color_override", _NO_COLOR)
-        if override is not _NO_COLOR:
-            return override  # type: ignore[return-value]
-        return None if self.crashed else LABEL_COLORS.get(self.label)
-
-    @color.setter
-    def color(self, value: tuple[int, int, int] | None) -> None:
-        self.__dict__["_color_override"] = value
-
-    @color.deleter
-    def color(self) -> None:
-        self.__dict__.pop("_color_override", None)
+    # highway-env draws ``vehicle.color``: the label's colour, red once crashed, and
+    # RegulatedRoad's yielding colour while it holds a car (vehicles/palette.py).
+    color = DrawnColor(lambda vehicle: LABEL_COLORS.get(vehicle.label))
 
     # -- simulation -------------------------------------------------------------------------------
     def act(self, action: dict[str, float] | str | None = None) -> None:

@@ -61,6 +61,7 @@ from trustcbf_highway.vehicles.nominal import (
     INTERSECTION_IDM,
     IndifferentDriverModel,
 )
+from trustcbf_highway.vehicles.palette import EGO_COLOR, DrawnColor
 
 __all__ = ["EgoConfig", "TrustCBFVehicle", "IDMEgoVehicle", "make_ego_vehicle", "ego_settings"]
 
@@ -177,6 +178,8 @@ class _EgoMixin:
     """Observation, barrier geometry and diagnostics shared by the trust and IDM egos."""
 
     label = "ego"
+    #: Drawn in highway-env's ego green (red once crashed), whatever the controller.
+    color = DrawnColor(lambda vehicle: EGO_COLOR)
     #: Build the ``step_info`` diagnostics in ``act`` (the env clears it on the frames of a policy
     #: step whose info nobody reads: all but the last; the decision is computed either way).
     record_info = True
