@@ -21,6 +21,8 @@ import gymnasium as gym
 import numpy as np
 
 import trustcbf_highway  # noqa: F401  (registers the trustcbf/* IDs)
+from trustcbf_highway.analysis.presets import resolve_scenario
+from trustcbf_highway.errors import TrustCBFError
 from trustcbf_highway.safety_filter import TrustCBFSafetyFilter
 
 MIXES = {
@@ -66,7 +68,7 @@ def run(args: argparse.Namespace, filtered: bool) -> dict:
     }
     env = TrustCBFSafetyFilter(
         gym.make(args.env, config=config), controller=args.controller, filter=filtered
-    )
+    )  # a bad --controller raises ConfigError naming the names the filter takes
     out = {"episodes": 0, "collisions": 0, "at_fault": 0, "not_at_fault": 0, "goals": 0}
     hit: Counter = Counter()
     speeds, interventions, crash_log = [], [], []
@@ -113,11 +115,19 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--mix", type=parse_mix, default=parse_mix("coop-indiff"),
                    help=f"traffic mix: {', '.join(MIXES)} or label=fraction,... (default coop-indiff)")  # fmt: skip
     p.add_argument("--episodes", type=int, default=1, help="episodes per seed (default 1)")
-    p.add_argument("--env", default="trustcbf/merge-v0", help="scenario id (default merge-v0)")
-    p.add_argument("--controller", default="trust", choices=("trust", "fixed"))
+    p.add_argument("--env", default="trustcbf/merge-v0",
+                   help="scenario: merge, merge-main, intersection or an env ID (default merge-v0)")  # fmt: skip
+    p.add_argument("--controller", default="trust-road",
+                   help="the filter's controller: trust-road (default), trust or fixed:<α>")  # fmt: skip
     p.add_argument("--duration", type=float, default=20.0, help="episode length [s]")
     p.add_argument("--vehicles-count", type=int, default=8)
     args = p.parse_args(argv)
+    try:
+        args.env = resolve_scenario(args.env)
+        for filtered in (False, True):  # bad settings fail here, before any episode runs
+            TrustCBFSafetyFilter(gym.make(args.env), controller=args.controller, filter=filtered)
+    except TrustCBFError as err:
+        p.error(str(err))  # exit code 2, the message without a traceback
     print(f"{args.env}  mix={args.mix}  seeds={args.seeds[0]}..{args.seeds[-1]} "
           f"({len(args.seeds)})  episodes/seed={args.episodes}  duration={args.duration:g} s  "
           f"vehicles={args.vehicles_count}")  # fmt: skip

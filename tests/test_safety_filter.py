@@ -202,6 +202,10 @@ def test_filter_sets_controller_and_alpha() -> None:
     [
         ({"controller": "none"}, "filter=False"),
         ({"controller": "trsut"}, "did you mean 'trust'"),
+        ({"controller": "tactical"}, "tactical layer drives its own route"),
+        ({"controller": "idm"}, "IDM driver ignores the policy"),
+        ({"controller": "fixed:3", "alpha": 2.0}, "sets alpha=3.0, but alpha=2.0"),
+        ({"controller": "fixed:-1"}, "positive number"),
         ({"alpha": float("nan")}, "alpha"),
         ({"alpha": -1.0}, "alpha"),
         ({"meta_acceleration_mps2": 0.0}, "meta_acceleration_mps2"),
@@ -381,3 +385,37 @@ def test_route_steering_replaces_only_the_steering() -> None:
     raw.reset(seed=0)
     assert not raw.step(np.zeros(2))[4]["safety_filter"]["route_steering"]
     raw.close()
+
+
+@pytest.mark.parametrize(
+    "controller, alpha, mode, trust_model, rate",
+    [
+        ("trust-road", None, "trust", "road", None),
+        ("trust", None, "trust", "paper", 1.0),
+        ("trust:2", None, "trust", "paper", 2.0),
+        ("fixed:3", None, "fixed", "paper", 3.0),
+        ("fixed", 2.0, "fixed", "paper", 2.0),
+    ],
+)
+def test_filter_takes_the_controller_vocabulary(controller, alpha, mode, trust_model, rate):
+    env = TrustCBFSafetyFilter(gym.make("trustcbf/merge-v0"), controller=controller, alpha=alpha)
+    env.reset(seed=0)
+    cfg = env.unwrapped.vehicle.controller.config
+    assert (cfg.mode, cfg.trust_model) == (mode, trust_model)
+    if rate is not None:
+        assert cfg.alpha == rate
+    assert env.step(np.zeros(2, np.float32))[4]["safety_filter"]["controller"] == mode
+
+
+def test_rl_ids_filter_with_the_recommended_controller():
+    env = gym.make("trustcbf/merge-rl-v0")
+    env.reset(seed=0)
+    cfg = env.unwrapped.vehicle.controller.config
+    assert (cfg.mode, cfg.trust_model) == ("trust", "road")
+
+
+@pytest.mark.parametrize("env_id", list(RL_ENV_IDS))
+@pytest.mark.parametrize("filtered", [False, True])
+def test_a_second_filter_is_refused(env_id, filtered):
+    with pytest.raises(ConfigError, match="already wrapped in TrustCBFSafetyFilter"):
+        TrustCBFSafetyFilter(gym.make(env_id), filter=filtered)

@@ -21,7 +21,6 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from trustcbf_highway.config import did_you_mean
 from trustcbf_highway.control.dynamics import omega_from_steering, steering_from_omega
 from trustcbf_highway.errors import ConfigError, TrustCBFError
 
@@ -41,7 +40,10 @@ RL_ENV_IDS: Mapping[str, str] = {
     "trustcbf/intersection-rl-v0": "trustcbf/intersection-v0",
 }
 
-FILTER_CONTROLLERS = ("trust", "fixed")
+#: The controller names the filter takes (the vocabulary of trustcbf_highway/controllers.py, the
+#: filtering ones; ``"fixed"`` with ``alpha=`` is the mode-name spelling of ``"fixed:<α>"``).
+FILTER_CONTROLLERS = ("trust-road", "trust", "fixed:<α>")
+DEFAULT_FILTER_CONTROLLER = "trust-road"
 #: Scenarios where the filter owns the steering (the policy's steering is replaced by the route
 #: follower's; see the class docstring, "Steering at the intersection").
 ROUTE_STEERING_SCENARIOS = ("intersection",)
@@ -66,6 +68,71 @@ def _lmap(v: float, lo_hi: tuple[float, float]) -> float:
     """Physical value in ``lo_hi`` → normalised [-1, 1] (inverse of highway-env's ``lmap``)."""
     lo, hi = float(lo_hi[0]), float(lo_hi[1])
     return 2.0 * (float(v) - lo) / (hi - lo) - 1.0
+
+
+def _filter_controller(controller: Any, alpha: Any) -> tuple[str, str | None, float | None]:
+    """``(mode, trust_model, alpha)`` of a filter's controller name (see :data:`FILTER_CONTROLLERS`).
+
+    ``alpha`` [1/s] is the fixed rate (``"fixed"``) or the initial rate of the trust controllers;
+    None keeps the env's. :class:`ConfigError` names a bad name or a rate given twice differently.
+    """
+    from trustcbf_highway.controllers import parse_controller
+
+    if alpha is not None and (
+        isinstance(alpha, bool)
+        or not isinstance(alpha, (int, float))
+        or not math.isfinite(alpha)
+        or alpha <= 0
+    ):
+        raise ConfigError(
+            f"TrustCBFSafetyFilter alpha must be a finite number > 0 or None, got {alpha!r}"
+        )
+    allowed = ", ".join(repr(c) for c in FILTER_CONTROLLERS)
+    if controller == "fixed":  # the mode name: the rate comes from alpha= (or the env's)
+        return "fixed", None, None if alpha is None else float(alpha)
+    if controller == "none":
+        raise ConfigError(
+            "TrustCBFSafetyFilter controller 'none' does not filter: use filter=False (the same "
+            f"info fields, for A/B comparisons), or one of {allowed}"
+        )
+    try:
+        choice = parse_controller(controller)
+    except ConfigError as err:
+        raise ConfigError(f"TrustCBFSafetyFilter: {err} (the filter takes {allowed})") from None
+    if choice.kind not in ("trust", "trust-road", "fixed"):
+        why = (
+            "the tactical layer drives its own route and cannot filter a policy"
+            if choice.kind.startswith("tactical")
+            else "highway-env's IDM driver ignores the policy"
+        )
+        raise ConfigError(
+            f"TrustCBFSafetyFilter controller {controller!r}: {why}; the filter takes {allowed}"
+        )
+    keys = choice.env_config()
+    if alpha is not None and choice.alpha is not None and float(alpha) != choice.alpha:
+        raise ConfigError(
+            f"TrustCBFSafetyFilter controller {controller!r} sets alpha={choice.alpha!r}, but "
+            f"alpha={alpha!r} is given too; drop one of them"
+        )
+    rate = choice.alpha if choice.alpha is not None else alpha
+    trust_model = keys.get("trust_model", "paper" if choice.kind == "trust" else None)
+    return keys["controller"], trust_model, None if rate is None else float(rate)
+
+
+def _refuse_second_filter(env: gym.Env) -> None:
+    """:class:`ConfigError` if ``env`` already has a TrustCBFSafetyFilter in its wrapper chain
+    (the ``-rl-`` IDs carry one): a second filter would silently filter an "unfiltered" run."""
+    inner: Any = env
+    while inner is not None:
+        if isinstance(inner, TrustCBFSafetyFilter):
+            spec = getattr(env, "spec", None)
+            name = f" {spec.id!r}" if spec is not None else ""
+            raise ConfigError(
+                f"the env{name} is already wrapped in TrustCBFSafetyFilter (the trustcbf/*-rl-v0 "
+                "IDs carry one); wrap the plain scenario ID instead, e.g. "
+                "TrustCBFSafetyFilter(gym.make('trustcbf/merge-v0'), filter=False)"
+            )
+        inner = getattr(inner, "env", None)
 
 
 class _FrameHook:
@@ -327,7 +394,7 @@ class TrustCBFSafetyFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def __init__(
         self,
         env: gym.Env,
-        controller: str = "trust",
+        controller: str = DEFAULT_FILTER_CONTROLLER,
         alpha: float | None = None,
         filter: bool = True,  # noqa: A002 - the issue's name
         meta_acceleration_mps2: float = DEFAULT_META_ACCELERATION_MPS2,
@@ -337,21 +404,8 @@ class TrustCBFSafetyFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
             meta_acceleration_mps2=meta_acceleration_mps2,
         )  # fmt: skip
         gym.Wrapper.__init__(self, env)
-        if controller not in FILTER_CONTROLLERS:
-            extra = " (use filter=False for no filter)" if controller == "none" else ""
-            raise ConfigError(
-                f"TrustCBFSafetyFilter controller must be one of {', '.join(FILTER_CONTROLLERS)}, "
-                f"got {controller!r}{did_you_mean(str(controller), FILTER_CONTROLLERS)}{extra}"
-            )
-        if alpha is not None and (
-            isinstance(alpha, bool)
-            or not isinstance(alpha, (int, float))
-            or not math.isfinite(alpha)
-            or alpha <= 0
-        ):
-            raise ConfigError(
-                f"TrustCBFSafetyFilter alpha must be a finite number > 0 or None, got {alpha!r}"
-            )
+        mode, trust_model, alpha = _filter_controller(controller, alpha)
+        _refuse_second_filter(env)
         if not isinstance(filter, (bool, np.bool_)):
             raise ConfigError(f"TrustCBFSafetyFilter filter must be a bool, got {filter!r}")
         m = meta_acceleration_mps2
@@ -362,7 +416,8 @@ class TrustCBFSafetyFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self.filter = bool(filter)
         self.controller = controller
         self.alpha = None if alpha is None else float(alpha)
-        self.mode = controller if self.filter else "none"
+        self.mode = mode if self.filter else "none"
+        self.trust_model = trust_model
         self._hook: _FrameHook | None = None
         self._ego: Any = None
 
@@ -401,6 +456,8 @@ class TrustCBFSafetyFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._forced: dict[str, Any] = {}
         if self._ours:
             self._forced = {"controller": self.mode}
+            if self.trust_model is not None:
+                self._forced["trust_model"] = self.trust_model
             if self.alpha is not None:
                 self._forced["alpha"] = self.alpha
             if self._kind == "continuous":
@@ -422,6 +479,8 @@ class TrustCBFSafetyFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
         for key in ("solver", "trust_model"):
             if cfg.get(key) is not None:
                 overrides[key] = cfg[key]
+        if self.trust_model is not None:
+            overrides["trust_model"] = self.trust_model
         ego_settings(base.SCENARIO, dict(cfg.get("controller_config") or {}), overrides)
 
     def _install(self) -> Any:
@@ -440,8 +499,13 @@ class TrustCBFSafetyFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
             )
         cfg = ego.controller.config
         alpha = self.alpha if self.alpha is not None else cfg.alpha
-        if cfg.mode != self.mode or cfg.alpha != alpha:
-            ego.controller.config = cfg.replace(mode=self.mode, alpha=alpha)
+        trust_model = self.trust_model or cfg.trust_model
+        if not self._ours and (
+            cfg.mode != self.mode or cfg.alpha != alpha or cfg.trust_model != trust_model
+        ):  # on our envs the ego was built from the forced keys (trust-road clips its α0)
+            ego.controller.config = cfg.replace(
+                mode=self.mode, alpha=alpha, trust_model=trust_model
+            )
         route = self.filter and getattr(ego, "scenario", None) in ROUTE_STEERING_SCENARIOS
         hook = _FrameHook(ego, self._norm, self._kind == "meta", route)
         ego.act = hook
@@ -585,7 +649,7 @@ def register_rl_envs() -> None:
 
     Each is the scenario env with ``config={"action_mode": "reference"}`` (its default action is
     highway-env's ContinuousAction ``[a, steering]``) and :class:`TrustCBFSafetyFilter`
-    (``controller="trust"``) added by ``additional_wrappers``, so ``env.unwrapped`` is the plain
+    (``controller="trust-road"``) added by ``additional_wrappers``, so ``env.unwrapped`` is the plain
     scenario env and ``gym.make(env.spec)`` rebuilds the same stack. Other filter settings: wrap
     the plain ID, e.g. ``TrustCBFSafetyFilter(gym.make("trustcbf/merge-v0"), filter=False)``.
     """
@@ -594,7 +658,7 @@ def register_rl_envs() -> None:
     from trustcbf_highway.scenarios.registry import ENTRY_POINTS
 
     wrapper = TrustCBFSafetyFilter.wrapper_spec(
-        controller="trust", alpha=None, filter=True,
+        controller=DEFAULT_FILTER_CONTROLLER, alpha=None, filter=True,
         meta_acceleration_mps2=DEFAULT_META_ACCELERATION_MPS2,
     )  # fmt: skip
     for env_id, base_id in RL_ENV_IDS.items():

@@ -115,8 +115,8 @@ def _registered(env_id: str) -> bool:
 
 
 def resolve_scenario(name: str) -> str:
-    """The gymnasium env ID for ``name``: a short name (:data:`SCENARIO_ALIASES`), one of our IDs,
-    or any ID registered with gymnasium (``"module:id"`` is passed through for gymnasium to import).
+    """The gymnasium env ID for ``name``: a short name (:data:`SCENARIO_ALIASES`), one of our IDs
+    (with or without its ``trustcbf/`` namespace), or any ID registered with gymnasium (``"module:id"`` is passed through for gymnasium to import).
 
     Raises :class:`ConfigError` naming the closest short name or ID.
     """
@@ -125,6 +125,8 @@ def resolve_scenario(name: str) -> str:
         return SCENARIO_ALIASES[name]
     if name in SCENARIO_ALIASES.values() or ":" in name:
         return name
+    if f"trustcbf/{name}" in SCENARIO_ALIASES.values():  # "intersection-v0" for ours
+        return f"trustcbf/{name}"
     _register()
     if _registered(name):
         return name
