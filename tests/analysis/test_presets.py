@@ -17,6 +17,9 @@ def test_every_spelling_of_our_scenarios_resolves(short, env_id):
 
 
 def test_gymnasium_ids_pass_and_unknown_names_are_named():
+    import highway_env  # noqa: F401  (registers highway-env's IDs)
+
     assert resolve_scenario("highway-v0") == "highway-v0"
+    assert resolve_scenario("highway_env:merge-v0") == "highway_env:merge-v0"
     with pytest.raises(ConfigError, match="unknown scenario 'intersection-v9'; did you mean"):
         resolve_scenario("intersection-v9")
