@@ -1,0 +1,97 @@
+"""Behaviour-preserving check for refactors: a fixed small grid whose tables must stay identical.
+
+Runs every scenario × a few controllers × 2 seeds for a short duration (sequential, one process),
+and writes the episode table and the per-step ego and pair tables, minus the timing columns
+(``solve_time_us*``, the only values not determined by the seed), as CSV with full float
+precision. ``record`` writes the reference; ``compare`` runs the grid again and reports whether
+every table is byte-for-byte identical (exit status 1 and the first differing lines if not).
+
+Usage (from the repository root)::
+
+    PYTHONPATH=$PWD python benchmarks/bit_for_bit.py record  docs/notes/bit_for_bit_ref
+    PYTHONPATH=$PWD python benchmarks/bit_for_bit.py compare docs/notes/bit_for_bit_ref
+
+One grid takes about a minute on an idle core.
+"""
+
+from __future__ import annotations
+
+import argparse
+import difflib
+import hashlib
+import sys
+import tempfile
+from pathlib import Path
+
+import pandas as pd
+
+SCENARIOS = ("trustcbf/merge-v0", "trustcbf/merge-main-v0", "trustcbf/intersection-v0")
+CONTROLLERS = ("trust", "trust-road", "fixed:5", "tactical", "none")
+SEEDS = (0, 1)
+DURATION_S = 6.0
+TABLES = ("episodes", "steps", "pairs")
+
+
+def _drop_timing(frame: pd.DataFrame) -> pd.DataFrame:
+    return frame[[c for c in frame.columns if not c.startswith("solve_time_us")]]
+
+
+def run_grid(out: Path) -> dict[str, Path]:
+    """Run the grid and write ``<table>.csv`` for each of :data:`TABLES` into ``out``."""
+    from trustcbf_highway.analysis.runner import run_benchmark
+
+    spec = {
+        "scenarios": list(SCENARIOS),
+        "controllers": list(CONTROLLERS),
+        "mixes": ["mixed"],
+        "seeds": list(SEEDS),
+        "duration_s": DURATION_S,
+        "record_steps": True,
+    }
+    result = run_benchmark(spec, backend="sequential", progress=False)
+    errors = result.errors
+    if len(errors):
+        raise SystemExit(f"{len(errors)} episode(s) failed:\n{errors['error'].iloc[0]}")
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {}
+    for name in TABLES:
+        frame = getattr(result, name) if name != "episodes" else result.episodes
+        paths[name] = out / f"{name}.csv"
+        # float_format=None writes repr(float): the shortest string that reads back exactly
+        _drop_timing(frame).to_csv(paths[name], index=False)
+    return paths
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("mode", choices=("record", "compare"))
+    parser.add_argument("reference", type=Path, help="folder of the reference tables")
+    args = parser.parse_args(argv)
+    if args.mode == "record":
+        for name, path in run_grid(args.reference).items():
+            rows = sum(1 for _ in path.open()) - 1
+            print(f"{name}: {rows} rows, sha256 {_digest(path)}  -> {path}")
+        return 0
+    with tempfile.TemporaryDirectory() as tmp:
+        same = True
+        for name, path in run_grid(Path(tmp)).items():
+            ref = args.reference / f"{name}.csv"
+            if path.read_bytes() == ref.read_bytes():
+                print(f"{name}: identical (sha256 {_digest(path)})")
+                continue
+            same = False
+            diff = difflib.unified_diff(
+                ref.read_text().splitlines(), path.read_text().splitlines(), "reference", "now",
+                n=0, lineterm="",
+            )  # fmt: skip
+            print(f"{name}: DIFFERENT\n" + "\n".join(list(diff)[:12]))
+    print("bit-for-bit: identical" if same else "bit-for-bit: DIFFERENT")
+    return 0 if same else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
