@@ -22,7 +22,7 @@ from trustcbf_highway.safety_filter import (
     register_rl_envs,
 )
 
-register_rl_envs()  # until trustcbf_highway/__init__.py calls it
+trustcbf_highway.register_envs()
 
 COOP_INDIFF = {"cooperative": 0.5, "indifferent": 0.5, "aggressive": 0.0}
 SEEDS = range(20)
@@ -307,9 +307,9 @@ def test_highway_env_with_swapped_ego() -> None:
 
 
 def test_package_export() -> None:
-    if not hasattr(trustcbf_highway, "TrustCBFSafetyFilter"):
-        pytest.skip("trustcbf_highway/__init__.py does not export TrustCBFSafetyFilter yet")
+    assert "TrustCBFSafetyFilter" in trustcbf_highway.__all__
     assert trustcbf_highway.TrustCBFSafetyFilter is TrustCBFSafetyFilter
+    assert trustcbf_highway.ActionError is ActionError
 
 
 # -- the filter owns the steering at the intersection (route projection) -------------------------

@@ -1,8 +1,13 @@
 """The control core depends on numpy, the solvers and the package's errors/config only
-(docs/design.md §4): no highway-env, gymnasium, vehicles, scenarios or analysis."""
+(docs/design.md §4): no highway-env, gymnasium, vehicles, scenarios or analysis — in its source
+(AST) and at run time (a fresh interpreter); env registration stays explicit and idempotent."""
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
+
+import pytest
 
 import trustcbf_highway.control as control
 
@@ -31,3 +36,62 @@ def test_control_imports_point_down_only():
             if (own and not name.startswith(ALLOWED_OWN)) or name.split(".")[0] in FORBIDDEN:
                 bad.append(f"{path.relative_to(root.parent)}: {name}")
     assert not bad, "control/ imports upward:\n" + "\n".join(bad)
+
+
+# -- the same rule at run time, in a fresh interpreter -------------------------------------------
+NOT_LOADED = (
+    "gymnasium", "highway_env", "pandas", "matplotlib", "trustcbf_highway.vehicles",
+    "trustcbf_highway.scenarios", "trustcbf_highway.analysis", "trustcbf_highway.safety_filter",
+)  # fmt: skip
+
+
+def _fresh(code: str) -> str:
+    root = str(Path(control.__file__).parents[2])
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+        env={"PYTHONPATH": root, "PATH": "/usr/bin:/bin"}, check=False,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    return done.stdout.strip()
+
+
+@pytest.mark.parametrize(
+    "module",
+    ["trustcbf_highway", "trustcbf_highway.control", "trustcbf_highway.control.controller"],
+)
+def test_importing_the_control_core_loads_nothing_above_it(module):
+    loaded = _fresh(
+        f"import sys, {module}\n"
+        f"print(' '.join(m for m in {NOT_LOADED!r} if any(k == m or k.startswith(m + '.') "
+        "for k in sys.modules)))"
+    )
+    assert loaded == "", f"import {module} loaded {loaded}"
+
+
+@pytest.mark.parametrize(
+    "code",
+    [
+        "import gymnasium as gym\nimport trustcbf_highway",
+        "import trustcbf_highway\nimport gymnasium as gym",  # the import hook registers
+        "import gymnasium as gym\nimport trustcbf_highway.control",
+        "import gymnasium as gym\ngym.make('trustcbf_highway:trustcbf/merge-v0')",
+    ],
+)
+def test_gym_make_works_after_importing_the_package(code):
+    out = _fresh(
+        code + "\nimport gymnasium as gym\n"
+        "print(sorted(i for i in gym.registry if i.startswith('trustcbf/')))\n"
+        "env = gym.make('trustcbf/merge-v0'); env.reset(seed=0); env.close(); print('ok')"
+    )
+    ids, ok = out.splitlines()[-2:]
+    assert ok == "ok"
+    assert "trustcbf/merge-v0" in ids and "trustcbf/intersection-rl-v0" in ids
+
+
+def test_register_envs_is_idempotent():
+    out = _fresh(
+        "import trustcbf_highway, gymnasium as gym\n"
+        "n = len(gym.registry); trustcbf_highway.register_envs(); trustcbf_highway.register_envs()\n"
+        "print(len(gym.registry) - n, sum(i.startswith('trustcbf/') for i in gym.registry))"
+    )
+    assert out == "0 6"

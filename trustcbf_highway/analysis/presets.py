@@ -136,9 +136,7 @@ def resolve_scenario(name: str) -> str:
 
 
 def _register() -> None:
-    """Register our env IDs (idempotent; the package import normally does it)."""
-    try:
-        from trustcbf_highway.scenarios.registry import register_envs
-    except ImportError:  # pragma: no cover - registry not available
-        return
+    """Register our env IDs (idempotent)."""
+    from trustcbf_highway import register_envs
+
     register_envs()

@@ -515,8 +515,9 @@ def run_episode(task: EpisodeTask) -> EpisodeOutcome:
     try:
         import gymnasium as gym
 
-        import trustcbf_highway  # noqa: F401  (registers the env IDs)
+        from trustcbf_highway import register_envs
 
+        register_envs()
         config = _without_observation(task.scenario, task.make_config())
         env = gym.make(task.scenario, config=config)
         try:
@@ -920,8 +921,9 @@ def _start_ray(ray: Any, cpus: int, attempts: int = 3) -> None:
 def _check_scenarios(scenarios: Iterable[str]) -> None:
     import gymnasium as gym
 
-    import trustcbf_highway  # noqa: F401  (registers the env IDs)
+    from trustcbf_highway import register_envs
 
+    register_envs()
     for s in scenarios:
         if ":" in s or s in gym.registry:  # "module:id" imports its module on make
             continue

@@ -1,9 +1,11 @@
 """Gymnasium registration of our environments, and their config keys for the CLI.
 
-``register_envs()`` is idempotent (it checks gymnasium's registry first) and runs on
-``import trustcbf_highway``; gymnasium 1.x loads no plugins by itself, so in a fresh interpreter
-use ``gym.make("trustcbf_highway:trustcbf/merge-v0")`` (gymnasium imports the module first) or
-import the package. Registering imports neither highway-env nor the env modules.
+``register_envs()`` is idempotent (it checks gymnasium's registry first);
+:func:`trustcbf_highway.register_envs` calls it with the safety-filter IDs, and
+``import trustcbf_highway`` arranges that call (docs/design.md §4). gymnasium 1.x loads no
+plugins by itself, so in a fresh interpreter use ``gym.make("trustcbf_highway:trustcbf/merge-v0")``
+(gymnasium imports the package first) or import the package. Registering imports neither
+highway-env nor the env modules.
 """
 
 from __future__ import annotations
