@@ -590,10 +590,21 @@ class TrustCBFEnv:
                 )
 
     def define_spaces(self) -> None:
-        """highway-env's spaces; with ``compute_observation=False`` a :class:`SkippedObservation`."""
+        """highway-env's spaces; with ``compute_observation=False`` a :class:`SkippedObservation`.
+
+        highway-env builds new space objects at every ``reset``, which dropped the generator of
+        a space seeded before it (``env.action_space.seed(s); env.reset(seed=s)`` sampled
+        unseeded actions). A space equal to the previous one is kept, generator and all.
+        """
+        previous = {
+            name: self.__dict__.get(name) for name in ("action_space", "observation_space")
+        }
         super().define_spaces()  # type: ignore[misc]
         if not self.config["compute_observation"]:
             self.observation_type = SkippedObservation(self, self.observation_type)
+        for name, old in previous.items():
+            if old is not None and old == getattr(self, name):
+                setattr(self, name, old)
 
     # -- episode ----------------------------------------------------------------------------------
     def _reset(self) -> None:
