@@ -18,6 +18,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from trustcbf_highway.scenarios import ENV_IDS, describe_env, register_envs
+from trustcbf_highway.scenarios.step_info import check_step_info
 from trustcbf_highway.scenarios.base import ego_at_fault
 from trustcbf_highway.scenarios.config import SCENARIO_KEYS
 
@@ -41,13 +42,13 @@ DIGEST = textwrap.dedent(
     def episode_digest(env_id, seed, config):
         env = gym.make("trustcbf_highway:" + env_id, config=config)
         _, info = env.reset(seed=seed)
-        records = [info["trustcbf"]]  # reset info, then [info, positions] per step
+        records = [info["trustcbf"].to_dict()]  # reset info, then [info, positions] per step
         done = False
         while not done:
             _, _, terminated, truncated, info = env.step(env.action_space.sample())
             road = env.unwrapped.road
             positions = [[v.vid, v.label, *np.round(v.position, 9).tolist()] for v in road.vehicles]
-            records.append([info["trustcbf"], positions])
+            records.append([info["trustcbf"].to_dict(), positions])
             done = terminated or truncated
         env.close()
         for rec in records:  # wall-clock timings differ between runs; nothing else may
@@ -121,7 +122,9 @@ def test_info_follows_the_contract(env_id, make_env):
     for n in ego["neighbours"]:
         assert set(n) >= NEIGHBOUR_KEYS
         assert n["label"] == labels[n["id"]]
-    json.dumps(tc, default=float)  # plain python
+    check_step_info(tc)
+    check_step_info(tc.to_dict())
+    json.dumps(tc.to_dict())  # plain python
 
 
 def test_info_of_identical_runs_compares_equal_despite_nan_and_timings(make_env):
@@ -134,7 +137,7 @@ def test_info_of_identical_runs_compares_equal_despite_nan_and_timings(make_env)
     assert neighbours and np.isnan(neighbours[0]["rho"])  # trust fields do not apply
     assert infos[0] == infos[1]
     for indent in (None, 1):  # C and pure-python encoders both write NaN
-        text = json.dumps(infos[0], default=float, indent=indent)
+        text = json.dumps([i.to_dict() for i in infos[0]], indent=indent)
         assert "NaN" in text and "nan" not in text.replace("NaN", "")
         assert np.isnan(json.loads(text)[-1]["egos"][0]["neighbours"][0]["rho"])
 
@@ -174,7 +177,7 @@ def test_autonomous_egos_ignore_the_action(make_env):
         env = make_env("trustcbf/merge-v0")
         env.reset(seed=2)
         infos.append(env.step(action.astype(np.float32))[4]["trustcbf"])
-    assert infos[0] == infos[1]  # timings (WallTime) compare equal, everything else must match
+    assert infos[0] == infos[1]  # StepInfo equality leaves the timings out; the rest must match
     assert infos[0]["egos"][0]["solve_time_us"] >= 0.0
 
 

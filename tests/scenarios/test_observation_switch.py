@@ -22,8 +22,7 @@ from trustcbf_highway.scenarios.base import SkippedObservation, zero_observation
 
 
 def _strip_timing(info: dict) -> dict:
-    for ego in info["trustcbf"]["egos"]:
-        ego.pop("solve_time_us")
+    # info["trustcbf"] (a StepInfo) compares without its timings; arrays become lists
     return {k: v.tolist() if isinstance(v, np.ndarray) else v for k, v in info.items()}
 
 

@@ -96,9 +96,7 @@ def _infos(env_id: str, controller: str, **config) -> list:
     out = []
     for _ in range(10):
         *_, info = env.step(np.zeros(2))
-        for ego in info["trustcbf"]["egos"]:
-            ego.pop("solve_time_us")
-        out.append(info["trustcbf"])
+        out.append(info["trustcbf"])  # StepInfo equality leaves solve_time_us out
     env.close()
     return out
 

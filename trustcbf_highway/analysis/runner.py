@@ -516,6 +516,7 @@ def run_episode(task: EpisodeTask) -> EpisodeOutcome:
         import gymnasium as gym
 
         from trustcbf_highway import register_envs
+        from trustcbf_highway.scenarios.step_info import StepInfo, check_step_info
 
         register_envs()
         config = _without_observation(task.scenario, task.make_config())
@@ -530,7 +531,10 @@ def run_episode(task: EpisodeTask) -> EpisodeOutcome:
                     raise BenchmarkError(
                         f"{task.scenario} does not report info['trustcbf'] (docs/contracts.md)"
                     )
-                infos.append(info["trustcbf"])
+                record = info["trustcbf"]
+                if isinstance(record, StepInfo):  # our envs: the whole contract, every step
+                    check_step_info(record)
+                infos.append(record)
                 if terminated or truncated:
                     break
             else:

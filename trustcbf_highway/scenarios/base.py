@@ -38,10 +38,10 @@ Collisions
     label, ``"obstacle"`` for static objects) and ``ego_at_fault`` (:func:`ego_at_fault`).
     ``info["trustcbf"]["collisions"]`` lists the contacts of the step (``b = -1`` for obstacles).
 Info values
-    Plain python (numpy scalars converted). ``solve_time_us`` is a :class:`WallTime`, a float that
-    compares equal to any other timing, and not-applicable NaNs are :data:`NAN`, a NaN that
-    compares equal to NaN: info dicts of identical runs compare equal (gymnasium's determinism
-    check), everything else in them being deterministic.
+    ``info["trustcbf"]`` is a :class:`~trustcbf_highway.scenarios.step_info.StepInfo` of plain
+    python values (numpy scalars converted); it reads like the contract's dict and compares
+    NaN-aware and without timings, so the infos of identical runs compare equal (gymnasium's
+    determinism check), everything else in them being deterministic.
 Failures, wrecks, blocked paths
     Once per policy step every ego still driving is checked for wrong-way / off-road driving
     (:mod:`~trustcbf_highway.scenarios.failures`): more than 1 s of it sets the ego's ``failure``
@@ -78,6 +78,7 @@ from trustcbf_highway.controllers import controller_env_keys
 from trustcbf_highway.errors import ConfigError
 from trustcbf_highway.scenarios.config import SCENARIO_KEYS, ScenarioConfig
 from trustcbf_highway.scenarios.failures import FailureMonitor, road_status
+from trustcbf_highway.scenarios.step_info import CollisionInfo, EgoInfo, NeighbourInfo, StepInfo
 from trustcbf_highway.scenarios.wrecks import PathBlockMonitor, WreckClearer
 from trustcbf_highway.vehicles.behaviors import TrafficVehicle, make_traffic_vehicle
 
@@ -86,9 +87,6 @@ __all__ = [
     "ContactRecordingRoad",
     "ContactRecordingRegulatedRoad",
     "ego_at_fault",
-    "WallTime",
-    "NaN",
-    "NAN",
     "HIGHWAY_KEY_DOCS",
     "SkippedObservation",
     "zero_observation",
@@ -127,77 +125,27 @@ HIGHWAY_KEY_DOCS: Mapping[str, str] = {
 }
 
 
-class WallTime(float):
-    """A wall-clock duration (``solve_time_us``): a plain float that compares equal to any other.
-
-    Timings are measurements of the machine, not part of the simulated state: two runs with the
-    same seed and config give *equal* info dicts (gymnasium's ``check_env`` determinism check,
-    equality-based tests) although their timings differ. Arithmetic, JSON and pandas see the
-    float value.
-    """
-
-    __slots__ = ()
-
-    def __eq__(self, other: object) -> bool:
-        if isinstance(other, WallTime):
-            return True
-        return float(self) == other
-
-    def __ne__(self, other: object) -> bool:
-        return not self.__eq__(other)
-
-    def __hash__(self) -> int:
-        return hash(WallTime)
-
-    def __repr__(self) -> str:
-        return float.__repr__(self)
+def _opt_int(value: Any) -> int | None:
+    return None if value is None else int(value)
 
 
-class NaN(float):
-    """The "not applicable" NaN of the info dicts: a float NaN that compares equal to any NaN.
-
-    The contract fills fields that do not apply (trust fields of the ``"idm"``/``"none"``
-    controllers, ...) with NaN; since ``nan != nan``, two identical runs would otherwise give
-    unequal info dicts (gymnasium's determinism check). JSON, numpy and pandas see a NaN.
-    """
-
-    __slots__ = ()
-
-    def __new__(cls) -> NaN:
-        return super().__new__(cls, "nan")
-
-    def __eq__(self, other: object) -> bool:
-        return isinstance(other, (float, np.floating)) and bool(np.isnan(other))
-
-    def __ne__(self, other: object) -> bool:
-        # ``x != x`` stays True: the NaN idiom json's encoder (and others) rely on
-        return other is self or not self.__eq__(other)
-
-    def __hash__(self) -> int:
-        return hash(NaN)
-
-    def __repr__(self) -> str:
-        return "nan"
+def _opt_str(value: Any) -> str | None:
+    return None if value is None else str(value)
 
 
-NAN = NaN()
-
-
-def _plain(value: Any) -> Any:
-    """Info values as plain python (numpy scalars → float/int/bool; NaN → :data:`NAN`)."""
-    if isinstance(value, WallTime):
-        return value
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        return NAN if np.isnan(value) else float(value)
-    if isinstance(value, Mapping):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    return value
+def _neighbour(rec: Mapping[str, Any]) -> NeighbourInfo:
+    """A neighbour record of the ego's step dict as a typed record (unknown keys: TypeError)."""
+    rec = dict(rec)
+    for key in ("h", "alpha", "rho", "rho_d", "rho_theta", "d", "gap_m", "ttc_s"):
+        rec[key] = float(rec[key])
+    rec["id"] = int(rec["id"])
+    rec["label"] = str(rec["label"])
+    for key in ("acting", "relevant", "attacking"):
+        if key in rec:
+            rec[key] = bool(rec[key])
+    rec["behavior"] = _opt_str(rec.get("behavior"))
+    rec["order"] = _opt_int(rec.get("order"))
+    return NeighbourInfo(**rec)
 
 
 def _vid(obj: Any) -> int:
@@ -846,17 +794,16 @@ class TrustCBFEnv:
         info["trustcbf"] = self._trustcbf_info()
         return info
 
-    def _trustcbf_info(self) -> dict[str, Any]:
+    def _trustcbf_info(self) -> StepInfo:
         present = {v.vid: v for v in self.road.vehicles if getattr(v, "vid", None) is not None}
-        egos = [self._ego_info(ego, present) for ego in self.controlled_vehicles]
-        return {
-            "time_s": self.time_s,
-            "egos": egos,
-            "collisions": [dict(c) for c in self._step_collisions],
-            "traffic_collisions": int(self._traffic_collisions),
-        }
+        return StepInfo(
+            time_s=float(self.time_s),
+            egos=tuple(self._ego_info(ego, present) for ego in self.controlled_vehicles),
+            collisions=tuple(CollisionInfo(**c) for c in self._step_collisions),
+            traffic_collisions=int(self._traffic_collisions),
+        )
 
-    def _ego_info(self, ego: Vehicle, present: Mapping[int, Vehicle]) -> dict[str, Any]:
+    def _ego_info(self, ego: Vehicle, present: Mapping[int, Vehicle]) -> EgoInfo:
         step = dict(ego.step_info()) if hasattr(ego, "step_info") else {}
         nan = float("nan")
         neighbours = []
@@ -869,34 +816,32 @@ class TrustCBFEnv:
                 if other is not None:
                     rec["acting"] = bool(getattr(other, "acting", False))
                     rec["attacking"] = bool(getattr(other, "attacking", False))
-            neighbours.append(rec)
+            neighbours.append(_neighbour(rec))
         collision = self._ego_collision.get(ego.vid)
-        return _plain(
-            {
-                "ego": int(ego.vid),
-                "controller": self.scenario_config.controller,
-                "x_m": float(ego.position[0]),
-                "y_m": float(ego.position[1]),
-                "heading_rad": float(ego.heading),
-                "speed_mps": float(ego.speed),
-                "u": [float(x) for x in step.get("u", (nan, nan))],
-                "u_ref": [float(x) for x in step.get("u_ref", (nan, nan))],
-                "qp_status": str(step.get("qp_status", "none")),
-                "solve_time_us": WallTime(step.get("solve_time_us", nan)),
-                "fallback": bool(step.get("fallback", False)),
-                "slack": float(step.get("slack", 0.0)),
-                "nonfinite_inputs": int(step.get("nonfinite_inputs", 0)),
-                "goal_reached": bool(self._goal[ego.vid]),
-                "stalls": step.get("stalls"),  # tactical layer only (docs/tactical.md)
-                "path_fallbacks": step.get("path_fallbacks"),
-                "crashed": bool(ego.crashed),
-                "collision_with": collision[0] if collision else None,
-                "collision_label": collision[1] if collision else None,
-                "ego_at_fault": bool(collision[2]) if collision else None,
-                "failure": self._failure(ego),
-                "blocked_by": self._blocks[ego.vid].blocked_by,
-                "neighbours": neighbours,
-            }
+        return EgoInfo(
+            ego=int(ego.vid),
+            controller=str(self.scenario_config.controller),
+            x_m=float(ego.position[0]),
+            y_m=float(ego.position[1]),
+            heading_rad=float(ego.heading),
+            speed_mps=float(ego.speed),
+            u=tuple(float(x) for x in step.get("u", (nan, nan))),
+            u_ref=tuple(float(x) for x in step.get("u_ref", (nan, nan))),
+            qp_status=str(step.get("qp_status", "none")),
+            solve_time_us=float(step.get("solve_time_us", nan)),
+            fallback=bool(step.get("fallback", False)),
+            slack=float(step.get("slack", 0.0)),
+            nonfinite_inputs=int(step.get("nonfinite_inputs", 0)),
+            goal_reached=bool(self._goal[ego.vid]),
+            stalls=_opt_int(step.get("stalls")),  # tactical layer only (docs/tactical.md)
+            path_fallbacks=_opt_int(step.get("path_fallbacks")),
+            crashed=bool(ego.crashed),
+            collision_with=_opt_int(collision[0]) if collision else None,
+            collision_label=_opt_str(collision[1]) if collision else None,
+            ego_at_fault=bool(collision[2]) if collision else None,
+            failure=_opt_str(self._failure(ego)),
+            blocked_by=_opt_str(self._blocks[ego.vid].blocked_by),
+            neighbours=tuple(neighbours),
         )
 
     # -- helpers for scenarios --------------------------------------------------------------------
