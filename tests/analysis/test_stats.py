@@ -182,3 +182,15 @@ def test_seeds_needed_is_none_when_the_estimate_misses_the_target():
 def test_seeds_needed_already_met_returns_the_current_n():
     t = PairedCounts(0, 0, 40, 160)
     assert seeds_needed([t], lambda iv: iv.high < 0) == 200
+
+
+# -- mean ± 95 % CI (normal approximation), the one helper of the tables and reports --------------
+def test_mean_ci95_by_hand_and_at_the_edges():
+    from trustcbf_highway.analysis.stats import mean_ci95
+
+    mean, half, n = mean_ci95([1.0, 2.0, 3.0, float("nan"), float("inf")])
+    assert (mean, n) == (2.0, 3) and half == pytest.approx(1.96 * 1.0 / math.sqrt(3))
+    m1, h1, n1 = mean_ci95([5.0])
+    assert (m1, n1) == (5.0, 1) and math.isnan(h1)
+    m0, h0, n0 = mean_ci95([])
+    assert n0 == 0 and math.isnan(m0) and math.isnan(h0)

@@ -18,9 +18,9 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from trustcbf_highway.scenarios import ENV_IDS, describe_env, register_envs
-from trustcbf_highway.scenarios.step_info import check_step_info
 from trustcbf_highway.scenarios.base import ego_at_fault
 from trustcbf_highway.scenarios.config import SCENARIO_KEYS
+from trustcbf_highway.scenarios.step_info import check_step_info
 
 EGO_KEYS = {
     "ego", "controller", "x_m", "y_m", "heading_rad", "speed_mps", "u", "u_ref", "qp_status",

@@ -1,9 +1,12 @@
 """Episode metrics and benchmark grids.
 
-* :mod:`~trustcbf_highway.analysis.metrics` — per-step records from ``info["trustcbf"]`` and one
-  named function per episode metric (:data:`EPISODE_METRICS`, defined in :data:`METRIC_DOCS`).
+* :mod:`~trustcbf_highway.analysis.metrics` — one named function per episode metric
+  (:data:`EPISODE_METRICS`, defined in :data:`METRIC_DOCS`), over the per-step frames of
+  :mod:`~.records` (from ``info["trustcbf"]``) and the interaction tables of :mod:`~.interactions`.
 * :mod:`~trustcbf_highway.analysis.runner` — scenarios × controllers × mixes × seeds, run in
-  parallel (joblib loky / Dask / Ray) with streaming, resume and tidy pandas results.
+  parallel (joblib loky / Dask / Ray) with streaming, resume and tidy pandas results; its parts
+  are :mod:`~.grid`, :mod:`~.episode`, :mod:`~.store`, :mod:`~.execution` and :mod:`~.results`.
+* :mod:`~trustcbf_highway.analysis.stats` — intervals (``mean_ci95``, Wilson, Newcombe, t).
 """
 
 from __future__ import annotations

@@ -27,7 +27,6 @@ run folder (the CLI's ``report`` command).
 from __future__ import annotations
 
 import json
-import math
 import os
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -51,6 +50,7 @@ from trustcbf_highway.analysis.metrics import (
 )
 from trustcbf_highway.analysis.plots import PlotFile, save_plots
 from trustcbf_highway.analysis.runner import BenchmarkResult
+from trustcbf_highway.analysis.stats import mean_ci95
 from trustcbf_highway.analysis.verdict import verdict_markdown, verdict_table
 from trustcbf_highway.errors import BenchmarkError
 
@@ -86,16 +86,9 @@ _TARGET_SIGN = {"cooperative": 1.0, "aggressive": -1.0}
 # -- files ---------------------------------------------------------------------------------------
 # -- numbers -------------------------------------------------------------------------------------
 def _mean_ci(values: Iterable[Any]) -> tuple[float, float, int]:
-    """Mean, 95 % CI half-width (1.96·sd/√n, ddof = 1; NaN for n < 2) and n of the finite values."""
+    """:func:`~trustcbf_highway.analysis.stats.mean_ci95` of values that may be NA or non-numeric."""
     series = pd.to_numeric(pd.Series(list(values), dtype=object), errors="coerce")
-    arr = series.to_numpy(dtype=float, na_value=np.nan)
-    arr = arr[np.isfinite(arr)]
-    n = int(arr.size)
-    if not n:
-        return math.nan, math.nan, 0
-    if n < 2:
-        return float(arr.mean()), math.nan, n
-    return float(arr.mean()), float(1.96 * arr.std(ddof=1) / math.sqrt(n)), n
+    return mean_ci95(series.to_numpy(dtype=float, na_value=np.nan))
 
 
 def _num(x: float, digits: int) -> str:

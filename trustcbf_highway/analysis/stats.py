@@ -41,6 +41,7 @@ __all__ = [
     "PairedCounts",
     "Interval",
     "MeanInterval",
+    "mean_ci95",
     "wilson_interval",
     "newcombe_paired_interval",
     "combine_intervals",
@@ -54,6 +55,24 @@ __all__ = [
 Z95 = 1.959963984540054
 #: :func:`seeds_needed` gives up beyond this many paired seeds per mix ("not at these rates").
 MAX_SEEDS_NEEDED = 10_000_000
+
+
+def mean_ci95(values: Sequence[float] | np.ndarray) -> tuple[float, float, int]:
+    """Mean, 95 % CI half-width and count of the finite values (normal approximation).
+
+    The half-width is 1.96 · sd / √n (sd with ddof = 1): the "mean ± ci95" of the summary tables
+    and reports. NaN and ±inf are left out; the mean is NaN for no value and the half-width NaN
+    for fewer than 2.
+    """
+    arr = np.asarray(values, dtype=float)
+    arr = arr[np.isfinite(arr)]
+    n = int(arr.size)
+    if not n:
+        return math.nan, math.nan, 0
+    mean = float(arr.mean())
+    if n < 2:
+        return mean, math.nan, n
+    return mean, float(1.96 * arr.std(ddof=1) / math.sqrt(n)), n
 
 
 @dataclass(frozen=True)
