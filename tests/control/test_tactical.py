@@ -474,3 +474,10 @@ def test_a_trusted_car_rolling_on_is_not_yet_yielding():
     # standing at its yield point it yields whatever its acceleration reads
     stand = CrossingOrder().decide(c, 4.0, np.array([0.0]), rho, other_accel=np.array([0.0]))
     assert stand.order[0] == EGO_FIRST
+
+
+def test_the_braking_requirement_can_be_switched_off():
+    c = ConflictSet.build([0], [10.0], [24.0], [8.0], [22.0], priority=[-1])
+    order = CrossingOrder(TacticalConfig(yield_needs_braking=False))
+    res = order.decide(c, 4.0, np.array([2.0]), np.array([1.0]), other_accel=np.array([0.0]))
+    assert res.order[0] == EGO_FIRST

@@ -114,6 +114,9 @@ class TacticalConfig(ConfigBase):
     yield_evidence_mps2: float = param(
         0.2, ge=0.0, doc="a moving trusted car yields only while braking this hard [m/s²]"
     )
+    yield_needs_braking: bool = param(
+        True, doc="a moving trusted car must brake (yield_evidence_mps2) for its yield to count"
+    )
     stop_brake_mps2: float = param(5.0, gt=0.0, doc="b of the ego's stopping row [m/s²]")
     commit_brake_mps2: float = param(6.0, gt=0.0, doc="ego's hardest braking (commitment) [m/s²]")
     stop_margin_m: float = param(1.5, ge=0.0, doc="ego stops this far before an entry [m]")
@@ -368,7 +371,7 @@ class CrossingOrder:
         physics = t_clear + margin <= t_arr
         can_yield = vj * vj / (2.0 * cfg.yield_brake_mps2) <= c.other_in - cfg.yield_margin_m
         yielding = np.ones(n, bool)
-        if other_accel is not None:
+        if other_accel is not None and cfg.yield_needs_braking:
             aj = np.nan_to_num(np.asarray(other_accel, float)[j], nan=0.0)
             yielding = (aj <= -cfg.yield_evidence_mps2) | (vj < cfg.stall_speed_mps)
         ego_nearer = c.ego_in < c.other_in

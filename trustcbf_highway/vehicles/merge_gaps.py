@@ -81,9 +81,11 @@ LANE_CHANGE_STARTED_M = 1.0  # [m] lateral progress towards lane 1 after which t
 #: Defaults of the merge profile under the user's ``controller_config`` (tuned on seeds 0-99):
 #: the rear-end headway of the merge papers' conflict-point barrier, shorter than the
 #: intersection's 1 s, and the QP's weight on ω as for the Euclidean merge egos (steering is
-#: costlier than braking).
+#: costlier than braking). The order's margins and its trusted-yield test stay those the merge
+#: was tuned and measured with (the intersection's were changed after, docs/tactical.md).
 MERGE_TACTICAL_DEFAULTS: dict[str, Any] = {
-    "tactical": {"headway_s": 0.5},
+    "tactical": {"headway_s": 0.5, "time_margin_s": 1.0, "hysteresis_s": 0.5,
+                 "yield_margin_m": 1.0, "yield_needs_braking": False},  # fmt: skip
     "input_weight": (1.0, 100.0),
 }
 
