@@ -26,11 +26,15 @@ from trustcbf_highway.errors import BenchmarkError, ConfigError
 INF = math.inf
 
 
-def neighbour(vid, label, *, rho=0.0, h=1.0, ttc=INF, gap=20.0, acting=False):
+def neighbour(
+    vid, label, *, rho=0.0, h=1.0, ttc=INF, gap=20.0, acting=False, h0=None, relevant=True
+):
     return {
         "id": vid,
         "label": label,
         "h": h,
+        **({} if h0 is None else {"h0": h0}),
+        "relevant": relevant,
         "alpha": 1.0,
         "rho": rho,
         "rho_d": 0.0,
@@ -542,3 +546,19 @@ def test_harm_table_rejects_a_bad_brake_threshold():
 
     with pytest.raises(ConfigError, match="brake_mps2 must be a positive number"):
         harm_table(*_harm_frames([0.0], [0.0], [1.0], [True]), brake_mps2=0)
+
+
+def test_min_h0_is_the_smallest_position_barrier_of_relevant_pairs():
+    infos = [
+        step(0.1, ego(0, neighbours=[neighbour(1, "aggressive", h=-2.0, h0=0.4),
+                                     neighbour(2, "cooperative", h0=-3.0, relevant=False)])),
+        step(0.2, ego(0, neighbours=[neighbour(1, "aggressive", h=0.5, h0=0.1)])),
+    ]  # fmt: skip
+    m = metrics_of(infos)
+    assert m["min_h0"] == pytest.approx(0.1)  # the ignored car behind does not count
+    assert m["min_h"] == pytest.approx(-2.0)  # the high-order value can be < 0 while h0 > 0
+
+
+def test_min_h0_is_nan_for_records_without_the_column():
+    m = metrics_of([step(0.1, ego(0, neighbours=[neighbour(1, "aggressive", h=0.3)]))])
+    assert m["min_h"] == 0.3 and math.isnan(m["min_h0"])

@@ -92,6 +92,7 @@ BETTER: dict[str, str] = {
     "time_to_goal_s": "lower",
     "stuck": "lower",
     "min_h": "higher",
+    "min_h0": "higher",
     "min_ttc_s": "higher",
     "min_gap_m": "higher",
     "mean_speed_mps": "higher",

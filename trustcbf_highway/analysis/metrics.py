@@ -209,10 +209,26 @@ def min_h(ep: EgoEpisode) -> float:
     Relevant = the cars the ego's barriers act on (all but those directly behind it in its lane,
     which the ego cannot act on); the same rule for every controller, so that ``idm`` and
     ``none`` are scored on the same pairs as the CBF controllers."""
+    return _nanmin(_relevant_pairs(ep)["h"])
+
+
+def min_h0(ep: EgoEpisode) -> float:
+    """Smallest position barrier h0 of the ego's safety ellipse over the relevant neighbours and
+    steps; < 0 = a car's centre came inside the ellipse (a margin, not contact). NaN without any
+    neighbour, or for records written before the ``h0`` column existed.
+
+    ``min_h`` (the high-order h = ḣ0 + κ h0) can be < 0 with h0 > 0 — the car approached faster
+    than κ h0 allows — which the CBF-QP bounds; ``min_h0`` says how close cars actually came."""
+    pairs = _relevant_pairs(ep)
+    return _nanmin(pairs["h0"]) if "h0" in pairs.columns else math.nan
+
+
+def _relevant_pairs(ep: EgoEpisode) -> pd.DataFrame:
+    """The pair steps of the cars the ego's barriers act on (``relevant``; all when unknown)."""
     pairs = ep.pairs
     if "relevant" in pairs.columns:
         pairs = pairs[pairs["relevant"].to_numpy(dtype=bool)]
-    return _nanmin(pairs["h"])
+    return pairs
 
 
 def min_ttc_s(ep: EgoEpisode) -> float:
@@ -361,6 +377,7 @@ EPISODE_METRICS: dict[str, MetricFn] = {
     "traffic_collisions": traffic_collisions,
     "time_to_goal_s": time_to_goal_s,
     "min_h": min_h,
+    "min_h0": min_h0,
     "min_ttc_s": min_ttc_s,
     "min_gap_m": min_gap_m,
     "mean_speed_mps": mean_speed_mps,
@@ -394,6 +411,7 @@ METRIC_DOCS: dict[str, str] = {
     "traffic_collisions": "traffic-traffic crashes in the episode [count]",
     "time_to_goal_s": "simulation time when the goal was first reached [s]; NaN if never",
     "min_h": "smallest barrier value h (high-order: h = dh0/dt + kappa h0) over relevant neighbours and steps [m/s for the road ellipse]; < 0 = violated",
+    "min_h0": "smallest position barrier h0 = r^T M r - 1 of the ego's safety ellipse over relevant neighbours and steps [-]; < 0 = a car's centre came inside the ellipse (a margin breach, not contact: see collided)",
     "min_ttc_s": "smallest time to collision over neighbours and steps [s]; inf = never closing",
     "min_gap_m": "smallest gap to any neighbour [m]",
     "mean_speed_mps": "mean ego speed [m/s]",
@@ -429,6 +447,7 @@ METRIC_DTYPES: dict[str, str | None] = {
     "traffic_collisions": "Int64",
     "time_to_goal_s": "float64",
     "min_h": "float64",
+    "min_h0": "float64",
     "min_ttc_s": "float64",
     "min_gap_m": "float64",
     "mean_speed_mps": "float64",

@@ -57,6 +57,7 @@ PAIR_STEP_DTYPES: dict[str, str | None] = {
     "neighbour": "int64",
     "label": "object",
     "h": "float64",
+    "h0": "float64",
     "alpha": "float64",
     "rho": "float64",
     "rho_d": "float64",
@@ -193,7 +194,7 @@ def step_records(
                 pair_cols["t_s"].append(t_s)
                 pair_cols["neighbour"].append(int(nb["id"]))
                 pair_cols["label"].append(nb.get("label"))
-                for c in ("h", "alpha", "rho", "rho_d", "rho_theta", "d", "gap_m", "ttc_s"):
+                for c in ("h", "h0", "alpha", "rho", "rho_d", "rho_theta", "d", "gap_m", "ttc_s"):
                     pair_cols[c].append(_nan(nb.get(c)))
                 pair_cols["acting"].append(bool(nb.get("acting", False)))
                 pair_cols["attacking"].append(bool(nb.get("attacking", False)))

@@ -74,6 +74,7 @@ REPORT_METRICS: dict[str, str] = {
     "at_fault_collision": "ego-at-fault collision",
     "time_to_goal_s": "time to goal [s]",
     "min_h": "min h",
+    "min_h0": "min h0",
     "min_ttc_s": "min TTC [s]",
     "intervention_mean": "intervention",
     "solve_time_us_p50": "decision p50 [µs]",
@@ -349,7 +350,22 @@ def _results_section(derived: BenchmarkResult, scenario: str) -> list[str]:
         cells += [format_summary_cell(row, m) for m in metrics]
         rows.append(cells)
     return [f"### Results — {scenario}", "", *_md_table(header, rows), "",
-            *_winnable_lines(derived.episodes, scenario)]  # fmt: skip
+            *_barrier_lines(metrics), *_winnable_lines(derived.episodes, scenario)]  # fmt: skip
+
+
+#: What the two barrier columns of a results table mean (one sentence each, under the table).
+BARRIER_NOTES: dict[str, str] = {
+    "min_h": "min h: the high-order barrier h = ḣ0 + κ h0 the CBF-QP keeps ≥ 0; below 0 a car "
+    "closed in faster than κ h0 allows (it can happen far apart), not a contact.",
+    "min_h0": "min h0: the position barrier of the ego's safety ellipse (the same ellipse for "
+    "every controller); below 0 a car's centre came inside it (a margin breach; contact is the "
+    "collision column).",
+}
+
+
+def _barrier_lines(metrics: Sequence[str]) -> list[str]:
+    notes = [BARRIER_NOTES[m] for m in metrics if m in BARRIER_NOTES]
+    return [*(f"- {n}" for n in notes), ""] if notes else []
 
 
 def _winnable_lines(episodes: pd.DataFrame, scenario: str) -> list[str]:

@@ -138,6 +138,8 @@ def _neighbour(rec: Mapping[str, Any]) -> NeighbourInfo:
     rec = dict(rec)
     for key in ("h", "alpha", "rho", "rho_d", "rho_theta", "d", "gap_m", "ttc_s"):
         rec[key] = float(rec[key])
+    if "h0" in rec:
+        rec["h0"] = float(rec["h0"])
     rec["id"] = int(rec["id"])
     rec["label"] = str(rec["label"])
     for key in ("acting", "relevant", "attacking"):

@@ -89,7 +89,8 @@ def _compared(cls: type) -> tuple[str, ...]:
 class NeighbourInfo(_Record):
     """One observed car of an ego (trust fields NaN where not evaluated; docs/contracts.md).
 
-    ``h`` is the barrier value, ``alpha`` [1/s] the pair's rate, ``rho`` the trust (Eq. (trust)
+    ``h`` is the barrier value (high order, h = ḣ0 + κ h0), ``h0`` the position barrier of the
+    ego's safety ellipse (< 0: the car's centre is inside it), ``alpha`` [1/s] the pair's rate, ``rho`` the trust (Eq. (trust)
     of the paper) with its distance and angle terms ``rho_d``, ``rho_theta``, ``d`` the estimated
     distance of the neighbour's action from the constraint boundary; ``gap_m`` the rectangle gap
     [m], ``ttc_s`` the time to collision [s] (``inf`` when not closing). ``label``, ``acting``,
@@ -109,6 +110,7 @@ class NeighbourInfo(_Record):
     ttc_s: float
     acting: bool
     relevant: bool
+    h0: float = math.nan
     attacking: bool = False
     behavior: str | None = None
     order: int | None = None

@@ -269,6 +269,7 @@ class _EgoMixin:
 
     def _neighbour_records(self, others, h, extra=None) -> list[dict]:
         gap, ttc = self._pair_geometry(others)
+        h0 = self._position_barrier(others)
         kept = self._relevant(others)
         relevant = [any(v is o for o in kept) for v in others]
         recs = []
@@ -277,6 +278,7 @@ class _EgoMixin:
                 "id": int(getattr(v, "vid", -1)),
                 "label": str(getattr(v, "label", "unknown")),
                 "h": float(h[k]) if len(h) else float("nan"),
+                "h0": float(h0[k]),
                 "alpha": float("nan"),
                 "rho": float("nan"),
                 "rho_d": float("nan"),
@@ -292,6 +294,17 @@ class _EgoMixin:
                 rec.update(extra[k])
             recs.append(rec)
         return recs
+
+    def _position_barrier(self, others: list) -> np.ndarray:
+        """h0 = rᵀ M r − 1 of the ego's safety ellipse for each car (r: its centre relative to the
+        ego's; docs/design.md §2): < 0 while the car's centre is inside the ellipse. The same
+        ellipse for every controller (the tactical layer's rows too), so ``min_h0`` compares
+        like with like; it is a margin, not contact (contact is the ``collided`` metric)."""
+        if not others:
+            return np.zeros(0)
+        r = np.array([v.position for v in others], dtype=float) - np.asarray(self.position)[None]
+        M, c = self._shape(others).matrices(len(others))
+        return np.einsum("mi,mij,mj->m", r, M, r) - c
 
     def step_info(self) -> dict:
         """Per-ego part of ``info["trustcbf"]`` (docs/contracts.md) for the last frame."""
