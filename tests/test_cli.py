@@ -312,3 +312,47 @@ def test_sigterm_stops_like_ctrl_c(tmp_path):
     out, err = proc.communicate(timeout=30)
     assert proc.returncode == 130
     assert "interrupted; run the same command again to resume" in one_error_line(err)
+
+
+def _headline_rows(task):
+    reached = task.seed % 2 == 0
+    return [{
+        "ego": 0, "success": reached, "collided": task.seed == 1, "ego_at_fault": task.seed == 1,
+        "stuck": task.seed == 3, "blocked_by": "wreck" if task.seed == 3 else None,
+        "mean_speed_mps": 10.0 + task.seed, "time_to_goal_s": 8.0 + task.seed if reached else None,
+    }]  # fmt: skip
+
+
+def test_report_tables_writes_and_prints_the_headline(tmp_path, capsys):
+    run_benchmark(
+        BenchmarkSpec(scenarios=("toy/a-v0",), controllers=("trust", "idm"), episodes=4),
+        out_dir=tmp_path, episode_fn=_headline_rows, backend="sequential", progress=False,
+    )  # fmt: skip
+    assert main(["report", str(tmp_path), "--tables"]) == 0
+    out = capsys.readouterr().out
+    text = (tmp_path / "tables.md").read_text(encoding="utf-8")
+    assert text.rstrip() in out and not (tmp_path / "report.md").exists()
+    row = next(line for line in text.splitlines() if line.startswith("| trust |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    # seeds 0-3: success on 0 and 2, an at-fault crash on 1, seed 3 stuck behind a wreck
+    assert cells[2:] == ["4", "2/4 = 0.50 [0.15, 0.85]", "2/3", "1/4", "1/4", "11.5",
+                         "9.0 (2 reached)"]  # fmt: skip
+    # the published folders keep only episodes.csv: the tables come from it
+    import shutil
+
+    assert main(["report", str(tmp_path), "--no-plots"]) == 0  # writes episodes.csv
+    shutil.rmtree(tmp_path / "episodes")
+    (tmp_path / "tables.md").unlink()
+    assert main(["report", str(tmp_path), "--tables"]) == 0
+    assert "From `episodes.csv`." in (tmp_path / "tables.md").read_text(encoding="utf-8")
+
+
+def test_report_tables_of_an_empty_run_says_so(tmp_path, capsys):
+    from trustcbf_highway.analysis.store import _write_spec
+
+    _write_spec(
+        tmp_path / "spec.yaml",
+        BenchmarkSpec(scenarios=("toy/a-v0",), controllers=("idm",), episodes=1),
+    )
+    assert main(["report", str(tmp_path), "--tables"]) == 2
+    assert "holds no finished episode" in one_error_line(capsys.readouterr().err)

@@ -282,6 +282,11 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("dir", type=Path, metavar="DIR", help="the --out folder of a bench run")
     report.add_argument("--title", help="first heading of the report")
     report.add_argument("--no-plots", action="store_true", help="tables and report only")
+    report.add_argument(
+        "--tables", action="store_true",
+        help="only write DIR/tables.md, the headline tables (success, winnable success, "
+        "ego-at-fault crashes, stuck, mean speed, median time to goal), and print them",
+    )  # fmt: skip
     report.set_defaults(func=_cmd_report)
 
     verdict = sub.add_parser(
@@ -585,6 +590,13 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
     if not args.dir.is_dir():
         raise BenchmarkError(f"no such directory: {str(args.dir)!r}")
+    if args.tables:
+        from trustcbf_highway.analysis.headline import write_headline_tables
+
+        path = write_headline_tables(args.dir)
+        print(path.read_text().rstrip())
+        print(f"\ntables: {path}")
+        return 0
     path = load_and_report(args.dir, title=args.title, plots=not args.no_plots)
     print(f"report: {path}")
     return 0

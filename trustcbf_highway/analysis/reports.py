@@ -573,6 +573,11 @@ def write_report(
     lines += ["## Results", ""]
     if not len(summary):
         lines += ["No episodes.", ""]
+    else:
+        from trustcbf_highway.analysis.headline import headline_markdown
+
+        lines += ["### Headline (`tables.md`: `trustcbf-highway report DIR --tables`)", ""]
+        lines += [*headline_markdown(result), ""]
     verdicts = _verdicts(derived.episodes, paired)
     for scenario in scenarios:
         lines += _results_section(derived, scenario)
