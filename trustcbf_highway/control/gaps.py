@@ -53,7 +53,15 @@ from trustcbf_highway.config import ConfigBase, param
 from trustcbf_highway.control.tactical import EGO_FIRST, OTHER_FIRST
 from trustcbf_highway.errors import ConfigError
 
-__all__ = ["GapConfig", "GapSet", "GapChoice", "GapChooser", "reach", "gap_reference"]
+__all__ = [
+    "GapConfig",
+    "GapSet",
+    "GapChoice",
+    "GapChooser",
+    "reach",
+    "gap_reference",
+    "mergers_first",
+]
 
 
 @dataclass(frozen=True)
@@ -97,6 +105,15 @@ class GapConfig(ConfigBase):
     open_gap_m: float = param(12.0, gt=0.0, doc="target ahead of a lag with no lead [m]")
     ref_kp: float = param(0.25, ge=0.0, doc="gap tracking: position gain [1/s²]")
     ref_kv: float = param(0.8, ge=0.0, doc="gap tracking: speed gain [1/s]")
+    merger_brake_mps2: float = param(
+        3.0, gt=0.0, doc="main road: a neutral merger that can stop this softly yields [m/s²]"
+    )
+    merger_margin_m: float = param(
+        2.0, ge=0.0, doc="main road: ... this far before the end of its lane [m]"
+    )
+    merger_standing_mps: float = param(
+        1.0, ge=0.0, doc="main road: a merger slower than this waits for the ego [m/s]"
+    )
 
     def validate(self) -> None:
         if self.distrust_threshold >= self.trust_threshold:
@@ -367,3 +384,53 @@ def gap_reference(
         target = hi
     a = config.ref_kp * (target - float(ego_s)) + config.ref_kv * (v_t - float(ego_v))
     return float(a), float(target), v_t
+
+
+def mergers_first(
+    ahead_m: np.ndarray,
+    speed: np.ndarray,
+    to_lane_end_m: np.ndarray,
+    rho: np.ndarray,
+    before: np.ndarray,
+    config: GapConfig,
+) -> np.ndarray:
+    """Main-road ego: which merging cars go first (the ego lets them in ahead of it).
+
+    The main road has priority (docs/tactical.md, "Main road"). A merger goes first when it is
+    ahead of the ego bumper to bumper (``ahead_m`` > ``car_length``), not waiting (speed ≥
+    ``merger_standing``) and either **distrusted** (ρ ≤ ``distrust_threshold``: it may cut in
+    whatever the ego does) or **neutral** and unable to stop before the end of its lane at
+    ``merger_brake`` with ``merger_margin`` to spare (it has to merge). A **trusted** merger
+    (ρ ≥ ``trust_threshold``) and a neutral one that can still stop are expected to merge
+    behind the ego. Hysteresis: a merger that went first at the last step (``before``) keeps
+    going first while it is ahead, moving and not trusted.
+
+    Parameters
+    ----------
+    ahead_m : (n,) ndarray
+        Merger's centre minus the ego's along the road [m].
+    speed : (n,) ndarray
+        Merger's speed [m/s].
+    to_lane_end_m : (n,) ndarray
+        From the merger's front bumper to the end of its lane [m].
+    rho : (n,) ndarray
+        Trust ρ ∈ [−1, 1].
+    before : (n,) bool ndarray
+        It went first at the last step.
+    config : GapConfig
+
+    Returns
+    -------
+    (n,) bool ndarray
+    """
+    c = config
+    ahead = np.asarray(ahead_m, float) > c.car_length_m
+    v = np.maximum(np.asarray(speed, float), 0.0)
+    rho = np.asarray(rho, float)
+    moving = v >= c.merger_standing_mps
+    must_merge = v**2 / (2.0 * c.merger_brake_mps2) > np.asarray(to_lane_end_m) - c.merger_margin_m
+    distrusted = rho <= c.distrust_threshold
+    neutral = ~distrusted & (rho < c.trust_threshold)
+    first = ahead & moving & (distrusted | (neutral & must_merge))
+    keep = ahead & moving & np.asarray(before, bool) & (rho < c.trust_threshold)
+    return first | keep

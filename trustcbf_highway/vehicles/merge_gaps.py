@@ -50,7 +50,14 @@ from typing import Any
 
 import numpy as np
 
-from trustcbf_highway.control.gaps import GapChoice, GapChooser, GapConfig, GapSet, gap_reference
+from trustcbf_highway.control.gaps import (
+    GapChoice,
+    GapChooser,
+    GapConfig,
+    GapSet,
+    gap_reference,
+    mergers_first,
+)
 from trustcbf_highway.control.tactical import (
     ConflictSet,
     CrossingOrder,
@@ -166,6 +173,9 @@ class MergeTacticalEgoVehicle(TacticalEgoVehicle):
         self._slow_s = 0.0
         self._in_lane_end_stall = False
         self._lane_change_y0: float | None = None
+        self._rho_by_id: dict[int, float] = {}  # trust of the last step (merge-main rule)
+        self._mergers_first: set[int] = set()
+        self._virtual_leader: tuple[float, float] | None = None  # (gap [m], speed [m/s])
 
     # -- merge-v0: reference and steering follow the chosen gap --------------------------------
     def _gap_order(self) -> GapOrder | None:
@@ -295,40 +305,51 @@ class MergeTacticalEgoVehicle(TacticalEgoVehicle):
         return TacticalScene(cs, speed, leader=leader, leader_gap_m=float(gap_m)), speed
 
     def _add_mergers(self, scene: TacticalScene, cars: list, speed: np.ndarray) -> TacticalScene:
-        """merge-main-v0: ramp cars not behind the ego are conflicts at their merge point."""
-        if tuple(self.lane_index)[2] != 1 or tuple(self.lane_index)[:2] == ("c", "d"):
+        """merge-main-v0: the ramp cars are the merger rule's (:func:`mergers_first`); the
+        nearest one that goes first is the ego's virtual leader (rear-end row on the projected
+        gap ``x_j − x_e − L``), unless its own-lane leader is nearer."""
+        self._virtual_leader = None
+        ramp = [k for k, v in enumerate(cars)
+                if v.lane_index is not None and tuple(v.lane_index) in RAMP_LANES]  # fmt: skip
+        c = scene.conflicts
+        if len(c) and ramp:  # path conflicts with ramp cars: the merger rule decides them
+            keep = ~np.isin(c.car, ramp)
+            scene = dataclasses.replace(scene, conflicts=ConflictSet(
+                *(getattr(c, f)[keep] for f in ("car", "ego_in", "ego_out", "other_in",
+                                                "other_out", "priority", "key"))))  # fmt: skip
+        on_main = tuple(self.lane_index)[2] == 1 and tuple(self.lane_index)[:2] != ("c", "d")
+        if not ramp or not on_main:
+            self._mergers_first = set()
             return scene
         x_e = float(self.position[0])
         L = self.LENGTH
-        half = 0.5 * L + 1.0
-        rows = []
-        for k, v in enumerate(cars):
-            if v.lane_index is None or tuple(v.lane_index) not in RAMP_LANES:
-                continue
-            x_j = float(v.position[0])
-            if x_j < x_e - L:  # behind the ego: it merges behind
-                continue
-            x_m = max(x_j + speed[k] * MERGE_LOOKAHEAD_S, MERGE_ZONE_START)
-            x_m = min(x_m, MERGE_END_X)
-            rows.append((k, x_m - x_e - half, x_m - x_j - half, int(getattr(v, "vid", k))))
-        if not rows:
+        ids = np.array([int(getattr(cars[k], "vid", k)) for k in ramp], dtype=int)
+        x = np.array([float(cars[k].position[0]) for k in ramp])
+        rho = np.array([self._rho_by_id.get(int(i), 0.0) for i in ids])
+        before = np.array([int(i) in self._mergers_first for i in ids], dtype=bool)
+        first = mergers_first(x - x_e, speed[ramp], MERGE_END_X - x - 0.5 * L, rho, before,
+                              self.gap_config)  # fmt: skip
+        self._mergers_first = {int(i) for i in ids[first]}
+        if not first.any():
             return scene
-        car_k = np.array([r[0] for r in rows])
-        e_in = np.array([r[1] for r in rows])
-        o_in = np.array([r[2] for r in rows])
-        key = np.array([r[3] for r in rows]) * 4096 + 4094
-        extra = ConflictSet.build(car=car_k, ego_in=e_in, ego_out=e_in + 2 * half, other_in=o_in,
-                                  other_out=o_in + 2 * half, priority=np.ones(len(rows)),
-                                  key=key)  # fmt: skip
-        c = scene.conflicts
-        merged = ConflictSet(*(np.concatenate([getattr(c, f), getattr(extra, f)])
-                               for f in ("car", "ego_in", "ego_out", "other_in", "other_out",
-                                         "priority", "key")))  # fmt: skip
-        return dataclasses.replace(scene, conflicts=merged)
+        j = int(np.argmin(np.where(first, x, np.inf)))
+        gap = float(x[j] - x_e - L)
+        if gap < scene.leader_gap_m:
+            k = ramp[j]
+            self._virtual_leader = (gap, float(speed[k]))
+            scene = dataclasses.replace(scene, leader=k, leader_gap_m=gap)
+        return scene
+
+    def _remember_trust(self) -> None:
+        dec = self.last_decision
+        if dec is not None and len(dec.ids):
+            self._rho_by_id = dict(zip(np.asarray(dec.ids, int).tolist(),
+                                       np.asarray(dec.rho, float).tolist()))  # fmt: skip
 
     # -- one step: the lane-end standstill is a stall -----------------------------------------
     def act(self, action: dict | str | None = None) -> None:
         super().act(action)
+        self._remember_trust()
         tac = self.tactical_config
         on_merge_lane = self.scenario == "merge" and tuple(self.lane_index) == MERGE_LANE
         if on_merge_lane and self.speed < tac.stall_speed_mps and not self.crashed:
@@ -342,6 +363,8 @@ class MergeTacticalEgoVehicle(TacticalEgoVehicle):
                 self._in_lane_end_stall = False
         info = self.last_info
         info["stalls"] = int(info.get("stalls", 0)) + self.lane_end_stalls
+        if self.scenario == "merge-main":
+            info["mergers_first"] = len(self._mergers_first)
         go = self._gap_order()
         if go is not None and go.last_choice is not None and self._merging():
             ch = go.last_choice

@@ -40,7 +40,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from highway_env.road.lane import StraightLane
+from highway_env.road.lane import SineLane, StraightLane
 from highway_env.road.regulation import RegulatedRoad
 
 from trustcbf_highway.vehicles.behaviors import MERGE_TARGET_LANE, merge_lane_role, no_reverse
@@ -248,6 +248,8 @@ class IndifferentDriverModel:
         network = ego.road.network
         lane = network.get_lane(_aimed_lane(ego) or ego.lane_index)
         if not isinstance(lane, StraightLane) or v.lane is lane:
+            return 0.0
+        if isinstance(v.lane, SineLane):  # the ramp's curve: heading lag, not a lane change
             return 0.0
         s_e, _ = lane.local_coordinates(ego.position)
         s_v, offset = lane.local_coordinates(v.position)  # offset from the lane the ego aims for
