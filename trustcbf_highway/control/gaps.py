@@ -136,29 +136,20 @@ class GapConfig(ConfigBase):
 def reach(v0: np.ndarray, accel: np.ndarray, v_limit: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Distance [m] covered in time ``t`` [s] from speed ``v0`` [m/s] at constant acceleration
     ``accel`` [m/s²] until the speed reaches ``v_limit`` (a cap for accel > 0, a floor for
-    accel < 0), then at that speed. Broadcasts; speeds never go below 0."""
+    accel < 0), then at that speed. Broadcasts; speeds never go below 0.
+
+    One closed form, ``d = v0·t + a·t_c²/2 + (v_lim − v0)·(t − t_c)`` with ``t_c = min(t,
+    t_lim)``, ``t_lim = (v_lim − v0)/a`` (∞ for a = 0), evaluated in one pass for every row
+    (:meth:`GapChooser.choose` stacks the ego's and the cars' worst cases into one call)."""
     v0 = np.maximum(np.asarray(v0, float), 0.0)
     a = np.asarray(accel, float)
     lim = np.maximum(np.asarray(v_limit, float), 0.0)
-    t = np.asarray(t, float)
     # a speed already beyond the limit in the direction of a is held (no jump)
-    lim = np.where(a > 0, np.maximum(lim, v0), np.where(a < 0, np.minimum(lim, v0), v0))
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        t_lim = np.where(a != 0, (lim - v0) / np.where(a != 0, a, 1.0), np.inf)
+    lim = np.where(a > 0, np.maximum(lim, v0), np.minimum(lim, v0))
+    nz = a != 0
+    t_lim = np.where(nz, (lim - v0) / np.where(nz, a, 1.0), np.inf)
     tc = np.minimum(t, t_lim)
-    return v0 * tc + 0.5 * a * tc**2 + lim * np.maximum(t - tc, 0.0)
-
-
-def _worst_case(v0, accel, v_limit, t, t_worst):
-    """Distance and speed at t of a car that deviates with ``accel`` (to ``v_limit``) for
-    ``t_worst`` seconds and then moves on at its current speed ``v0`` again: the worst case
-    shifts its position by a bounded amount (the choice is re-made at every step)."""
-    tw = np.minimum(t, t_worst)
-    d = reach(v0, accel, v_limit, tw) + v0 * np.maximum(t - t_worst, 0.0)
-    lim = np.where(accel > 0, np.maximum(v_limit, v0), np.minimum(v_limit, v0))
-    v_w = np.clip(v0 + accel * tw, np.minimum(lim, v0), np.maximum(lim, v0))
-    v_w = np.where(t > t_worst, v0, np.maximum(v_w, 0.0))
-    return d, v_w
+    return v0 * t + 0.5 * a * tc * tc + (lim - v0) * (t - tc)
 
 
 @dataclass(frozen=True)
@@ -195,7 +186,7 @@ class GapSet:
                 raise ConfigError(f"GapSet.{name} needs {m} entries, got {a.shape[0]}")
         if not (np.all(np.isfinite(s)) and np.all(np.isfinite(v))):
             raise ConfigError("GapSet.s and GapSet.v must be finite")
-        return cls(s, v, np.clip(np.nan_to_num(rho), -1.0, 1.0), ids)
+        return cls(s, v, np.clip(np.where(np.isnan(rho), 0.0, rho), -1.0, 1.0), ids)
 
     def __len__(self) -> int:
         return len(self.s)
@@ -254,10 +245,24 @@ class GapChooser:
             config = GapConfig.from_dict(config)
         self.config = config
         self._t = np.arange(0.0, config.horizon_s + 1e-9, config.time_step_s)
+        self._tw = np.minimum(self._t, config.worst_case_s)[None, :]  # worst case lasts ...
+        self._after = np.maximum(self._t - config.worst_case_s, 0.0)[None, :]  # ... then v0
+        self._before = self._t[None, :] <= config.worst_case_s
+        self._tt_cache: dict[int, np.ndarray] = {}
         self._last: tuple[int, int] | None = None
 
     def reset(self) -> None:
         self._last = None
+
+    def _tt(self, m: int) -> np.ndarray:
+        """Time of each row of the stacked reach(): the grid for the ego's two rows, the grid cut
+        at ``worst_case_s`` for the 2m car rows."""
+        tt = self._tt_cache.get(m)
+        if tt is None:
+            tt = np.vstack([np.broadcast_to(self._t, (2, len(self._t))),
+                            np.broadcast_to(self._tw, (2 * m, len(self._t)))])  # fmt: skip
+            self._tt_cache[m] = tt
+        return tt
 
     @property
     def chosen_ids(self) -> tuple[int, int] | None:
@@ -301,23 +306,32 @@ class GapChooser:
         order_idx = np.argsort(-cars.s, kind="stable")  # front to back
         s, vv, rho, ids = cars.s[order_idx], cars.v[order_idx], cars.rho[order_idx], cars.ids[
             order_idx]  # fmt: skip
-        t = self._t[None, :]  # (1, K)
-        # ego reachable interval
-        hi_e = ego_s + reach(v, c.ego_accel_mps2, c.ego_speed_max_mps, t)
-        lo_e = ego_s + reach(v, -c.ego_brake_mps2, c.ego_speed_min_mps, t)
+        K = len(self._t)
         L = c.car_length_m
+        # one reach() for every row: ego front (accelerating), ego back (braking), each car as a
+        # lead (braking) and as a lag (its trust's acceleration); the cars' worst case lasts
+        # worst_case_s, then they drive on at their present speed (self._tw, self._after)
+        a_lag = self.lag_accel(rho)
+        vmax = np.where(rho <= c.distrust_threshold, c.lag_speed_max_mps, vv + c.lag_speed_gain_mps)
+        v0 = np.concatenate(([v, v], vv, vv))
+        acc = np.concatenate(([c.ego_accel_mps2, -c.ego_brake_mps2],
+                              np.full(m, -c.lead_brake_mps2), a_lag))  # fmt: skip
+        lim = np.concatenate(([c.ego_speed_max_mps, c.ego_speed_min_mps], np.zeros(m), vmax))
+        d = reach(v0[:, None], acc[:, None], lim[:, None], self._tt(m))
+        hi_e, lo_e = ego_s + d[0], ego_s + d[1]
+        # speed at t, for the headway terms (held within [v0, limit], v0 after the worst case)
+        v0c, ac = v0[2:, None], acc[2:, None]
+        lim_c = np.maximum(lim[2:, None], 0.0)
+        v_w = np.where(self._before, np.clip(v0c + ac * self._tw, np.minimum(lim_c, v0c),
+                                             np.maximum(lim_c, v0c)), v0c)  # fmt: skip
         # lead of gap g is car g-1 (g = 1..m), lag is car g (g = 0..m-1)
-        upper = np.full((m + 1, t.shape[1]), np.inf)
-        lower = np.full((m + 1, t.shape[1]), -np.inf)
+        upper = np.full((m + 1, K), np.inf)
+        lower = np.full((m + 1, K), -np.inf)
         if m:
-            v0 = vv[:, None]
-            s_lead, vl = _worst_case(v0, -c.lead_brake_mps2, np.zeros_like(v0), t, c.worst_case_s)
-            upper[1:] = s[:, None] + s_lead - L - c.front_margin_m - c.front_headway_s * vl
-            a_lag = self.lag_accel(rho)[:, None]
-            distrusted = (rho <= c.distrust_threshold)[:, None]
-            vmax = np.where(distrusted, c.lag_speed_max_mps, v0 + c.lag_speed_gain_mps)
-            s_lag, vf = _worst_case(v0, a_lag, vmax, t, c.worst_case_s)
-            lower[:m] = s[:, None] + s_lag + L + c.rear_margin_m + c.rear_headway_s * vf
+            sc = np.concatenate((s, s))[:, None]
+            pos = sc + d[2:] + v0c * self._after
+            upper[1:] = pos[:m] - (L + c.front_margin_m) - c.front_headway_s * v_w[:m]
+            lower[:m] = pos[m:] + (L + c.rear_margin_m) + c.rear_headway_s * v_w[m:]
         lo = np.maximum(np.maximum(lower, lo_e), z0)
         hi = np.minimum(np.minimum(upper, hi_e), z1)
         width = hi - lo  # (m+1, K)

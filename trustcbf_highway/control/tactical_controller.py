@@ -249,8 +249,7 @@ class TacticalController:
         speed = np.hypot(y[:, 2], y[:, 3])
         heading = y[:, 2:4] / np.maximum(speed, 1e-6)[:, None]
         extras = dict(nb.extras or {})
-        # "gives way": braking below the indifferent nominal along the car's own motion
-        extras["direction"] = -heading
+        extras["direction"] = self.give_way_direction(nb, heading)
         zeros = np.zeros((m, y.shape[1]))
         ctx = _build(
             TrustContext,
@@ -259,6 +258,12 @@ class TacticalController:
             accel=nb.accel, accel_nominal=nb.accel_nominal, extras=extras,
         )  # fmt: skip
         return np.asarray(self.estimator.evaluate(ctx).rho, float)
+
+    def give_way_direction(self, nb: Neighbours, heading: np.ndarray) -> np.ndarray:
+        """(m, 2) direction along which acceleration above the indifferent nominal counts as
+        giving way (road trust): braking, ``−heading`` (unit, along each car's motion); the
+        merge ego's controller turns it round for cars ahead of the gap (vehicles/merge_gaps.py)."""
+        return -heading
 
     # -- one step -----------------------------------------------------------------------------
     def decide(

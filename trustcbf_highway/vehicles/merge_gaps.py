@@ -59,17 +59,20 @@ from trustcbf_highway.control.gaps import (
     mergers_first,
 )
 from trustcbf_highway.control.tactical import (
+    OTHER_FIRST,
     ConflictSet,
     CrossingOrder,
     OrderResult,
     TacticalConfig,
 )
-from trustcbf_highway.control.tactical_controller import TacticalScene
+from trustcbf_highway.control.controller import Neighbours
+from trustcbf_highway.control.tactical_controller import TacticalController, TacticalScene
 from trustcbf_highway.vehicles.ego import MERGE_END_X, RAMP_LANES
 from trustcbf_highway.vehicles.tactical_ego import TacticalEgoVehicle
 
 __all__ = [
     "GapOrder",
+    "MergeTacticalController",
     "MergeTacticalEgoVehicle",
     "MERGE_POINT_X",
     "MERGE_ZONE_START",
@@ -154,11 +157,37 @@ class GapOrder:
         self.last_choice, self.last_cars = choice, cars
         if not len(conflicts) or not len(p.idx):
             return res
-        per_car = np.zeros(int(max(conflicts.car.max(), p.idx.max())) + 1, dtype=int)
+        size = int(max(conflicts.car.max(), p.idx.max())) + 1
+        per_car = np.zeros(size, dtype=int)
         per_car[p.idx] = choice.order
-        mine = np.isin(conflicts.car, p.idx)
-        order = np.where(mine, per_car[conflicts.car], res.order)
+        mine = np.zeros(size, dtype=bool)
+        mine[p.idx] = True
+        order = np.where(mine[conflicts.car], per_car[conflicts.car], res.order)
         return dataclasses.replace(res, order=order)
+
+
+class MergeTacticalController(TacticalController):
+    """The layer's controller with the merge's sense of "giving way" for road trust: a car
+    ahead of the gap the ego aims for (the chosen gap's lead and the cars in front of it on
+    merge-v0, the cars ahead of the ego in its own lane on merge-main-v0) gives way by speeding
+    up, not by braking — braking there closes the gap (or is a brake-check) and must not earn
+    trust. Every other car gives way by braking (the layer's default). The ego sets
+    :attr:`speed_up_ids` before each decision."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.speed_up_ids: frozenset[int] = frozenset()
+
+    def reset(self) -> None:
+        super().reset()
+        self.speed_up_ids = frozenset()
+
+    def give_way_direction(self, nb: Neighbours, heading: np.ndarray) -> np.ndarray:
+        d = super().give_way_direction(nb, heading)
+        if not self.speed_up_ids or not len(d):
+            return d
+        ahead = np.isin(np.asarray(nb.ids, int), list(self.speed_up_ids))
+        return np.where(ahead[:, None], -d, d)
 
 
 class MergeTacticalEgoVehicle(TacticalEgoVehicle):
@@ -167,6 +196,8 @@ class MergeTacticalEgoVehicle(TacticalEgoVehicle):
     def __init__(self, *args, gap_config: GapConfig | None = None, **kwargs):
         super().__init__(*args, **kwargs)
         self.gap_config = gap_config or GapConfig()
+        self.controller = MergeTacticalController(self.dynamics, self.controller.config,
+                                                  self.tactical_config)  # fmt: skip
         if self.scenario == "merge":
             self.controller.order = GapOrder(self.tactical_config, self.gap_config)
         self.lane_end_stalls = 0
@@ -230,11 +261,42 @@ class MergeTacticalEgoVehicle(TacticalEgoVehicle):
     # -- scene ------------------------------------------------------------------------------
     def _scene(self, cars: list) -> tuple[TacticalScene, np.ndarray]:
         if self.scenario == "merge":
-            return self._merge_scene(cars)
-        scene, speed = super()._scene(cars)
-        if self.scenario == "merge-main":
-            scene = self._add_mergers(scene, cars, speed)
+            scene, speed = self._merge_scene(cars)
+        else:
+            scene, speed = super()._scene(cars)
+            if self.scenario == "merge-main":
+                scene = self._add_mergers(scene, cars, speed)
+        self._set_speed_up(cars)
         return scene, speed
+
+    def _set_speed_up(self, cars: list) -> None:
+        """Tell the controller which cars give way by speeding up (:class:`MergeTacticalController`):
+        while merging, the chosen gap's lead and the target-lane cars in front of it (before any
+        choice: the target-lane cars ahead of the ego); otherwise the cars ahead in the ego's
+        own lane."""
+        ctrl = self.controller
+        if not isinstance(ctrl, MergeTacticalController):
+            return
+        go = self._gap_order()
+        x_e = float(self.position[0])
+        if self._merging() and go is not None:
+            choice, gset = go.last_choice, go.last_cars
+            if choice is not None and gset is not None and len(gset):
+                ids = gset.ids[choice.order == OTHER_FIRST]
+            else:
+                ids = [int(getattr(v, "vid", k)) for k, v in enumerate(cars)
+                       if v.lane_index is not None and tuple(v.lane_index)[2] == 1
+                       and tuple(v.lane_index) not in RAMP_LANES
+                       and float(v.position[0]) > x_e]  # fmt: skip
+        else:
+            lane = self.road.network.get_lane(self.lane_index)
+            s_e, _ = lane.local_coordinates(self.position)
+            ids = []
+            for k, v in enumerate(cars):
+                s_j, lat = lane.local_coordinates(v.position)
+                if abs(lat) < 2.0 and s_j > s_e:
+                    ids.append(int(getattr(v, "vid", k)))
+        ctrl.speed_up_ids = frozenset(int(i) for i in ids)
 
     def _own_lane_leader(self, cars: list) -> tuple[int, float]:
         """The nearest car ahead in the ego's lane (centre within 2 m of the lane's centre-line)
