@@ -6,7 +6,14 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from trustcbf_highway.control.gaps import GapChooser, GapConfig, GapSet, gap_reference, reach
+from trustcbf_highway.control.gaps import (
+    GapChooser,
+    GapConfig,
+    GapSet,
+    gap_reference,
+    mergers_first,
+    reach,
+)
 from trustcbf_highway.control.tactical import EGO_FIRST, OTHER_FIRST
 from trustcbf_highway.errors import ConfigError
 
@@ -161,3 +168,50 @@ def test_bad_input_is_named():
         GapConfig(trust_threshold=-0.5, distrust_threshold=-0.3)
     with pytest.raises(ConfigError, match="unknown key"):
         GapConfig.from_dict({"hysteresys": 1.0})
+
+
+def _mergers(rho, ahead=20.0, speed=15.0, to_end=60.0, before=False):
+    return mergers_first(np.array([ahead]), np.array([speed]), np.array([to_end]),
+                         np.array([rho]), np.array([before]), GapConfig())[0]  # fmt: skip
+
+
+def test_mergers_first_main_road_priority_and_trust():
+    # a distrusted merger ahead goes first (it may cut in whatever the ego does)
+    assert _mergers(-0.9)
+    # a trusted one merges behind the ego, also when it could not stop before the lane end
+    assert not _mergers(0.9, to_end=5.0)
+    # a neutral one goes first only when it cannot stop softly before the end of its lane
+    assert not _mergers(0.0, to_end=60.0)  # 15²/6 = 37.5 m ≤ 58 m: it can yield
+    assert _mergers(0.0, to_end=30.0)
+    # behind or beside the ego, or standing (waiting): never first
+    assert not _mergers(-0.9, ahead=3.0)
+    assert not _mergers(-0.9, speed=0.5)
+
+
+def test_mergers_first_hysteresis_keeps_an_untrusted_merger_first():
+    # neutral and able to yield, but it went first at the last step: stays first ...
+    assert _mergers(0.0, to_end=60.0, before=True)
+    # ... until it is trusted, stands, or is no longer ahead
+    assert not _mergers(0.5, to_end=60.0, before=True)
+    assert not _mergers(0.0, to_end=60.0, speed=0.2, before=True)
+    assert not _mergers(0.0, to_end=60.0, ahead=2.0, before=True)
+
+
+@given(st.floats(-1, 1), st.floats(0, 30), st.floats(-20, 80), st.floats(-10, 100))
+def test_a_trusted_merger_never_goes_first(rho, speed, ahead, to_end):
+    cfg = GapConfig()
+    first = mergers_first(np.array([ahead]), np.array([speed]), np.array([to_end]),
+                          np.array([rho]), np.array([True]), cfg)[0]  # fmt: skip
+    if rho >= cfg.trust_threshold or ahead <= cfg.car_length_m:
+        assert not first
+
+
+def test_stacked_reach_matches_the_ego_and_car_rows():
+    # the chooser's admissible interval at t = 0 is the plain geometry: lead bound and lag bound
+    cfg = GapConfig()
+    cars = GapSet.build(s=[240.0, 200.0], v=[20.0, 20.0], rho=[0.0, 0.0], ids=[1, 2])
+    ch = GapChooser(cfg).choose(215.0, 20.0, cars, WIDE)
+    assert ch.lead_id == 1 and ch.lag_id == 2
+    L = cfg.car_length_m
+    assert ch.upper_m == pytest.approx(240.0 - L - cfg.front_margin_m - cfg.front_headway_s * 20)
+    assert ch.lower_m == pytest.approx(200.0 + L + cfg.rear_margin_m + cfg.rear_headway_s * 20)

@@ -8,6 +8,7 @@ from trustcbf_highway.control.gaps import GapConfig
 from trustcbf_highway.control.tactical import EGO_FIRST, OTHER_FIRST, ConflictSet, TacticalConfig
 from trustcbf_highway.errors import ConfigError
 from trustcbf_highway.scenarios.registry import register_envs
+from trustcbf_highway.control.tactical_controller import TacticalScene
 from trustcbf_highway.vehicles.merge_gaps import GapOrder, MergeTacticalEgoVehicle
 
 
@@ -69,3 +70,46 @@ def test_bad_gap_key_is_named():
            "controller_config": {"gaps": {"hystersis": 1}}}  # fmt: skip
     with pytest.raises(ConfigError, match="unknown key 'hystersis' in GapConfig"):
         gym.make("trustcbf/merge-v0", config=cfg).reset(seed=0)
+
+
+def test_braking_ahead_of_the_gap_is_not_giving_way():
+    from trustcbf_highway.control.controller import Neighbours
+    from trustcbf_highway.control.dynamics import KinematicBicycle
+    from trustcbf_highway.vehicles.merge_gaps import MergeTacticalController
+
+    ctrl = MergeTacticalController(KinematicBicycle(), {"mode": "trust"}, TacticalConfig())
+    # car 5 is the chosen gap's lead, car 6 its lag; both drive along +x and brake at 2 m/s²
+    y = np.array([[240.0, 4.0, 20.0, 0.0], [200.0, 4.0, 20.0, 0.0]])
+    nb = Neighbours(ids=np.array([5, 6]), y=y, y_hat=np.zeros((2, 4)), radius=np.zeros(2),
+                    uncertain=True, accel=np.array([[-2.0, 0.0], [-2.0, 0.0]]),
+                    accel_nominal=np.zeros((2, 2)), extras={})  # fmt: skip
+    scene = TacticalScene(ConflictSet.empty(), np.array([20.0, 20.0]))
+    heading = np.array([[1.0, 0.0], [1.0, 0.0]])
+    assert ctrl.give_way_direction(nb, heading).tolist() == [[-1.0, 0.0], [-1.0, 0.0]]
+    ctrl.speed_up_ids = frozenset({5})
+    assert ctrl.give_way_direction(nb, heading).tolist() == [[1.0, 0.0], [-1.0, 0.0]]
+    rho = None
+    for _ in range(30):  # 2 s of the same braking
+        rho = ctrl._trust(nb, scene, 1.0 / 15.0)
+    assert rho[0] < 0.0 < rho[1]  # the lead's braking is distrusted, the lag's trusted
+    ctrl.reset()
+    assert ctrl.speed_up_ids == frozenset()
+
+
+def test_main_road_ego_lets_distrusted_mergers_go_first_and_trusted_ones_not():
+    register_envs()
+    seen = {}
+    for model in ("pessimistic", "optimistic"):
+        env = gym.make("trustcbf/merge-main-v0", config={
+            "controller": "tactical", "trust_model": model, "duration": 1.0})  # fmt: skip
+        env.reset(seed=0)
+        ego = env.unwrapped.controlled_vehicles[0]
+        counts, leaders = [], []
+        for _ in range(5):
+            env.step(None)
+            counts.append(ego.last_info["mergers_first"])
+            leaders.append(ego._virtual_leader)  # the nearest merger first: (gap, speed)
+        seen[model] = (max(counts), any(vl is not None for vl in leaders))
+        env.close()
+    assert seen["pessimistic"][0] >= 1 and seen["pessimistic"][1]
+    assert seen["optimistic"] == (0, False)
