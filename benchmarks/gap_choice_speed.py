@@ -3,7 +3,9 @@
 Times ``TacticalController.decide`` at 10 neighbours (random merge-like states: the ego on the
 merge lane, cars in the two main lanes), once with the layer's ``CrossingOrder`` and once with
 the merge's ``GapOrder`` (vehicles/merge_gaps.py), side by side, and prints medians, p99 and the
-ratio. Run: ``PYTHONPATH=$PWD python benchmarks/gap_choice_speed.py``.
+ratio; then the ordering step alone (``GapOrder.decide`` — which runs ``CrossingOrder`` and the
+gap choice — against ``CrossingOrder.decide`` on the same conflicts). Run:
+``PYTHONPATH=$PWD python benchmarks/gap_choice_speed.py``.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import numpy as np
 from trustcbf_highway.control.controller import Neighbours
 from trustcbf_highway.control.dynamics import KinematicBicycle
 from trustcbf_highway.control.gaps import GapConfig
-from trustcbf_highway.control.tactical import ConflictSet, TacticalConfig
+from trustcbf_highway.control.tactical import ConflictSet, CrossingOrder, TacticalConfig
 from trustcbf_highway.control.tactical_controller import TacticalController, TacticalScene
 from trustcbf_highway.vehicles.merge_gaps import (
     MERGE_POINT_X,
@@ -88,6 +90,25 @@ def main(argv: list[str] | None = None) -> None:
     for name, t in (("CrossingOrder", t_plain), ("GapOrder (merge)", t_gap)):
         print(f"{name:<22}{np.median(t):>10.0f}{np.percentile(t, 99):>10.0f}")
     print(f"ratio of medians GapOrder / CrossingOrder: {np.median(t_gap) / np.median(t_plain):.2f}")
+    # the ordering step alone, interleaved per state
+    cross = CrossingOrder(TacticalConfig())
+    gap = GapOrder(TacticalConfig(), GapConfig())
+    o_plain, o_gap = [], []
+    for x, _, scene, prep in states:
+        m = len(scene.other_speed)
+        rho = np.zeros(m)
+        for _ in range(a.repeat):
+            t0 = time.perf_counter()
+            cross.decide(scene.conflicts, float(x[3]), scene.other_speed, rho)
+            o_plain.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            gap.prepare(prep[0], prep[1], prep[2], prep[3], prep[4],
+                        (MERGE_ZONE_START, MERGE_ZONE_END))  # fmt: skip
+            gap.decide(scene.conflicts, float(x[3]), scene.other_speed, rho)
+            o_gap.append(time.perf_counter() - t0)
+    o_plain, o_gap = np.array(o_plain) * 1e6, np.array(o_gap) * 1e6
+    print(f"ordering step alone [µs]: CrossingOrder {np.median(o_plain):.0f}, GapOrder "
+          f"{np.median(o_gap):.0f}, ratio {np.median(o_gap) / np.median(o_plain):.2f}")
 
 
 if __name__ == "__main__":

@@ -35,12 +35,22 @@ merge-v0 (:class:`MergeTacticalEgoVehicle`, ego on the ramp)
 
 merge-main-v0 (ego on the main road, ramp cars merge in front of it)
 --------------------------------------------------------------------
-Each ramp car (on the ramp or the merge lane) that is not behind the ego along x is a conflict at
-its own merge point, ``x_j + v_j · merge_lookahead_s`` (where it would enter lane 1), and the
-layer's own :class:`~trustcbf_highway.control.tactical.CrossingOrder` orders it: the main road
-has priority, so a neutral merger that can still yield, and a trusted one, let the ego go first
-(footprint backstop only); a distrusted merger goes first unless physics says the ego clears
-first, and then the ego's stopping row at that moving point opens a gap in front of the ego.
+The main road has priority; the ego does not open gaps as a courtesy. Each ramp car (on the ramp
+or the merge lane) is decided by :func:`~trustcbf_highway.control.gaps.mergers_first` with the
+trust of the last step: a **distrusted** merger ahead of the ego, and a neutral one that cannot
+stop softly before the end of its lane (it has to merge), **goes first** — the nearest such car
+is the ego's *virtual leader*: the layer's rear-end row on the projected gap ``x_j − x_e − L``
+(the OCBF merging papers' conflict-point barrier in its virtual-leader form), unless the ego's
+own-lane leader is nearer. A trusted merger, a neutral one that can still yield, and a standing
+one (it waits for the ego) get no row (footprint backstop). Path conflicts of the lane graph with
+ramp cars are dropped: the rule owns them.
+
+Trust direction (:class:`MergeTacticalController`)
+--------------------------------------------------
+Road trust scores acceleration above the indifferent nominal along a "gives way" direction. The
+layer's default is braking; on a merge the chosen gap's lead and the cars ahead of it (merge-v0),
+and the cars ahead in the ego's lane (both roads), give way by speeding up — a lead that brakes in
+front of a merging ego closes the gap and is not trusted for it.
 """
 
 from __future__ import annotations
