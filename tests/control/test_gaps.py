@@ -170,38 +170,39 @@ def test_bad_input_is_named():
         GapConfig.from_dict({"hysteresys": 1.0})
 
 
-def _mergers(rho, ahead=20.0, speed=15.0, to_end=60.0, before=False):
-    return mergers_first(np.array([ahead]), np.array([speed]), np.array([to_end]),
+def _mergers(rho, ahead=20.0, speed=15.0, before=False, room=3.0):
+    return mergers_first(np.array([ahead]), np.array([speed]), np.array([room]),
                          np.array([rho]), np.array([before]), GapConfig())[0]  # fmt: skip
 
 
 def test_mergers_first_main_road_priority_and_trust():
     # a distrusted merger ahead goes first (it may cut in whatever the ego does)
     assert _mergers(-0.9)
-    # a trusted one merges behind the ego, also when it could not stop before the lane end
-    assert not _mergers(0.9, to_end=5.0)
-    # a neutral one goes first only when it cannot stop softly before the end of its lane
-    assert not _mergers(0.0, to_end=60.0)  # 15²/6 = 37.5 m ≤ 58 m: it can yield
-    assert _mergers(0.0, to_end=30.0)
+    # trusted and neutral ones take the main road's priority into account
+    assert not _mergers(0.9)
+    assert not _mergers(0.0)
     # behind or beside the ego, or standing (waiting): never first
     assert not _mergers(-0.9, ahead=3.0)
     assert not _mergers(-0.9, speed=0.5)
+    # too close to let it in without an emergency stop: the backstop's
+    assert not _mergers(-0.9, room=-1.0)
 
 
 def test_mergers_first_hysteresis_keeps_an_untrusted_merger_first():
-    # neutral and able to yield, but it went first at the last step: stays first ...
-    assert _mergers(0.0, to_end=60.0, before=True)
+    # neutral again, but it went first at the last step: stays first ...
+    assert _mergers(0.0, before=True)
     # ... until it is trusted, stands, or is no longer ahead
-    assert not _mergers(0.5, to_end=60.0, before=True)
-    assert not _mergers(0.0, to_end=60.0, speed=0.2, before=True)
-    assert not _mergers(0.0, to_end=60.0, ahead=2.0, before=True)
+    assert not _mergers(0.5, before=True)
+    assert not _mergers(0.0, speed=0.2, before=True)
+    assert not _mergers(0.0, ahead=2.0, before=True)
+    assert _mergers(-0.9, room=-1.0, before=True)  # once yielding, the room no longer counts
 
 
-@given(st.floats(-1, 1), st.floats(0, 30), st.floats(-20, 80), st.floats(-10, 100))
-def test_a_trusted_merger_never_goes_first(rho, speed, ahead, to_end):
+@given(st.floats(-1, 1), st.floats(0, 30), st.floats(-20, 80), st.floats(-20, 20), st.booleans())
+def test_a_trusted_merger_never_goes_first(rho, speed, ahead, room, before):
     cfg = GapConfig()
-    first = mergers_first(np.array([ahead]), np.array([speed]), np.array([to_end]),
-                          np.array([rho]), np.array([True]), cfg)[0]  # fmt: skip
+    first = mergers_first(np.array([ahead]), np.array([speed]), np.array([room]),
+                          np.array([rho]), np.array([before]), cfg)[0]  # fmt: skip
     if rho >= cfg.trust_threshold or ahead <= cfg.car_length_m:
         assert not first
 

@@ -105,11 +105,8 @@ class GapConfig(ConfigBase):
     open_gap_m: float = param(12.0, gt=0.0, doc="target ahead of a lag with no lead [m]")
     ref_kp: float = param(0.25, ge=0.0, doc="gap tracking: position gain [1/s²]")
     ref_kv: float = param(0.8, ge=0.0, doc="gap tracking: speed gain [1/s]")
-    merger_brake_mps2: float = param(
-        3.0, gt=0.0, doc="main road: a neutral merger that can stop this softly yields [m/s²]"
-    )
-    merger_margin_m: float = param(
-        2.0, ge=0.0, doc="main road: ... this far before the end of its lane [m]"
+    merger_yield_brake_mps2: float = param(
+        3.0, gt=0.0, doc="main road: the reference opens a gap for a merger at most this hard"
     )
     merger_standing_mps: float = param(
         1.0, ge=0.0, doc="main road: a merger slower than this waits for the ego [m/s]"
@@ -403,7 +400,7 @@ def gap_reference(
 def mergers_first(
     ahead_m: np.ndarray,
     speed: np.ndarray,
-    to_lane_end_m: np.ndarray,
+    room_m: np.ndarray,
     rho: np.ndarray,
     before: np.ndarray,
     config: GapConfig,
@@ -411,13 +408,16 @@ def mergers_first(
     """Main-road ego: which merging cars go first (the ego lets them in ahead of it).
 
     The main road has priority (docs/tactical.md, "Main road"). A merger goes first when it is
-    ahead of the ego bumper to bumper (``ahead_m`` > ``car_length``), not waiting (speed ≥
-    ``merger_standing``) and either **distrusted** (ρ ≤ ``distrust_threshold``: it may cut in
-    whatever the ego does) or **neutral** and unable to stop before the end of its lane at
-    ``merger_brake`` with ``merger_margin`` to spare (it has to merge). A **trusted** merger
-    (ρ ≥ ``trust_threshold``) and a neutral one that can still stop are expected to merge
-    behind the ego. Hysteresis: a merger that went first at the last step (``before``) keeps
-    going first while it is ahead, moving and not trusted.
+    ahead of the ego bumper to bumper (``ahead_m`` > ``car_length``), moving (speed ≥
+    ``merger_standing``; a standing merger waits for the ego) and **distrusted** (ρ ≤
+    ``distrust_threshold``: it may cut in whatever the ego does), and the ego has ``room_m`` ≥ 0
+    to let it in — the rear-end row towards it would start satisfied (closer, the ego cannot
+    yield without an emergency stop, and a merger that cuts in there is the footprint
+    backstop's). A trusted or neutral merger is
+    expected to take the main road's priority into account — merge behind the ego, or in front
+    of it only where MOBIL's safety check lets it — and gets no row. Hysteresis: a merger that
+    went first at the last step (``before``) keeps going first while it is ahead, moving and not
+    trusted.
 
     Parameters
     ----------
@@ -425,8 +425,8 @@ def mergers_first(
         Merger's centre minus the ego's along the road [m].
     speed : (n,) ndarray
         Merger's speed [m/s].
-    to_lane_end_m : (n,) ndarray
-        From the merger's front bumper to the end of its lane [m].
+    room_m : (n,) ndarray
+        Value of the rear-end row towards it (bumper gap − headway·v_ego − standstill gap) [m].
     rho : (n,) ndarray
         Trust ρ ∈ [−1, 1].
     before : (n,) bool ndarray
@@ -439,12 +439,8 @@ def mergers_first(
     """
     c = config
     ahead = np.asarray(ahead_m, float) > c.car_length_m
-    v = np.maximum(np.asarray(speed, float), 0.0)
+    moving = np.maximum(np.asarray(speed, float), 0.0) >= c.merger_standing_mps
     rho = np.asarray(rho, float)
-    moving = v >= c.merger_standing_mps
-    must_merge = v**2 / (2.0 * c.merger_brake_mps2) > np.asarray(to_lane_end_m) - c.merger_margin_m
-    distrusted = rho <= c.distrust_threshold
-    neutral = ~distrusted & (rho < c.trust_threshold)
-    first = ahead & moving & (distrusted | (neutral & must_merge))
+    first = ahead & moving & (rho <= c.distrust_threshold) & (np.asarray(room_m, float) >= 0.0)
     keep = ahead & moving & np.asarray(before, bool) & (rho < c.trust_threshold)
     return first | keep

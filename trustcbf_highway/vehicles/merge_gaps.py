@@ -246,6 +246,16 @@ class MergeTacticalEgoVehicle(TacticalEgoVehicle):
 
     def reference_input(self) -> np.ndarray:
         u = super().reference_input()
+        if self.scenario == "merge-main":
+            if self._virtual_leader is not None and self.reference_action is None:
+                # open a gap behind the merger that goes first (IDM with it as leader, the
+                # merging papers' virtual leader), gently: the rear-end row is the hard limit
+                from trustcbf_highway.vehicles.tactical_ego import _idm
+
+                a = max(_idm(self.speed, self.target_speed, *self._virtual_leader),
+                        -self.gap_config.merger_yield_brake_mps2)  # fmt: skip
+                u = np.array([min(float(u[0]), a), u[1]])
+            return u
         go = self._gap_order()
         if go is None or not self._merging() or self.reference_action is not None:
             return u
@@ -399,8 +409,9 @@ class MergeTacticalEgoVehicle(TacticalEgoVehicle):
         x = np.array([float(cars[k].position[0]) for k in ramp])
         rho = np.array([self._rho_by_id.get(int(i), 0.0) for i in ids])
         before = np.array([int(i) in self._mergers_first for i in ids], dtype=bool)
-        first = mergers_first(x - x_e, speed[ramp], MERGE_END_X - x - 0.5 * L, rho, before,
-                              self.gap_config)  # fmt: skip
+        tac = self.tactical_config
+        room = x - x_e - L - tac.headway_s * max(float(self.speed), 0.0) - tac.standstill_gap_m
+        first = mergers_first(x - x_e, speed[ramp], room, rho, before, self.gap_config)
         self._mergers_first = {int(i) for i in ids[first]}
         if not first.any():
             return scene

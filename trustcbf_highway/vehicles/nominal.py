@@ -25,6 +25,8 @@ behaviours or internal controller state.
   for: main lane 1 while the ego is still on the on-ramp) ahead of it while the
   ego would have to brake harder than MOBIL's safety limit (2 m/s²) behind it breaks the rule an
   indifferent MOBIL driver follows; that excess braking is reported as (negative) lateral evidence.
+  A car within :data:`LANE_KEEP_M` of its own lane's centre-line gives none: its heading may lag
+  a curved lane's (the on-ramp) without any lane change.
 * **Parallel lanes** (merge road, on with ``lane_changes``): a car in a lane that does not meet the
   ego's path — neither the ego's lane nor the lane it aims for, nor the on-ramp when one of those
   is main lane 1, which the ramp merges into — cannot yield anything to the ego by its speed. It is
@@ -40,7 +42,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from highway_env.road.lane import SineLane, StraightLane
+from highway_env.road.lane import StraightLane
 from highway_env.road.regulation import RegulatedRoad
 
 from trustcbf_highway.vehicles.behaviors import MERGE_TARGET_LANE, merge_lane_role, no_reverse
@@ -57,6 +59,9 @@ __all__ = [
 
 ACC_MAX = 6.0  # [m/s²] highway-env's acceleration clip
 MOBIL_SAFE_BRAKING = 2.0  # [m/s²] LANE_CHANGE_MAX_BRAKING_IMPOSED
+#: [m] a car closer than this to its own lane's centre-line is keeping its lane: its heading may
+#: lag the lane's (the on-ramp's curve, just after it) without any lane change
+LANE_KEEP_M = 0.3
 DESIRED_SPEED_WINDOW_S = 1.0  # [s]
 PACING_SPEED_BAND_MPS = 1.0  # [m/s] speed difference over which "towards the ego's speed" saturates
 
@@ -249,14 +254,14 @@ class IndifferentDriverModel:
         lane = network.get_lane(_aimed_lane(ego) or ego.lane_index)
         if not isinstance(lane, StraightLane) or v.lane is lane:
             return 0.0
-        if isinstance(v.lane, SineLane):  # the ramp's curve: heading lag, not a lane change
+        s_own, lat_own = v.lane.local_coordinates(v.position)
+        if abs(lat_own) < LANE_KEEP_M:  # on its lane's centre: a heading lag, not a lane change
             return 0.0
         s_e, _ = lane.local_coordinates(ego.position)
         s_v, offset = lane.local_coordinates(v.position)  # offset from the lane the ego aims for
         ahead = s_v - s_e
         if ahead <= 0.0 or abs(offset) < 0.5 or abs(offset) > 5.0:
             return 0.0
-        s_own, _ = v.lane.local_coordinates(v.position)
         lat_speed = v.speed * np.sin(v.heading - v.lane.heading_at(s_own))  # w.r.t. its own lane
         if lat_speed * offset >= -0.3:  # not moving towards the ego's lane
             return 0.0
