@@ -1,30 +1,78 @@
-"""Summarise the episode files of the merge-gaps runs (partial runs included): one line per
-(scenario, controller, mix) with n, successes, ego-at-fault crashes, stuck, stalls, median
-time to merge. Run: python docs/results/merge-gaps/summarize.py"""
+"""Summarise the episode files of the merge-gaps runs (partial runs included): one markdown row per
+(scenario, controller, mix) with n, successes, crashes, ego-at-fault crashes, stuck episodes,
+lane-end stalls, median time to goal and the failing seeds (C crash, F at fault, S stuck), then
+the success pooled over the four mixes (equal weight).
+
+Run: ``python docs/results/merge-gaps/summarize.py [RUN_DIR ...]`` (default: every run folder
+next to this file)."""
+
+from __future__ import annotations
 
 import glob
 import json
 import math
 import statistics
+import sys
 from collections import defaultdict
 from pathlib import Path
 
-here = Path(__file__).parent
-cells = defaultdict(list)
-for f in sorted(glob.glob(str(here / "*" / "episodes" / "*.json"))):
-    ep = json.loads(Path(f).read_text())
-    if ep.get("error"):
-        continue
-    t = ep["task"]
-    for r in ep["rows"][:1]:
-        cells[(t["scenario"], t["controller"], t["mix"])].append((t["seed"], r))
-print(f"{'scenario':<24}{'controller':<22}{'mix':<8}{'n':>3}{'succ':>6}{'fault':>6}{'crash':>6}"
-      f"{'stuck':>6}{'stalls':>7}{'t_goal':>8}  seeds")
-for (sc, ctrl, mix), rows in sorted(cells.items()):
-    rs = [r for _, r in rows]
-    tg = [r["time_to_goal_s"] for r in rs if r["success"] and not math.isnan(r["time_to_goal_s"])]
-    print(f"{sc:<24}{ctrl:<22}{mix:<8}{len(rs):>3}{sum(r['success'] for r in rs):>6}"
-          f"{sum(bool(r['ego_at_fault']) for r in rs):>6}{sum(r['collided'] for r in rs):>6}"
-          f"{sum(r['stuck'] for r in rs):>6}{sum(r.get('stalls', 0) for r in rs):>7}"
-          f"{statistics.median(tg) if tg else float('nan'):>8.1f}  "
-          f"{','.join(str(s) for s, _ in rows)}")
+MIXES = ("coop", "indiff", "mixed", "attack")
+
+
+def load(dirs: list[Path]) -> dict:
+    cells: dict = defaultdict(list)
+    for d in dirs:
+        for f in sorted(glob.glob(str(d / "episodes" / "*.json"))):
+            ep = json.loads(Path(f).read_text())
+            t = ep["task"]
+            key = (t["scenario"], t["controller"], t["mix"])
+            if ep.get("error"):
+                cells[key].append((t["seed"], None))
+                continue
+            cells[key].append((t["seed"], ep["rows"][0]))
+    return cells
+
+
+def _t(r: dict) -> float | None:
+    t = r.get("time_to_goal_s")
+    return None if t is None or (isinstance(t, float) and math.isnan(t)) else float(t)
+
+
+def main(argv: list[str]) -> None:
+    here = Path(__file__).parent
+    dirs = [Path(a) for a in argv] or sorted(p for p in here.iterdir() if (p / "episodes").is_dir())
+    cells = load(dirs)
+    print("| scenario | controller | mix | n | success | crash | ego at fault | stuck | stalls "
+          "| median t_goal [s] | failing seeds |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    pooled: dict = defaultdict(dict)
+    for (sc, ctrl, mix), rows in sorted(cells.items()):
+        ok = [r for _, r in rows if r is not None]
+        errors = len(rows) - len(ok)
+        succ = sum(bool(r["success"]) for r in ok)
+        tg = [_t(r) for r in ok if r["success"] and _t(r) is not None]
+        fails = [
+            f"{s}{'C' if r['collided'] else ''}{'F' if r.get('ego_at_fault') else ''}"
+            f"{'S' if r['stuck'] else ''}"
+            for s, r in rows
+            if r is not None and not r["success"]
+        ]
+        med = f"{statistics.median(tg):.1f}" if tg else "–"
+        err = f" (+{errors} errors)" if errors else ""
+        print(f"| {sc.split('/')[-1]} | {ctrl} | {mix} | {len(ok)}{err} | {succ} "
+              f"| {sum(bool(r['collided']) for r in ok)} "
+              f"| {sum(bool(r.get('ego_at_fault')) for r in ok)} "
+              f"| {sum(bool(r['stuck']) for r in ok)} | {sum(int(r.get('stalls') or 0) for r in ok)} "
+              f"| {med} | {' '.join(fails)} |")  # fmt: skip
+        if ok:
+            pooled[(sc, ctrl)][mix] = succ / len(ok)
+    print("\nSuccess pooled over the mixes (equal weight; only cells with all four mixes):\n")
+    print("| scenario | controller | pooled success |")
+    print("|---|---|---|")
+    for (sc, ctrl), by_mix in sorted(pooled.items()):
+        if all(m in by_mix for m in MIXES):
+            print(f"| {sc.split('/')[-1]} | {ctrl} | {statistics.mean(by_mix.values()):.3f} |")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
