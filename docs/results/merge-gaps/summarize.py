@@ -8,6 +8,7 @@ next to this file)."""
 
 from __future__ import annotations
 
+import csv
 import glob
 import json
 import math
@@ -20,17 +21,36 @@ MIXES = ("coop", "indiff", "mixed", "attack")
 
 
 def load(dirs: list[Path]) -> dict:
+    """(scenario, controller, mix) → [(seed, row or None for an errored episode)], from each
+    run folder's ``episodes.csv`` (written when a run ends), else its ``episodes/*.json``."""
     cells: dict = defaultdict(list)
     for d in dirs:
+        table = d / "episodes.csv"
+        if table.is_file():
+            with table.open(newline="") as fh:
+                for r in csv.DictReader(fh):
+                    key = (r["scenario"], r["controller"], r["mix"])
+                    if r.get("error"):
+                        cells[key].append((int(r["seed"]), None))
+                        continue
+                    row = {k: _value(v) for k, v in r.items()}
+                    cells[key].append((int(r["seed"]), row))
+            continue
         for f in sorted(glob.glob(str(d / "episodes" / "*.json"))):
             ep = json.loads(Path(f).read_text())
             t = ep["task"]
             key = (t["scenario"], t["controller"], t["mix"])
-            if ep.get("error"):
-                cells[key].append((t["seed"], None))
-                continue
-            cells[key].append((t["seed"], ep["rows"][0]))
+            cells[key].append((t["seed"], None if ep.get("error") else ep["rows"][0]))
     return cells
+
+
+def _value(text: str):
+    if text in ("True", "False"):
+        return text == "True"
+    try:
+        return float(text)
+    except ValueError:
+        return text or None
 
 
 def _t(r: dict) -> float | None:
@@ -40,7 +60,9 @@ def _t(r: dict) -> float | None:
 
 def main(argv: list[str]) -> None:
     here = Path(__file__).parent
-    dirs = [Path(a) for a in argv] or sorted(p for p in here.iterdir() if (p / "episodes").is_dir())
+    dirs = [Path(a) for a in argv] or sorted(
+        p for p in here.iterdir() if (p / "episodes.csv").is_file() or (p / "episodes").is_dir()
+    )
     cells = load(dirs)
     print("| scenario | controller | mix | n | success | crash | ego at fault | stuck | stalls "
           "| median t_goal [s] | failing seeds |")
@@ -52,7 +74,7 @@ def main(argv: list[str]) -> None:
         succ = sum(bool(r["success"]) for r in ok)
         tg = [_t(r) for r in ok if r["success"] and _t(r) is not None]
         fails = [
-            f"{s}{'C' if r['collided'] else ''}{'F' if r.get('ego_at_fault') else ''}"
+            f"{int(s)}{'C' if r['collided'] else ''}{'F' if r.get('ego_at_fault') else ''}"
             f"{'S' if r['stuck'] else ''}"
             for s, r in rows
             if r is not None and not r["success"]
@@ -62,7 +84,8 @@ def main(argv: list[str]) -> None:
         print(f"| {sc.split('/')[-1]} | {ctrl} | {mix} | {len(ok)}{err} | {succ} "
               f"| {sum(bool(r['collided']) for r in ok)} "
               f"| {sum(bool(r.get('ego_at_fault')) for r in ok)} "
-              f"| {sum(bool(r['stuck']) for r in ok)} | {sum(int(r.get('stalls') or 0) for r in ok)} "
+              f"| {sum(bool(r['stuck']) for r in ok)} "
+              f"| {sum(int(float(r.get('stalls') or 0)) for r in ok)} "
               f"| {med} | {' '.join(fails)} |")  # fmt: skip
         if ok:
             pooled[(sc, ctrl)][mix] = succ / len(ok)
