@@ -1,0 +1,27 @@
+scenarios:
+- trustcbf/merge-v0
+- trustcbf/merge-main-v0
+controllers:
+- tactical-optimistic
+- tactical-pessimistic
+- tactical-oracle
+mixes:
+  mixed:
+    cooperative: 0.3333333333333333
+    aggressive: 0.3333333333333333
+    indifferent: 0.3333333333333333
+  attack:
+    cooperative: 0.1
+    aggressive: 0.7
+    indifferent: 0.2
+seeds:
+- 7000
+- 7001
+- 7002
+- 7003
+episodes: null
+duration_s: 20.0
+vehicles_count: 8
+env_config: {}
+record_steps: false
+steps_format: csv.gz
