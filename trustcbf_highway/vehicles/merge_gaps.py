@@ -37,13 +37,14 @@ merge-main-v0 (ego on the main road, ramp cars merge in front of it)
 --------------------------------------------------------------------
 The main road has priority; the ego does not open gaps as a courtesy. Each ramp car (on the ramp
 or the merge lane) is decided by :func:`~trustcbf_highway.control.gaps.mergers_first` with the
-trust of the last step: a **distrusted** merger ahead of the ego, and a neutral one that cannot
-stop softly before the end of its lane (it has to merge), **goes first** — the nearest such car
+trust of the last step: a **distrusted** merger ahead of the ego, moving, with room for the ego
+to let it in (the rear-end row towards it starts satisfied) **goes first** — the nearest such car
 is the ego's *virtual leader*: the layer's rear-end row on the projected gap ``x_j − x_e − L``
 (the OCBF merging papers' conflict-point barrier in its virtual-leader form), unless the ego's
-own-lane leader is nearer. A trusted merger, a neutral one that can still yield, and a standing
-one (it waits for the ego) get no row (footprint backstop). Path conflicts of the lane graph with
-ramp cars are dropped: the rule owns them.
+own-lane leader is nearer; the reference opens the gap by IDM towards it, braking at most
+``GapConfig.merger_yield_brake_mps2``. Trusted and neutral mergers, and standing ones (they wait
+for the ego), get no row (footprint backstop). Path conflicts of the lane graph with ramp cars
+are dropped: the rule owns them.
 
 Trust direction (:class:`MergeTacticalController`)
 --------------------------------------------------
