@@ -1,5 +1,6 @@
 """Command line, in process through ``main(argv)``: every command end to end on tiny grids."""
 
+import re
 import subprocess
 import sys
 
@@ -9,6 +10,7 @@ import yaml
 
 from trustcbf_highway.analysis.runner import BenchmarkSpec, run_benchmark
 from trustcbf_highway.cli import build_parser, main
+from trustcbf_highway.safety_filter import RL_ENV_IDS
 from trustcbf_highway.scenarios.registry import ENV_IDS
 
 COMMANDS = ("envs", "bench", "report", "paper")
@@ -238,9 +240,33 @@ def test_envs_lists_the_ids(capsys):
         assert f"\n{env_id} " in f"\n{out}"
     assert "controller" in out and "vehicles_count" in out and "policy_frequency" in out
     assert main(["envs", "--ids"]) == 0
-    assert capsys.readouterr().out.split() == list(ENV_IDS)
+    assert capsys.readouterr().out.split() == [*ENV_IDS, *RL_ENV_IDS]
     assert main(["envs", "merge"]) == 0
-    assert capsys.readouterr().out.startswith("trustcbf/merge-v0 (short name: merge)")
+    out = capsys.readouterr().out
+    assert out.startswith("trustcbf/merge-v0 (short name: merge)")
+    assert re.search(r"\n    controller +'trust-road' ", out)  # the env default in the vocabulary
+
+
+def test_envs_shows_rl_ids_and_full_defaults(capsys):
+    from trustcbf_highway.scenarios.registry import describe_env
+
+    assert main(["envs", "intersection-rl-v0"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("trustcbf/intersection-rl-v0 (trustcbf/intersection-v0 with action_mode")
+    assert re.search(r"\n    action_mode +'reference' ", out)
+    shown: dict[str, str] = {}  # key -> its default as printed, continuation lines joined
+    key = col = None
+    for line in out.splitlines():
+        m = re.match(r"    (\S+)( +)", line)
+        if m:
+            key, col = m.group(1), m.end()
+            shown[key] = line[col : col + 36]  # padded to 36 when it fits on one line
+        elif key is not None and line.startswith(" " * col) and line.strip():
+            shown[key] += line[col:].rstrip()  # a continuation: the first chunk was full
+    for key, default, _ in describe_env("trustcbf/intersection-v0"):
+        if key not in ("controller", "action_mode"):
+            assert shown[key].rstrip() == repr(default).rstrip(), key  # in full, never cut
+    assert main(["envs", "nope-v0"]) == 2
 
 
 def test_report_command(tmp_path, capsys):

@@ -670,3 +670,8 @@ def register_rl_envs() -> None:
             kwargs={"config": {"action_mode": "reference"}},
             additional_wrappers=(wrapper,),
         )
+
+
+# Idempotent registration (the package's register_envs skips these IDs while this module is
+# still being imported, when importing it is what first imported gymnasium).
+register_rl_envs()
