@@ -27,7 +27,6 @@ run folder (the CLI's ``report`` command).
 from __future__ import annotations
 
 import json
-import math
 import os
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -51,6 +50,7 @@ from trustcbf_highway.analysis.metrics import (
 )
 from trustcbf_highway.analysis.plots import PlotFile, save_plots
 from trustcbf_highway.analysis.runner import BenchmarkResult
+from trustcbf_highway.analysis.stats import mean_ci95
 from trustcbf_highway.analysis.verdict import verdict_markdown, verdict_table
 from trustcbf_highway.errors import BenchmarkError
 
@@ -74,6 +74,7 @@ REPORT_METRICS: dict[str, str] = {
     "at_fault_collision": "ego-at-fault collision",
     "time_to_goal_s": "time to goal [s]",
     "min_h": "min h",
+    "min_h0": "min h0",
     "min_ttc_s": "min TTC [s]",
     "intervention_mean": "intervention",
     "solve_time_us_p50": "decision p50 [µs]",
@@ -86,16 +87,9 @@ _TARGET_SIGN = {"cooperative": 1.0, "aggressive": -1.0}
 # -- files ---------------------------------------------------------------------------------------
 # -- numbers -------------------------------------------------------------------------------------
 def _mean_ci(values: Iterable[Any]) -> tuple[float, float, int]:
-    """Mean, 95 % CI half-width (1.96·sd/√n, ddof = 1; NaN for n < 2) and n of the finite values."""
+    """:func:`~trustcbf_highway.analysis.stats.mean_ci95` of values that may be NA or non-numeric."""
     series = pd.to_numeric(pd.Series(list(values), dtype=object), errors="coerce")
-    arr = series.to_numpy(dtype=float, na_value=np.nan)
-    arr = arr[np.isfinite(arr)]
-    n = int(arr.size)
-    if not n:
-        return math.nan, math.nan, 0
-    if n < 2:
-        return float(arr.mean()), math.nan, n
-    return float(arr.mean()), float(1.96 * arr.std(ddof=1) / math.sqrt(n)), n
+    return mean_ci95(series.to_numpy(dtype=float, na_value=np.nan))
 
 
 def _num(x: float, digits: int) -> str:
@@ -356,7 +350,22 @@ def _results_section(derived: BenchmarkResult, scenario: str) -> list[str]:
         cells += [format_summary_cell(row, m) for m in metrics]
         rows.append(cells)
     return [f"### Results — {scenario}", "", *_md_table(header, rows), "",
-            *_winnable_lines(derived.episodes, scenario)]  # fmt: skip
+            *_barrier_lines(metrics), *_winnable_lines(derived.episodes, scenario)]  # fmt: skip
+
+
+#: What the two barrier columns of a results table mean (one sentence each, under the table).
+BARRIER_NOTES: dict[str, str] = {
+    "min_h": "min h: the high-order barrier h = ḣ0 + κ h0 the CBF-QP keeps ≥ 0; below 0 a car "
+    "closed in faster than κ h0 allows (it can happen far apart), not a contact.",
+    "min_h0": "min h0: the position barrier of the ego's safety ellipse (the same ellipse for "
+    "every controller); below 0 a car's centre came inside it (a margin breach; contact is the "
+    "collision column).",
+}
+
+
+def _barrier_lines(metrics: Sequence[str]) -> list[str]:
+    notes = [BARRIER_NOTES[m] for m in metrics if m in BARRIER_NOTES]
+    return [*(f"- {n}" for n in notes), ""] if notes else []
 
 
 def _winnable_lines(episodes: pd.DataFrame, scenario: str) -> list[str]:
@@ -564,6 +573,11 @@ def write_report(
     lines += ["## Results", ""]
     if not len(summary):
         lines += ["No episodes.", ""]
+    else:
+        from trustcbf_highway.analysis.headline import headline_markdown
+
+        lines += ["### Headline (`tables.md`: `trustcbf-highway report DIR --tables`)", ""]
+        lines += [*headline_markdown(result), ""]
     verdicts = _verdicts(derived.episodes, paired)
     for scenario in scenarios:
         lines += _results_section(derived, scenario)
