@@ -331,9 +331,11 @@ def test_resume_refuses_a_different_spec_unless_overwrite(tmp_path):
     spec = small_spec(episodes=2)
     run(spec, out_dir=tmp_path, backend="sequential")
     assert BenchmarkSpec.from_file(tmp_path / "spec.yaml") == spec
-    other = small_spec(episodes=3)
-    with pytest.raises(BenchmarkError, match=r"different BenchmarkSpec \(differs in: seeds"):
+    other = small_spec(episodes=3, duration_s=5.0)
+    with pytest.raises(BenchmarkError, match=r"different BenchmarkSpec \(differs in: .*duration_s"):
         run(other, out_dir=tmp_path, backend="sequential")
+    with pytest.raises(BenchmarkError, match=r"differs in: seeds"):  # fewer seeds: not a growth
+        run(small_spec(episodes=1), out_dir=tmp_path, backend="sequential")
     result = run(other, out_dir=tmp_path, backend="sequential", overwrite=True)
     assert len(result.episodes) == 2 * len(other)
     assert len(list((tmp_path / "episodes").glob("*.json"))) == len(other)
@@ -599,3 +601,35 @@ def test_a_truncated_episode_file_is_set_aside_and_rerun(tmp_path, reference):
     assert (tmp_path / "episodes" / f"{bad.name}.corrupt").exists()
     assert resumed.resumed == len(spec) - 1
     pd.testing.assert_frame_equal(resumed.episodes, reference.episodes)
+
+
+def _counting(calls):
+    def episode(task):
+        calls.append(task.key)
+        return toy_episode(task)
+
+    return episode
+
+
+@pytest.mark.parametrize(
+    "grown",
+    [
+        {"episodes": 3},
+        {"seeds": (0, 1, 7)},
+        {"controllers": ("trust", "fixed:0.5", "none", "fixed:5")},
+        {"mixes": ("mixed", "mostly_aggressive", "mostly_cooperative")},
+        {"scenarios": ("toy-merge-v0", "toy-cross-v0", "toy-third-v0")},
+    ],
+)
+def test_a_spec_that_only_adds_to_the_grid_extends_the_run(tmp_path, grown):
+    spec = small_spec(episodes=2)
+    first = run(spec, out_dir=tmp_path, backend="sequential")
+    bigger = small_spec(**{"episodes": None if "seeds" in grown else 2, **grown})
+    calls: list[str] = []
+    result = run(bigger, out_dir=tmp_path, backend="sequential", episode_fn=_counting(calls))
+    old_keys = {t.key for t in spec.tasks()}
+    assert set(calls) == {t.key for t in bigger.tasks()} - old_keys  # only the new episodes ran
+    assert result.resumed == len(spec)
+    assert BenchmarkSpec.from_file(tmp_path / "spec.yaml") == bigger
+    kept = result.episodes[result.episodes["episode"].isin(first.episodes["episode"])]
+    pd.testing.assert_frame_equal(kept.reset_index(drop=True), first.episodes)

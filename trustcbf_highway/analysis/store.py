@@ -103,6 +103,21 @@ def _clear(out: Path) -> None:
             p.unlink()
 
 
+#: Spec fields a re-run may grow (add values to) and still resume the folder's episodes.
+GROWABLE_FIELDS = ("scenarios", "controllers", "mixes", "seeds", "episodes")
+
+
+def extends(old: BenchmarkSpec, new: BenchmarkSpec) -> bool:
+    """Whether ``new`` only adds scenarios, controllers, mixes or seeds to ``old``: every other
+    field is equal and every episode of ``old`` is an episode of ``new``, unchanged (same key,
+    same traffic fractions, duration, env config). Such a run keeps the stored episodes and
+    runs the new ones."""
+    if any(name not in GROWABLE_FIELDS for name in _spec_diff(old, new)):
+        return False
+    grown = {task.key: task for task in new.tasks()}
+    return all(grown.get(task.key) == task for task in old.tasks())
+
+
 def _spec_diff(a: BenchmarkSpec, b: BenchmarkSpec) -> list[str]:
     return [f.name for f in dataclasses.fields(a) if getattr(a, f.name) != getattr(b, f.name)]
 
@@ -125,12 +140,15 @@ def _prepare_out_dir(out: Path, spec: BenchmarkSpec, overwrite: bool) -> None:
                     f"cannot read {str(spec_path)!r} ({exc}); pass overwrite=True to start over"
                 ) from exc
             old = None
-        if old != spec:
+        if old is not None and old != spec and not overwrite and extends(old, spec):
+            _write_spec(spec_path, spec)  # the grid grew: every stored episode stays valid
+        elif old != spec:
             if not overwrite:
                 diff = ", ".join(_spec_diff(old, spec)) if old is not None else "?"
                 raise BenchmarkError(
                     f"{str(out)!r} holds results of a different BenchmarkSpec (differs in: {diff});"
-                    " use another out_dir, or overwrite=True to discard them"
+                    " a spec that only adds scenarios, controllers, mixes or seeds extends a run,"
+                    " any other change needs another out_dir, or overwrite=True to discard them"
                 )
             _clear(out)
         elif overwrite:
