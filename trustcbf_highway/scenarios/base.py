@@ -68,6 +68,7 @@ import numpy as np
 from gymnasium import spaces
 from highway_env.envs.common.action import ContinuousAction, MultiAgentAction
 from highway_env.envs.common.observation import ObservationType
+from highway_env.road.lane import StraightLane
 from highway_env.road.regulation import RegulatedRoad
 from highway_env.road.road import LaneIndex, Road, Route
 from highway_env.vehicle.kinematics import Vehicle
@@ -219,6 +220,21 @@ def ego_at_fault(
     return ego_toward > FAULT_SPEED_TOL_MPS and ego_toward > other_toward + FAULT_SPEED_TOL_MPS
 
 
+def _straight_lane_rows(lane: StraightLane, objs: list) -> list[tuple[Any, float]]:
+    """``(object, s)`` of the objects on a straight lane (margin 1 m), all at once.
+
+    The same arithmetic as ``StraightLane.local_coordinates`` (δ = p − start; s = δ·d,
+    r = δ·d⊥, each a two-term dot product) and ``on_lane`` (|r| ≤ w/2 + 1 and
+    −L ≤ s < length + L), on arrays: one numpy pass per lane instead of a Python call per object.
+    """
+    delta = np.array([o.position for o in objs], dtype=float) - lane.start
+    s = delta @ lane.direction
+    r = delta @ lane.direction_lateral
+    length = lane.VEHICLE_LENGTH
+    on = (np.abs(r) <= lane.width / 2 + 1) & (-length <= s) & (s < lane.length + length)
+    return [(objs[k], float(s[k])) for k in np.flatnonzero(on)]
+
+
 class ContactRecordingRoad(Road):
     """A highway-env :class:`Road` that reports new contacts and keeps the simulation time.
 
@@ -296,13 +312,15 @@ class ContactRecordingRoad(Road):
         entry = tables.get(lane_index)
         if entry is None:
             lane = self.network.get_lane(lane_index)
-            rows = []
-            for v in self.vehicles + self.objects:
-                if isinstance(v, Landmark):
-                    continue
-                s_v, lat_v = lane.local_coordinates(v.position)
-                if lane.on_lane(v.position, s_v, lat_v, margin=1):
-                    rows.append((v, s_v))
+            objs = [v for v in self.vehicles + self.objects if not isinstance(v, Landmark)]
+            if type(lane) is StraightLane and objs:
+                rows = _straight_lane_rows(lane, objs)
+            else:
+                rows = []
+                for v in objs:
+                    s_v, lat_v = lane.local_coordinates(v.position)
+                    if lane.on_lane(v.position, s_v, lat_v, margin=1):
+                        rows.append((v, s_v))
             entry = tables[lane_index] = (lane, rows)
         return entry
 
