@@ -3,8 +3,9 @@
 Both runs use the same seeds: ``env.reset(seed=s)`` and ``env.action_space.seed(s)``, so the
 policy sends the same action sequence with and without the filter (further episodes of a seed
 continue from the seeded generators). Prints, per run, collisions (with who was at fault, from
-``info["trustcbf"]["egos"][0]["ego_at_fault"]``, and what was hit), goals reached, the ego's mean
-speed and the filter's mean intervention.
+``info["trustcbf"]["egos"][0]["ego_at_fault"]``, and what was hit), episodes that left the road
+(off road or the wrong way for more than 1 s, which ends the episode), goals reached, the ego's
+mean speed and the filter's mean intervention.
 
     python examples/random_policy_filter.py --seeds 20 --mix coop-indiff
     python examples/random_policy_filter.py --seeds 20 --mix aggressive
@@ -69,7 +70,8 @@ def run(args: argparse.Namespace, filtered: bool) -> dict:
     env = TrustCBFSafetyFilter(
         gym.make(args.env, config=config), controller=args.controller, filter=filtered
     )  # a bad --controller raises ConfigError naming the names the filter takes
-    out = {"episodes": 0, "collisions": 0, "at_fault": 0, "not_at_fault": 0, "goals": 0}
+    out = {"episodes": 0, "collisions": 0, "at_fault": 0, "not_at_fault": 0, "goals": 0,
+           "left_road": 0}  # fmt: skip
     hit: Counter = Counter()
     speeds, interventions, crash_log = [], [], []
     for seed in args.seeds:
@@ -86,6 +88,7 @@ def run(args: argparse.Namespace, filtered: bool) -> dict:
             out["episodes"] += 1
             speeds.append(float(np.mean(ep_speed)))
             out["goals"] += bool(ego["goal_reached"])
+            out["left_road"] += ego.get("failure") is not None  # off road / wrong way > 1 s
             if ego["crashed"]:
                 out["collisions"] += 1
                 fault = ego["ego_at_fault"]
@@ -138,6 +141,7 @@ def main(argv: list[str] | None = None) -> None:
         print(
             f"{name:>14}: collisions {r['collisions']}/{r['episodes']} "
             f"(ego at fault {r['at_fault']}, not at fault {r['not_at_fault']}; hit {r['hit']})  "
+            f"left the road {r['left_road']}/{r['episodes']}  "
             f"goal {r['goals']}/{r['episodes']}  mean speed {r['mean_speed']:.2f} m/s  "
             f"mean CBF intervention {r['mean_cbf_intervention']:.3f}  "
             f"[{time.perf_counter() - t0:.1f} s]"
