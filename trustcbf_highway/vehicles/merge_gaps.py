@@ -35,12 +35,23 @@ merge-v0 (:class:`MergeTacticalEgoVehicle`, ego on the ramp)
 
 merge-main-v0 (ego on the main road, ramp cars merge in front of it)
 --------------------------------------------------------------------
-Each ramp car (on the ramp or the merge lane) that is not behind the ego along x is a conflict at
-its own merge point, ``x_j + v_j · merge_lookahead_s`` (where it would enter lane 1), and the
-layer's own :class:`~trustcbf_highway.control.tactical.CrossingOrder` orders it: the main road
-has priority, so a neutral merger that can still yield, and a trusted one, let the ego go first
-(footprint backstop only); a distrusted merger goes first unless physics says the ego clears
-first, and then the ego's stopping row at that moving point opens a gap in front of the ego.
+The main road has priority; the ego does not open gaps as a courtesy. Each ramp car (on the ramp
+or the merge lane) is decided by :func:`~trustcbf_highway.control.gaps.mergers_first` with the
+trust of the last step: a **distrusted** merger ahead of the ego, moving, with room for the ego
+to let it in (the rear-end row towards it starts satisfied) **goes first** — the nearest such car
+is the ego's *virtual leader*: the layer's rear-end row on the projected gap ``x_j − x_e − L``
+(the OCBF merging papers' conflict-point barrier in its virtual-leader form), unless the ego's
+own-lane leader is nearer; the reference opens the gap by IDM towards it, braking at most
+``GapConfig.merger_yield_brake_mps2``. Trusted and neutral mergers, and standing ones (they wait
+for the ego), get no row (footprint backstop). Path conflicts of the lane graph with ramp cars
+are dropped: the rule owns them.
+
+Trust direction (:class:`MergeTacticalController`)
+--------------------------------------------------
+Road trust scores acceleration above the indifferent nominal along a "gives way" direction. The
+layer's default is braking; on a merge the chosen gap's lead and the cars ahead of it (merge-v0),
+and the cars ahead in the ego's lane (both roads), give way by speeding up — a lead that brakes in
+front of a merging ego closes the gap and is not trusted for it.
 """
 
 from __future__ import annotations
@@ -50,19 +61,29 @@ from typing import Any
 
 import numpy as np
 
-from trustcbf_highway.control.gaps import GapChoice, GapChooser, GapConfig, GapSet, gap_reference
+from trustcbf_highway.control.gaps import (
+    GapChoice,
+    GapChooser,
+    GapConfig,
+    GapSet,
+    gap_reference,
+    mergers_first,
+)
 from trustcbf_highway.control.tactical import (
+    OTHER_FIRST,
     ConflictSet,
     CrossingOrder,
     OrderResult,
     TacticalConfig,
 )
-from trustcbf_highway.control.tactical_controller import TacticalScene
+from trustcbf_highway.control.controller import Neighbours
+from trustcbf_highway.control.tactical_controller import TacticalController, TacticalScene
 from trustcbf_highway.vehicles.ego import MERGE_END_X, RAMP_LANES
 from trustcbf_highway.vehicles.tactical_ego import TacticalEgoVehicle
 
 __all__ = [
     "GapOrder",
+    "MergeTacticalController",
     "MergeTacticalEgoVehicle",
     "MERGE_POINT_X",
     "MERGE_ZONE_START",
@@ -149,11 +170,37 @@ class GapOrder:
         self.last_choice, self.last_cars = choice, cars
         if not len(conflicts) or not len(p.idx):
             return res
-        per_car = np.zeros(int(max(conflicts.car.max(), p.idx.max())) + 1, dtype=int)
+        size = int(max(conflicts.car.max(), p.idx.max())) + 1
+        per_car = np.zeros(size, dtype=int)
         per_car[p.idx] = choice.order
-        mine = np.isin(conflicts.car, p.idx)
-        order = np.where(mine, per_car[conflicts.car], res.order)
+        mine = np.zeros(size, dtype=bool)
+        mine[p.idx] = True
+        order = np.where(mine[conflicts.car], per_car[conflicts.car], res.order)
         return dataclasses.replace(res, order=order)
+
+
+class MergeTacticalController(TacticalController):
+    """The layer's controller with the merge's sense of "giving way" for road trust: a car
+    ahead of the gap the ego aims for (the chosen gap's lead and the cars in front of it on
+    merge-v0, the cars ahead of the ego in its own lane on merge-main-v0) gives way by speeding
+    up, not by braking — braking there closes the gap (or is a brake-check) and must not earn
+    trust. Every other car gives way by braking (the layer's default). The ego sets
+    :attr:`speed_up_ids` before each decision."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.speed_up_ids: frozenset[int] = frozenset()
+
+    def reset(self) -> None:
+        super().reset()
+        self.speed_up_ids = frozenset()
+
+    def give_way_direction(self, nb: Neighbours, heading: np.ndarray) -> np.ndarray:
+        d = super().give_way_direction(nb, heading)
+        if not self.speed_up_ids or not len(d):
+            return d
+        ahead = np.isin(np.asarray(nb.ids, int), list(self.speed_up_ids))
+        return np.where(ahead[:, None], -d, d)
 
 
 class MergeTacticalEgoVehicle(TacticalEgoVehicle):
@@ -162,12 +209,17 @@ class MergeTacticalEgoVehicle(TacticalEgoVehicle):
     def __init__(self, *args, gap_config: GapConfig | None = None, **kwargs):
         super().__init__(*args, **kwargs)
         self.gap_config = gap_config or GapConfig()
+        self.controller = MergeTacticalController(self.dynamics, self.controller.config,
+                                                  self.tactical_config)  # fmt: skip
         if self.scenario == "merge":
             self.controller.order = GapOrder(self.tactical_config, self.gap_config)
         self.lane_end_stalls = 0
         self._slow_s = 0.0
         self._in_lane_end_stall = False
         self._lane_change_y0: float | None = None
+        self._rho_by_id: dict[int, float] = {}  # trust of the last step (merge-main rule)
+        self._mergers_first: set[int] = set()
+        self._virtual_leader: tuple[float, float] | None = None  # (gap [m], speed [m/s])
 
     # -- merge-v0: reference and steering follow the chosen gap --------------------------------
     def _gap_order(self) -> GapOrder | None:
@@ -197,6 +249,16 @@ class MergeTacticalEgoVehicle(TacticalEgoVehicle):
 
     def reference_input(self) -> np.ndarray:
         u = super().reference_input()
+        if self.scenario == "merge-main":
+            if self._virtual_leader is not None and self.reference_action is None:
+                # open a gap behind the merger that goes first (IDM with it as leader, the
+                # merging papers' virtual leader), gently: the rear-end row is the hard limit
+                from trustcbf_highway.vehicles.tactical_ego import _idm
+
+                a = max(_idm(self.speed, self.target_speed, *self._virtual_leader),
+                        -self.gap_config.merger_yield_brake_mps2)  # fmt: skip
+                u = np.array([min(float(u[0]), a), u[1]])
+            return u
         go = self._gap_order()
         if go is None or not self._merging() or self.reference_action is not None:
             return u
@@ -222,11 +284,42 @@ class MergeTacticalEgoVehicle(TacticalEgoVehicle):
     # -- scene ------------------------------------------------------------------------------
     def _scene(self, cars: list) -> tuple[TacticalScene, np.ndarray]:
         if self.scenario == "merge":
-            return self._merge_scene(cars)
-        scene, speed = super()._scene(cars)
-        if self.scenario == "merge-main":
-            scene = self._add_mergers(scene, cars, speed)
+            scene, speed = self._merge_scene(cars)
+        else:
+            scene, speed = super()._scene(cars)
+            if self.scenario == "merge-main":
+                scene = self._add_mergers(scene, cars, speed)
+        self._set_speed_up(cars)
         return scene, speed
+
+    def _set_speed_up(self, cars: list) -> None:
+        """Tell the controller which cars give way by speeding up (:class:`MergeTacticalController`):
+        while merging, the chosen gap's lead and the target-lane cars in front of it (before any
+        choice: the target-lane cars ahead of the ego); otherwise the cars ahead in the ego's
+        own lane."""
+        ctrl = self.controller
+        if not isinstance(ctrl, MergeTacticalController):
+            return
+        go = self._gap_order()
+        x_e = float(self.position[0])
+        if self._merging() and go is not None:
+            choice, gset = go.last_choice, go.last_cars
+            if choice is not None and gset is not None and len(gset):
+                ids = gset.ids[choice.order == OTHER_FIRST]
+            else:
+                ids = [int(getattr(v, "vid", k)) for k, v in enumerate(cars)
+                       if v.lane_index is not None and tuple(v.lane_index)[2] == 1
+                       and tuple(v.lane_index) not in RAMP_LANES
+                       and float(v.position[0]) > x_e]  # fmt: skip
+        else:
+            lane = self.road.network.get_lane(self.lane_index)
+            s_e, _ = lane.local_coordinates(self.position)
+            ids = []
+            for k, v in enumerate(cars):
+                s_j, lat = lane.local_coordinates(v.position)
+                if abs(lat) < 2.0 and s_j > s_e:
+                    ids.append(int(getattr(v, "vid", k)))
+        ctrl.speed_up_ids = frozenset(int(i) for i in ids)
 
     def _own_lane_leader(self, cars: list) -> tuple[int, float]:
         """The nearest car ahead in the ego's lane (centre within 2 m of the lane's centre-line)
@@ -297,40 +390,52 @@ class MergeTacticalEgoVehicle(TacticalEgoVehicle):
         return TacticalScene(cs, speed, leader=leader, leader_gap_m=float(gap_m)), speed
 
     def _add_mergers(self, scene: TacticalScene, cars: list, speed: np.ndarray) -> TacticalScene:
-        """merge-main-v0: ramp cars not behind the ego are conflicts at their merge point."""
-        if tuple(self.lane_index)[2] != 1 or tuple(self.lane_index)[:2] == ("c", "d"):
+        """merge-main-v0: the ramp cars are the merger rule's (:func:`mergers_first`); the
+        nearest one that goes first is the ego's virtual leader (rear-end row on the projected
+        gap ``x_j − x_e − L``), unless its own-lane leader is nearer."""
+        self._virtual_leader = None
+        ramp = [k for k, v in enumerate(cars)
+                if v.lane_index is not None and tuple(v.lane_index) in RAMP_LANES]  # fmt: skip
+        c = scene.conflicts
+        if len(c) and ramp:  # path conflicts with ramp cars: the merger rule decides them
+            keep = ~np.isin(c.car, ramp)
+            scene = dataclasses.replace(scene, conflicts=ConflictSet(
+                *(getattr(c, f)[keep] for f in ("car", "ego_in", "ego_out", "other_in",
+                                                "other_out", "priority", "key"))))  # fmt: skip
+        on_main = tuple(self.lane_index)[2] == 1 and tuple(self.lane_index)[:2] != ("c", "d")
+        if not ramp or not on_main:
+            self._mergers_first = set()
             return scene
         x_e = float(self.position[0])
         L = self.LENGTH
-        half = 0.5 * L + 1.0
-        rows = []
-        for k, v in enumerate(cars):
-            if v.lane_index is None or tuple(v.lane_index) not in RAMP_LANES:
-                continue
-            x_j = float(v.position[0])
-            if x_j < x_e - L:  # behind the ego: it merges behind
-                continue
-            x_m = max(x_j + speed[k] * MERGE_LOOKAHEAD_S, MERGE_ZONE_START)
-            x_m = min(x_m, MERGE_END_X)
-            rows.append((k, x_m - x_e - half, x_m - x_j - half, int(getattr(v, "vid", k))))
-        if not rows:
+        ids = np.array([int(getattr(cars[k], "vid", k)) for k in ramp], dtype=int)
+        x = np.array([float(cars[k].position[0]) for k in ramp])
+        rho = np.array([self._rho_by_id.get(int(i), 0.0) for i in ids])
+        before = np.array([int(i) in self._mergers_first for i in ids], dtype=bool)
+        tac = self.tactical_config
+        room = x - x_e - L - tac.headway_s * max(float(self.speed), 0.0) - tac.standstill_gap_m
+        first = mergers_first(x - x_e, speed[ramp], room, rho, before, self.gap_config)
+        self._mergers_first = {int(i) for i in ids[first]}
+        if not first.any():
             return scene
-        car_k = np.array([r[0] for r in rows])
-        e_in = np.array([r[1] for r in rows])
-        o_in = np.array([r[2] for r in rows])
-        key = np.array([r[3] for r in rows]) * 4096 + 4094
-        extra = ConflictSet.build(car=car_k, ego_in=e_in, ego_out=e_in + 2 * half, other_in=o_in,
-                                  other_out=o_in + 2 * half, priority=np.ones(len(rows)),
-                                  key=key)  # fmt: skip
-        c = scene.conflicts
-        merged = ConflictSet(*(np.concatenate([getattr(c, f), getattr(extra, f)])
-                               for f in ("car", "ego_in", "ego_out", "other_in", "other_out",
-                                         "priority", "key")))  # fmt: skip
-        return dataclasses.replace(scene, conflicts=merged)
+        j = int(np.argmin(np.where(first, x, np.inf)))
+        gap = float(x[j] - x_e - L)
+        if gap < scene.leader_gap_m:
+            k = ramp[j]
+            self._virtual_leader = (gap, float(speed[k]))
+            scene = dataclasses.replace(scene, leader=k, leader_gap_m=gap)
+        return scene
+
+    def _remember_trust(self) -> None:
+        dec = self.last_decision
+        if dec is not None and len(dec.ids):
+            self._rho_by_id = dict(zip(np.asarray(dec.ids, int).tolist(),
+                                       np.asarray(dec.rho, float).tolist()))  # fmt: skip
 
     # -- one step: the lane-end standstill is a stall -----------------------------------------
     def act(self, action: dict | str | None = None) -> None:
         super().act(action)
+        self._remember_trust()
         tac = self.tactical_config
         on_merge_lane = self.scenario == "merge" and tuple(self.lane_index) == MERGE_LANE
         if on_merge_lane and self.speed < tac.stall_speed_mps and not self.crashed:
@@ -344,6 +449,8 @@ class MergeTacticalEgoVehicle(TacticalEgoVehicle):
                 self._in_lane_end_stall = False
         info = self.last_info
         info["stalls"] = int(info.get("stalls", 0)) + self.lane_end_stalls
+        if self.scenario == "merge-main":
+            info["mergers_first"] = len(self._mergers_first)
         go = self._gap_order()
         if go is not None and go.last_choice is not None and self._merging():
             ch = go.last_choice

@@ -1,12 +1,11 @@
 scenarios:
 - trustcbf/merge-v0
+- trustcbf/merge-main-v0
 controllers:
-- tactical
+- tactical-optimistic
+- tactical-pessimistic
+- tactical-oracle
 mixes:
-  coop:
-    cooperative: 1.0
-  indiff:
-    indifferent: 1.0
   mixed:
     cooperative: 0.3333333333333333
     aggressive: 0.3333333333333333
@@ -16,11 +15,10 @@ mixes:
     aggressive: 0.7
     indifferent: 0.2
 seeds:
-- 5000
-- 5001
-- 5002
-- 5003
-- 5004
+- 7000
+- 7001
+- 7002
+- 7003
 episodes: null
 duration_s: 20.0
 vehicles_count: 8
