@@ -264,8 +264,10 @@ def travel_time(
         return np.where((d > 0) & (v0 <= 0), np.inf, t)
     t_acc = (v_top - v0) / accel  # time to reach the cap
     d_acc = v0 * t_acc + 0.5 * accel * t_acc**2
-    t_in = (-v0 + np.sqrt(v0**2 + 2.0 * accel * d)) / accel  # still accelerating
     with np.errstate(divide="ignore", invalid="ignore"):
+        # still accelerating: d = v0 t + a t²/2, in the form without cancellation (≥ 0; the
+        # textbook (-v0 + √(v0² + 2ad))/a went negative for d = 0 and a v0 whose square underflows)
+        t_in = np.where(d > 0, 2.0 * d / (v0 + np.sqrt(v0**2 + 2.0 * accel * d)), 0.0)
         t_cap = t_acc + (d - d_acc) / v_top
     return np.where(d <= d_acc, t_in, t_cap)
 
