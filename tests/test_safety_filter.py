@@ -71,12 +71,7 @@ def test_random_policy_merge(filtered: bool) -> None:
     env.close()
     if filtered:
         assert not crashes, "filtered runs collided:\n" + "\n".join(crashes)
-        if failures:  # a known defect, kept visible rather than hidden
-            pytest.xfail(
-                "known defect: on merge-v0 the filter's road-edge half-planes are set at the lane "
-                "centre's current y and lag the sine ramp k->b, so a random policy leaves the "
-                "road (off_road for > 1 s, issue 18's rule): " + ", ".join(failures[:3])
-            )
+        assert not failures, "filtered runs left the road:\n" + "\n".join(failures)
     else:
         assert crashes or failures, (
             "the random policy never collided nor left the road without the filter: the test is "

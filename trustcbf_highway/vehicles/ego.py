@@ -32,6 +32,7 @@ reporting the same barrier diagnostics (h, gap, TTC) so metrics compare like wit
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -70,6 +71,7 @@ Scenario = Literal["merge", "merge-main", "intersection"]
 #: Lanes of highway-env's merge road from which the ego still has to reach the main road.
 RAMP_LANES = {("j", "k", 0), ("k", "b", 0), ("b", "c", 2)}
 MERGE_END_X = 310.0  # [m] x of the Obstacle closing the merge lane
+RAMP_EDGE_OFFSET_M = 1.0  # [m] the ego's centre stays this close to the ramp's lane centre
 MAIN_ROAD_EDGE_Y = 6.0  # [m] main-road egos keep their centre at y <= 6 (lane 1 is at y = 4)
 
 
@@ -380,23 +382,7 @@ class TrustCBFVehicle(_EgoMixin, ControlledVehicle):
                 )
             )
         else:
-            # outer edge of the ramp / merge lane: the centre stays within 1 m outside the lane centre
-            lane = self.road.network.get_lane(self.lane_index)
-            s_lane, _ = lane.local_coordinates(self.position)
-            y_centre = float(lane.position(s_lane, 0.0)[1])
-            y_edge = y_centre + 1.0
-            out.append(
-                HalfPlaneBarrier((0.0, -1.0), -y_edge, kappa=kappa).evaluate(self.dynamics, x)
-            )
-            if self.lane_index[:2] == ("j", "k"):
-                # inner edge of the straight ramp: nothing is there but grass (a policy steering
-                # through the safety filter drove off the ramp without it). Not on the sine lane
-                # k->b: a fixed-y half-plane there would forbid following the lane down.
-                out.append(
-                    HalfPlaneBarrier((0.0, 1.0), y_centre - 1.0, kappa=kappa).evaluate(
-                        self.dynamics, x
-                    )
-                )
+            out += self._ramp_edges(x, kappa)
             cfg = self.ego_config
             end = StoppingDistanceBarrier(
                 (1.0, 0.0), s_end=MERGE_END_X - 5.0, b_max=cfg.lane_end_brake_mps2,
@@ -404,6 +390,27 @@ class TrustCBFVehicle(_EgoMixin, ControlledVehicle):
             )  # fmt: skip
             out.append(end.evaluate(self.dynamics, x))
         return out
+
+    def _ramp_edges(self, x: np.ndarray, kappa: float) -> list:
+        """Edges of the ramp in its lane frame: the centre stays within 1 m of the lane centre.
+
+        Each edge is the half-plane through the point 1 m beside the lane centre at the ego's
+        arc length s, with the lane's normal n(s) (r = n(s)·(p − c(s)) is the lateral offset):
+        outer r ≤ 1 m on every ramp lane, inner r ≥ −1 m where grass lies inside (the straight
+        ramp j→k and the sine lane k→b; the merge lane b→c is open towards the main road). The
+        half-planes turn with the lane, so following the sine lane down is allowed; the error of
+        the tangent line against the curved edge is κ_lane·Δs²/2 (< 1 cm over one step here).
+        """
+        lane = self.road.network.get_lane(self.lane_index)
+        s_lane, _ = lane.local_coordinates(self.position)
+        c = lane.position(s_lane, 0.0)
+        phi = float(lane.heading_at(s_lane))
+        n = (-math.sin(phi), math.cos(phi))  # highway-env's lateral direction (+r)
+        r_c = n[0] * float(c[0]) + n[1] * float(c[1])
+        edges = [HalfPlaneBarrier((-n[0], -n[1]), -(r_c + RAMP_EDGE_OFFSET_M), kappa=kappa)]
+        if self.lane_index[:2] in (("j", "k"), ("k", "b")):
+            edges.append(HalfPlaneBarrier(n, r_c - RAMP_EDGE_OFFSET_M, kappa=kappa))
+        return [e.evaluate(self.dynamics, x) for e in edges]
 
     # -- Algorithm 1 at every simulation step -------------------------------------------------
     def act(self, action: dict | str | None = None) -> None:
