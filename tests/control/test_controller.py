@@ -323,19 +323,21 @@ def test_explicit_barrier_arithmetic_equals_einsum_reference(heading):
     st.sampled_from(["linear", "tanh"]),
     st.sampled_from([None, 0.3, 4.0]),
 )
-def test_euler_step_equals_update_alpha(rho, dt, f_alpha, k_minus):
-    """The controller's inlined α step = rates.update_alpha (Eq. (alpha_dot)), bit for bit."""
-    from trustcbf_highway.control.controller import _euler_step
+def test_update_alpha_is_the_written_out_euler_step(rho, dt, f_alpha, k_minus):
+    """The α step the controller runs (rates.update_alpha) = Eq. (alpha_dot), one explicit Euler
+    step and the clip, written out here as the oracle, bit for bit."""
     from trustcbf_highway.control.rates import RateConfig, update_alpha
 
     rates = RateConfig(f_alpha=f_alpha, k_alpha=1.5, k_alpha_minus=k_minus, alpha_max=5.0)
     rho = np.asarray(rho)
     alpha = np.linspace(0.01, 6.0, len(rho))
-    np.testing.assert_array_equal(
-        _euler_step(alpha, rho, dt, rates), update_alpha(alpha, rho, dt, rates)
-    )
+    r = np.clip(rho, -1.0, 1.0)
+    r = np.tanh(r) if f_alpha == "tanh" else r
+    k = np.where(r >= 0.0, rates.k_alpha, rates.gain_minus)
+    want = np.clip(alpha + dt * (k * r), rates.alpha_min, rates.alpha_max)
+    np.testing.assert_array_equal(update_alpha(alpha, rho, dt, rates), want)
     with pytest.raises(ConfigError, match="dt must be a finite number"):
-        _euler_step(alpha, rho, -dt - 1e-3, rates)
+        update_alpha(alpha, rho, -dt - 1e-3, rates)
 
 
 def test_decision_and_context_carry_every_field():

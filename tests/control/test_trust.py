@@ -7,19 +7,19 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
+from trust_oracle import TrustResult, actual_motion, paper_trust
 
+from trustcbf_highway.control import cbf
 from trustcbf_highway.control.trust import (
     TrustConfig,
-    TrustResult,
-    actual_motion,
     angle_between,
     direction_score,
     distance_margin,
     distance_score,
-    paper_trust,
     paper_trust_scores,
     projected_direction_score,
     trust_metric,
+    trust_scores,
     unit_vector,
 )
 from trustcbf_highway.errors import ConfigError
@@ -203,6 +203,45 @@ def test_paper_trust_projection_mode():
     assert r.rho_theta == pytest.approx(0.5 * (1 + math.tanh(2.0 * 0.6395572883)))
     with pytest.raises(ConfigError, match="n_hat"):
         paper_trust(A, y, 0.1, 0.0, None, TrustConfig())
+
+
+# -- the package's one implementation against the oracle chain ----------------------------------
+@given(st.data(), st.integers(1, 6), st.sampled_from([2, 4]))
+def test_actual_motion_of_the_controller_equals_the_oracle(data, m, k):
+    A = data.draw(vecs(m, k, st.floats(-1e3, 1e3)))
+    y = data.draw(vecs(m, k, st.floats(-1e3, 1e3)))
+    bj = data.draw(hnp.arrays(np.float64, m, elements=st.floats(0, 10)))
+    want = actual_motion(A, y, bj)
+    got = cbf.actual_motion(A, y, bj)
+    small = np.linalg.norm(A, axis=1) <= cbf._EPS  # the controller's ε: no direction, a_j = ŷ_j
+    np.testing.assert_allclose(got[~small], want[~small], rtol=1e-12, atol=1e-9)
+    np.testing.assert_array_equal(got[small], y[small])
+
+
+@given(st.data(), st.integers(1, 6))
+def test_trust_scores_equal_the_oracle_chain(data, m):
+    proj = data.draw(st.booleans())
+    cfg = TrustConfig(
+        direction="projection" if proj else "angle",
+        rho_d_bar=data.draw(rho_bar),
+        smooth=data.draw(st.booleans()),
+        direction_gain=data.draw(st.floats(0.1, 5.0)),
+    )
+    A = data.draw(vecs(m, 4, st.floats(0.1, 10.0)))
+    y = data.draw(vecs(m, 4, st.floats(-30.0, 30.0)))
+    # no subnormal radii: a_j ≈ 0 there, whose direction the two actual-motion forms round apart
+    radius = st.one_of(st.just(0.0), st.floats(1e-6, 2.0))
+    bj = data.draw(hnp.arrays(np.float64, m, elements=radius))
+    b = data.draw(hnp.arrays(np.float64, m, elements=st.floats(-5, 5)))
+    n_hat = data.draw(vecs(m, 4, st.floats(0.1, 10.0)))
+    accel = data.draw(vecs(m, 2, st.floats(-5, 5)))
+    nominal = data.draw(vecs(m, 2, st.floats(-5, 5)))
+    a_j = cbf.actual_motion(A, y, bj)
+    got = trust_scores(A, a_j, b, cfg, n_hat=n_hat, accel=accel, accel_nominal=nominal)
+    want = paper_trust(A, y, bj, b, n_hat, cfg, accel=accel, accel_nominal=nominal,
+                       s_hat_a=A[:, 2:4])  # fmt: skip
+    for g, w, name in zip(got, (want.d, want.rho_d, want.rho_theta, want.rho), "d ρd ρθ ρ".split()):
+        np.testing.assert_allclose(g, w, rtol=1e-9, atol=1e-9, err_msg=name)
 
 
 def test_trust_config_roundtrip():

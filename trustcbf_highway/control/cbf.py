@@ -73,10 +73,8 @@ def actual_motion(
         Components the ball covers (default all). ``A_u`` is A with the others zeroed.
         Where ‖A_u‖ = 0 the worst case equals ŷ_j.
 
-    See also
-    --------
-    trustcbf_highway.control.trust.actual_motion : the paper-facing form (any shape, no mask,
-        overflow-safe norm).
+    This is the package's one implementation of the equation (the tests check it against an
+    equation-by-equation oracle, ``tests/control/trust_oracle.py``).
     """
     # A_u: A with the components outside the ball zeroed
     A_u = dh_dyj if uncertain is None else dh_dyj * np.asarray(uncertain)  # x·True = x·1.0

@@ -421,12 +421,9 @@ class TrustCBFController:
                     B = np.linalg.norm(neighbours.y_hat, axis=1) + neighbours.radius
                     margin = rows.worst + alpha * h + lp_max  # d_j = ḣ_j + α_j h_j at best u
                     lower = theorem2_lower_bound(margin, h, alpha, L_hdot, L_F, B, L_h)
-                if lower is None:
-                    alpha_next = _euler_step(alpha, rho, dt, cfg.rates)
-                else:
-                    alpha_next = np.asarray(
-                        update_alpha(alpha, rho, dt, cfg.rates, lower_bound=lower), dtype=float
-                    )
+                alpha_next = np.asarray(
+                    update_alpha(alpha, rho, dt, cfg.rates, lower_bound=lower), dtype=float
+                )
                 if self.scene.enabled:
                     self.scene.observe(ids, rho)
                     alpha_next = self.scene.cap(alpha, alpha_next, dt)
@@ -498,21 +495,9 @@ class TrustCBFController:
 
 
 def _euler_step(alpha: np.ndarray, rho: np.ndarray, dt: float, rates: RateConfig) -> np.ndarray:
-    """``update_alpha(alpha, rho, dt, rates)`` (Eq. (alpha_dot), no Theorem 2 bound), bit for bit.
-
-    The same operations on the controller's float arrays: ``f_α(clip(ρ, −1, 1))``, one explicit
-    Euler step and the clip to ``[α_min, α_max]``, without update_alpha's conversions and
-    overflow guard (the rate is bounded here). Anything unusual goes to update_alpha.
-    """
-    if not (0.0 <= dt < math.inf) or type(rho) is not np.ndarray or rho.dtype != np.float64:
-        return np.asarray(update_alpha(alpha, rho, dt, rates), dtype=float)
-    r = np.minimum(np.maximum(rho, -1.0), 1.0)
-    if rates.f_alpha == "tanh":
-        r = np.tanh(r)
-    k_plus, k_minus = rates.k_alpha, rates.gain_minus
-    rate = k_plus * r if k_plus == k_minus else np.where(r >= 0.0, k_plus, k_minus) * r
-    new = alpha + dt * rate
-    return np.minimum(np.maximum(new, rates.alpha_min), rates.alpha_max)
+    """The α step of Eq. (alpha_dot) without Theorem 2's bound: :func:`~.rates.update_alpha`
+    (its one implementation), as a float array; the name control/tactical_controller.py uses."""
+    return np.asarray(update_alpha(alpha, rho, dt, rates), dtype=float)
 
 
 def _build(cls: type, **fields: object) -> Any:

@@ -21,15 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from trustcbf_highway.control.trust import (
-    D_CLAMP,
-    TrustConfig,
-    distance_margin,
-    distance_score,
-    paper_trust_scores,
-    projected_direction_score,
-    trust_metric,
-)
+from trustcbf_highway.control.trust import TrustConfig, trust_scores
 
 __all__ = ["TrustContext", "TrustOutput", "TrustEstimator", "PaperTrust"]
 
@@ -123,29 +115,9 @@ class PaperTrust(TrustEstimator):
         self.config = config or TrustConfig()
 
     def evaluate(self, ctx: TrustContext) -> TrustOutput:
-        cfg = self.config
-        if cfg.direction == "projection" and ctx.accel is not None:  # docs/design.md §2
-            d = np.asarray(
-                distance_margin(ctx.A, ctx.a_j, ctx.b_half, cfg.normalize_margin), dtype=float
-            )
-            d = np.nan_to_num(d, nan=0.0, posinf=D_CLAMP, neginf=-D_CLAMP)
-            rho_d = np.asarray(distance_score(d, cfg.beta), dtype=float)
-            nominal = (
-                ctx.accel_nominal if ctx.accel_nominal is not None else np.zeros_like(ctx.accel)
-            )
-            s_a = ctx.A[:, 2:4] if ctx.A.shape[1] >= 4 else ctx.A[:, :2]
-            rho_theta = np.asarray(
-                projected_direction_score(ctx.accel, nominal, s_a, cfg.direction_gain), dtype=float
-            )
-            rho = np.asarray(
-                trust_metric(rho_d, rho_theta, cfg.rho_d_bar, cfg.smooth, cfg.sharpness),
-                dtype=float,
-            )
-            return TrustOutput(rho=rho, rho_d=rho_d, rho_theta=rho_theta, d=d)
-        # Eqs. (rho_d), (rho_theta), (trust) in one fused pass; with n_hat None the paper's
-        # worst case (unknown target: j heads for i, n̂ ∝ −∂h/∂p_j)
-        A = np.asarray(ctx.A, dtype=float)
-        d, rho_d, rho_theta, rho = paper_trust_scores(
-            A, np.asarray(ctx.a_j, dtype=float), ctx.b_half, ctx.n_hat, cfg
-        )
+        # with n_hat None the paper's worst case (unknown target: j heads for i, n̂ ∝ −∂h/∂p_j)
+        d, rho_d, rho_theta, rho = trust_scores(
+            np.asarray(ctx.A, dtype=float), np.asarray(ctx.a_j, dtype=float), ctx.b_half,
+            self.config, n_hat=ctx.n_hat, accel=ctx.accel, accel_nominal=ctx.accel_nominal,
+        )  # fmt: skip
         return TrustOutput(rho=rho, rho_d=rho_d, rho_theta=rho_theta, d=d)

@@ -89,13 +89,25 @@ def alpha_rate(rho: ArrayLike, config: RateConfig) -> FloatArray | float:
     alpha_dot : ndarray, shape (m,), or float
         [1/s²].
     """
-    r = np.minimum(np.maximum(np.asarray(rho, dtype=float), -1.0), 1.0)
+    return _ret(_rate(_floats(rho), config))
+
+
+def _floats(x: ArrayLike) -> FloatArray:
+    """``x`` as a float64 array (itself when it is one: the controller's hot path)."""
+    if type(x) is np.ndarray and x.dtype == np.float64:
+        return x
+    return np.asarray(x, dtype=float)
+
+
+def _rate(rho: FloatArray, config: RateConfig) -> FloatArray:
+    """f_α(clip(ρ, −1, 1)) of Eq. (alpha_dot) on a float64 array (:func:`alpha_rate`)."""
+    r = np.minimum(np.maximum(rho, -1.0), 1.0)
     if config.f_alpha == "tanh":
         r = np.tanh(r)
     k_plus, k_minus = config.k_alpha, config.gain_minus
     if k_plus == k_minus:
-        return _ret(k_plus * r)
-    return _ret(np.where(r >= 0.0, k_plus, k_minus) * r)
+        return k_plus * r  # type: ignore[no-any-return]
+    return np.where(r >= 0.0, k_plus, k_minus) * r  # type: ignore[no-any-return]
 
 
 def _nonneg(name: str, x: ArrayLike) -> FloatArray:
@@ -160,6 +172,9 @@ def update_alpha(
 ) -> FloatArray | float:
     """One explicit-Euler step of Eq. (alpha_dot), clipped to ``[α_min, α_max]``.
 
+    The step the controller runs (Algorithm 1, line 8): float64 arrays pass through without
+    conversions.
+
     ``α ← clip(α + dt · max(f_α(ρ), lb), α_min, α_max)``, where the Theorem 2 bound ``lb``
     (Eq. alpha_cond, :func:`theorem2_lower_bound`) is used only when ``config.theorem2`` is True
     and ``lower_bound`` is given. Monotone non-decreasing in ρ.
@@ -183,13 +198,16 @@ def update_alpha(
     """
     if not (math.isfinite(dt) and dt >= 0.0):
         raise ConfigError(f"update_alpha: dt must be a finite number >= 0 [s], got {dt!r}")
-    rate = np.asarray(alpha_rate(rho, config))  # finite: ρ is clipped, gains are finite
+    rate = _rate(_floats(rho), config)  # finite: ρ is clipped, gains are finite
+    alpha = _floats(alpha)
     if config.theorem2 and lower_bound is not None:
         rate = np.fmax(rate, np.asarray(lower_bound, dtype=float))  # -inf / NaN: no bound
-    alpha = np.asarray(alpha, dtype=float)
-    if dt == 0.0:  # avoid 0 · inf when the bound is +inf
-        new = alpha + np.zeros_like(rate)
-    else:
-        with np.errstate(over="ignore"):
-            new = alpha + dt * rate
-    return _ret(np.minimum(np.maximum(new, config.alpha_min), config.alpha_max))
+        if dt == 0.0:  # avoid 0 · inf when the bound is +inf
+            new = alpha + np.zeros_like(rate)
+        else:
+            with np.errstate(over="ignore"):
+                new = alpha + dt * rate
+    else:  # the controller's every step: the rate is bounded, dt · rate cannot overflow
+        new = alpha + dt * rate
+    new = np.minimum(np.maximum(new, config.alpha_min), config.alpha_max)
+    return new if new.ndim else _ret(new)

@@ -2,10 +2,9 @@
 
 For an intact agent i and a neighbour j with barrier h_ij, ``A = ∂h_ij/∂x_j`` and the allowed
 half-space ``A ẋ_j ≥ b`` (Eq. ``eq::allowed_halfspace``, ``b`` comes from the LP of Eq. ``eq::LP``,
-computed elsewhere), this module computes
+computed elsewhere) and j's worst-case *actual motion* ``a_j`` (Eq. ``eq::actual_motion``,
+:func:`trustcbf_highway.control.cbf.actual_motion`, the one implementation), this module computes
 
-* the worst-case *actual motion* ``a_j = ŷ_j − b_j A/‖A‖`` (Eq. ``eq::actual_motion`` for a ball
-  of radius ``b_j`` around the estimate ``ŷ_j``, docs/design.md §1.2),
 * the signed margin ``d`` of ``a_j`` from the hyperplane and the distance score
   ``ρ_d = f_d(d)`` (Eq. ``eq::rho_d``),
 * the direction score ``ρ_θ`` — the paper's angle ratio (Eq. ``eq::rho_theta``) or the road form
@@ -29,9 +28,13 @@ Conventions and choices (callers must know these)
   to everything (angle π/2); ``‖A‖ = 0`` gives ``ŝ = 0``, ``a_j = ŷ_j`` and ``d = −b``; the angle
   ratio is regularised as ``(θ_n + ε)/(θ_a + ε)``.
 * :func:`projected_direction_score` returns ρ_θ only; pass ``return_delta=True`` for
-  ``(ρ_θ, δ)``. :func:`paper_trust` uses the angle form with the worst-case ``a_j``; with
-  ``TrustConfig.direction == "projection"`` it needs the keyword arguments ``accel``,
-  ``accel_nominal`` and ``s_hat_a`` (``n_hat`` may then be None).
+  ``(ρ_θ, δ)``.
+* **One implementation per equation.** :func:`trust_scores` is what the controller runs
+  (:class:`~trustcbf_highway.control.estimators.PaperTrust`): the angle form through the fused
+  :func:`paper_trust_scores`, the projection form through the per-equation functions. Those
+  functions (:func:`distance_margin`, :func:`distance_score`, :func:`direction_score`,
+  :func:`trust_metric`) are the reference forms of each equation; the tests chain them as an
+  oracle (``tests/control/trust_oracle.py``) and check the fused pass against it.
 * The smooth trust is Lipschitz but, for ρ_θ < ½, not exactly monotone in ρ_d just above ρ̄_d
   (a bump of height ≤ 0.28/sharpness); the hard form is monotone non-decreasing in ρ_d.
 """
@@ -52,16 +55,14 @@ from trustcbf_highway.errors import ConfigError
 __all__ = [
     "ANGLE_EPS",
     "TrustConfig",
-    "TrustResult",
-    "actual_motion",
     "angle_between",
     "direction_score",
     "distance_margin",
     "distance_score",
-    "paper_trust",
     "paper_trust_scores",
     "projected_direction_score",
     "trust_metric",
+    "trust_scores",
     "unit_vector",
 ]
 
@@ -159,41 +160,6 @@ def _check_positive(name: str, x: Any) -> None:
         return
     if not np.all(np.asarray(x, dtype=float) > 0.0):
         raise ConfigError(f"{name} must be > 0, got {np.asarray(x).tolist()!r}")
-
-
-# -- Eq. (actual_motion) -------------------------------------------------------------------------
-def actual_motion(A: ArrayLike, y_hat: ArrayLike, b_j: ArrayLike) -> FloatArray:
-    """Worst-case motion of j inside its uncertainty ball, Eq. (actual_motion), docs/design.md §1.2.
-
-    ``a_j = argmin_{‖y − ŷ_j‖ ≤ b_j} A·y = ŷ_j − b_j A/‖A‖``.
-
-    Parameters
-    ----------
-    A : array_like, shape (m, k) or (k,)
-        ``∂h_ij/∂x_j`` for each neighbour [units of h per unit of x_j].
-    y_hat : array_like, shape (m, k) or (k,)
-        Estimate ŷ_j of ẋ_j [units of ẋ_j].
-    b_j : array_like, shape (m,) or scalar
-        Radius of the uncertainty ball F̂_j [units of ẋ_j], ≥ 0.
-
-    Returns
-    -------
-    a_j : ndarray, shape (m, k) or (k,)
-        Worst-case motion; equals ``ŷ_j`` where ``A = 0`` (no direction to be worst in).
-
-    See also
-    --------
-    trustcbf_highway.control.cbf.actual_motion : the same equation for the controller's (m, n_j)
-        batch with a mask of uncertain components; this one accepts any shape and keeps the
-        direction of tiny and huge ``A`` (rescaled norm), the controller's trades that for speed.
-    """
-    s_hat, _, _ = _unit(np.asarray(A, dtype=float))
-    return _shift(y_hat, b_j, s_hat)
-
-
-def _shift(y_hat: ArrayLike, b_j: ArrayLike, s_hat: FloatArray) -> FloatArray:
-    """``ŷ_j − b_j ŝ`` with broadcasting of ``b_j`` (m,) against (m, k)."""
-    return np.asarray(y_hat, dtype=float) - np.asarray(b_j, dtype=float)[..., None] * s_hat
 
 
 # -- Eq. (rho_d) ----------------------------------------------------------------------------------
@@ -463,7 +429,7 @@ def trust_metric(
     return _ret(np.minimum(np.maximum(rho, -1.0), 1.0))
 
 
-# -- configuration and the paper's pipeline ------------------------------------------------------
+# -- configuration ------------------------------------------------------
 @dataclass(frozen=True)
 class TrustConfig(ConfigBase):
     """Parameters of the trust metric (Eqs. rho_d, rho_theta, trust; docs/design.md §1.4–1.6, §2)."""
@@ -486,92 +452,6 @@ class TrustConfig(ConfigBase):
 
     def validate(self) -> None:
         _check_rho_d_bar(self.rho_d_bar, where="TrustConfig.rho_d_bar")
-
-
-@dataclass(frozen=True)
-class TrustResult:
-    """Per-neighbour outputs of :func:`paper_trust`: arrays of shape (m, k) and (m,).
-
-    For a single neighbour (inputs of shape (k,)) ``a_j`` has shape (k,) and the scores are
-    numpy scalars.
-    """
-
-    a_j: FloatArray
-    """Worst-case actual motion, Eq. (actual_motion)."""
-    d: FloatArray
-    """Signed margin, Eq. (rho_d) / docs/design.md §1.4."""
-    rho_d: FloatArray
-    """Distance score, Eq. (rho_d)."""
-    rho_theta: FloatArray
-    """Direction score, Eq. (rho_theta) or docs/design.md §2."""
-    rho: FloatArray
-    """Trust in [−1, 1], Eq. (trust)."""
-
-
-def paper_trust(
-    A: ArrayLike,
-    y_hat: ArrayLike,
-    b_j: ArrayLike,
-    b: ArrayLike,
-    n_hat: ArrayLike | None,
-    config: TrustConfig,
-    *,
-    accel: ArrayLike | None = None,
-    accel_nominal: ArrayLike | None = None,
-    s_hat_a: ArrayLike | None = None,
-    f_d: ScoreFn | None = None,
-    f_theta: ScoreFn | None = None,
-) -> TrustResult:
-    """Trust of every neighbour, Algorithm 1 lines 4–6.
-
-    Chains Eq. (actual_motion), Eq. (rho_d), Eq. (rho_theta) (or docs/design.md §2) and Eq. (trust),
-    vectorised over the m neighbours.
-
-    Parameters
-    ----------
-    A : array_like, shape (m, k) or (k,)
-        ``∂h_ij/∂x_j``; its direction ``ŝ = A/‖A‖`` is the half-space normal.
-    y_hat : array_like, shape (m, k) or (k,)
-        Estimate of ẋ_j.
-    b_j : array_like, shape (m,) or scalar
-        Uncertainty radius of the estimate (≥ 0).
-    b : array_like, shape (m,) or scalar
-        Allowed-half-space offset (Eq. allowed_halfspace, from the LP of Eq. LP).
-    n_hat : array_like, shape (m, k) or (k,), or None
-        Nominal direction of j (angle form; may be None for the projection form).
-    config : TrustConfig
-    accel, accel_nominal, s_hat_a : array_like, shape (m, k') or (k',), optional
-        Required when ``config.direction == "projection"``: j's estimated acceleration, its
-        nominal acceleration and ``∂h/∂v_j`` (see :func:`projected_direction_score`).
-    f_d, f_theta : callable, optional
-        Custom score maps (see :func:`distance_score`, :func:`direction_score`).
-
-    Returns
-    -------
-    TrustResult
-        ``a_j = ŷ_j − b_j ŝ``, ``d``, ``ρ_d``, ``ρ_θ`` (the angle form uses the worst-case
-        ``a_j``), ``ρ``.
-    """
-    A = np.asarray(A, dtype=float)
-    s_hat, n, fast = _unit(A)
-    a_j = _shift(y_hat, b_j, s_hat)
-    d = _ret(_margin(A, s_hat, n, fast, a_j, b, config.normalize_margin))
-    rho_d = distance_score(d, config.beta, f_d)
-    if config.direction == "angle":
-        if n_hat is None:
-            raise ConfigError("paper_trust: n_hat is required for TrustConfig.direction='angle'")
-        rho_theta = _ret(_direction(n_hat, a_j, s_hat, n, fast, f_theta, ANGLE_EPS))
-    else:
-        given = {"accel": accel, "accel_nominal": accel_nominal, "s_hat_a": s_hat_a}
-        missing = [name for name, v in given.items() if v is None]
-        if missing:
-            raise ConfigError(
-                "paper_trust: TrustConfig.direction='projection' needs "
-                f"{', '.join(missing)} (j's acceleration, its nominal and dh/dv_j)"
-            )
-        rho_theta = projected_direction_score(accel, accel_nominal, s_hat_a, config.direction_gain)
-    rho = trust_metric(rho_d, rho_theta, config.rho_d_bar, config.smooth, config.sharpness)
-    return TrustResult(a_j=_ret(a_j), d=d, rho_d=rho_d, rho_theta=rho_theta, rho=rho)
 
 
 # -- the paper's metric in one fused pass (PaperTrust's hot path) ---------------------------------
@@ -691,13 +571,73 @@ def _worst_case_mask(k: int) -> np.ndarray:
     return mask
 
 
+def _distance_scores(
+    A: FloatArray, a_j: FloatArray, b: ArrayLike, config: TrustConfig
+) -> tuple[FloatArray, FloatArray]:
+    """``(d, ρ_d)`` by the reference functions, a non-finite ``d`` clamped (:data:`D_CLAMP`)."""
+    d = np.asarray(distance_margin(A, a_j, b, config.normalize_margin), dtype=float)
+    d = np.nan_to_num(d, nan=0.0, posinf=D_CLAMP, neginf=-D_CLAMP)
+    return d, np.asarray(distance_score(d, config.beta), dtype=float)
+
+
+def _trust(
+    rho_d: FloatArray, rho_theta: ArrayLike, config: TrustConfig
+) -> tuple[FloatArray, FloatArray]:
+    rho_theta = np.asarray(rho_theta, dtype=float)
+    rho = trust_metric(rho_d, rho_theta, config.rho_d_bar, config.smooth, config.sharpness)
+    return rho_theta, np.asarray(rho, dtype=float)
+
+
 def _paper_trust_reference(
     A: FloatArray, a_j: FloatArray, b: ArrayLike, n_hat: FloatArray, config: TrustConfig
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """:func:`paper_trust_scores` by the reference functions (its docstring's chain)."""
-    d = np.asarray(distance_margin(A, a_j, b, config.normalize_margin), dtype=float)
-    d = np.nan_to_num(d, nan=0.0, posinf=D_CLAMP, neginf=-D_CLAMP)
-    rho_d = np.asarray(distance_score(d, config.beta), dtype=float)
-    rho_theta = np.asarray(direction_score(n_hat, a_j, A), dtype=float)
-    rho = trust_metric(rho_d, rho_theta, config.rho_d_bar, config.smooth, config.sharpness)
-    return d, rho_d, rho_theta, np.asarray(rho, dtype=float)
+    d, rho_d = _distance_scores(A, a_j, b, config)
+    rho_theta, rho = _trust(rho_d, direction_score(n_hat, a_j, A), config)
+    return d, rho_d, rho_theta, rho
+
+
+def trust_scores(
+    A: FloatArray,
+    a_j: FloatArray,
+    b: FloatArray,
+    config: TrustConfig,
+    *,
+    n_hat: FloatArray | None = None,
+    accel: FloatArray | None = None,
+    accel_nominal: FloatArray | None = None,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """``(d, ρ_d, ρ_θ, ρ)`` of m neighbours: Algorithm 1, lines 5–6 (Eqs. rho_d, rho_theta, trust).
+
+    The angle form (``config.direction == "angle"``, or the projection form without ``accel``)
+    is :func:`paper_trust_scores`; the projection form (docs/design.md §2) takes ρ_θ from
+    :func:`projected_direction_score` of j's acceleration against its nominal one (zero when
+    ``accel_nominal`` is None) along ``∂h/∂v_j`` (columns 2:4 of ``A`` for a 4-dimensional
+    ``x_j``, else columns 0:2), with d and ρ_d as in the angle form.
+
+    Parameters
+    ----------
+    A : ndarray, shape (m, k)
+        ``∂h_ij/∂x_j``.
+    a_j : ndarray, shape (m, k)
+        Worst-case motion of j, Eq. (actual_motion).
+    b : ndarray, shape (m,)
+        Allowed-half-space offset (Eq. allowed_halfspace).
+    config : TrustConfig
+    n_hat : ndarray, shape (m, k), optional
+        Nominal direction of j (None: the paper's worst case, see :func:`paper_trust_scores`).
+    accel, accel_nominal : ndarray, shape (m, 2), optional
+        j's estimated and nominal acceleration [m/s²] (projection form).
+
+    Returns
+    -------
+    d, rho_d, rho_theta, rho : ndarray, shape (m,)
+    """
+    if config.direction != "projection" or accel is None:
+        return paper_trust_scores(A, a_j, b, n_hat, config)
+    d, rho_d = _distance_scores(A, a_j, b, config)
+    nominal = accel_nominal if accel_nominal is not None else np.zeros_like(accel)
+    s_a = A[:, 2:4] if A.shape[1] >= 4 else A[:, :2]
+    rho_theta = projected_direction_score(accel, nominal, s_a, config.direction_gain)
+    rho_theta, rho = _trust(rho_d, rho_theta, config)
+    return d, rho_d, rho_theta, rho
