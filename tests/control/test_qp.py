@@ -480,16 +480,16 @@ def test_lp_method_errors():
 def test_lp_auto_method_choice(monkeypatch):
     """auto = vertices for few rows and two inputs with DAQP, the solver otherwise (and always
     with cvxpy): a spy on the enumeration tells the paths apart."""
-    from trustcbf_highway.control import qp as qp_module
+    from trustcbf_highway.control import lp as lp_module  # where the batch path looks it up
 
     calls = []
-    real = qp_module._lp_many_vertices
+    real = lp_module._lp_many_vertices
 
     def spy(*args, **kwargs):
         calls.append(args[0].shape)
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(qp_module, "_lp_many_vertices", spy)
+    monkeypatch.setattr(lp_module, "_lp_many_vertices", spy)
     for r, n, solver, enumerates in (
         (10, 2, "daqp", True),
         (40, 2, "daqp", False),

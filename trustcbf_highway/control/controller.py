@@ -51,13 +51,8 @@ from trustcbf_highway.control.barriers import QuadraticBarrier, StaticEval, pair
 from trustcbf_highway.control.cbf import _row_norm, static_rows, worst_case_rows
 from trustcbf_highway.control.dynamics import Dynamics
 from trustcbf_highway.control.estimators import PaperTrust, TrustContext, TrustEstimator
-from trustcbf_highway.control.qp import (
-    LP_METHODS,
-    ProblemError,
-    QPProblem,
-    _lp_batch,
-    _solve_safe,
-)
+from trustcbf_highway.control.lp import LP_METHODS, _lp_batch
+from trustcbf_highway.control.qp import ProblemError, QPProblem, _solve_safe
 from trustcbf_highway.control.rates import RateConfig, theorem2_lower_bound, update_alpha
 from trustcbf_highway.control.road_trust import RoadTrust, RoadTrustConfig
 from trustcbf_highway.control.scene import SceneAlert, SceneConfig

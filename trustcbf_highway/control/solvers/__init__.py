@@ -47,6 +47,8 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import sys
+import types
 from collections.abc import Callable
 
 import numpy as np
@@ -55,6 +57,7 @@ from trustcbf_highway.config import did_you_mean
 from trustcbf_highway.errors import ConfigError, SolverNotFoundError
 
 __all__ = [
+    "lp_batch_backend",
     "BackendFn",
     "BackendResult",
     "available_solvers",
@@ -88,6 +91,21 @@ _BUILTIN: dict[str, tuple[str, str, tuple[str, ...], str]] = {
 _LOADED: dict[str, BackendFn] = {}
 # Backends added with register_solver, in registration order.
 _CUSTOM: dict[str, BackendFn] = {}
+
+
+def lp_batch_backend(fn: BackendFn) -> types.ModuleType | None:
+    """The backend module of ``fn`` when it solves batches of LPs itself, else ``None``.
+
+    :func:`~trustcbf_highway.control.qp.solve_lp_max_many` hands a whole batch (and the vertex
+    enumeration of ``method="auto"``) to a backend with this capability. A backend module
+    declares it with ``LP_BATCH = True`` next to its ``solve`` (DAQP does: its batch path calls
+    ``daqp`` directly); custom backends registered with :func:`register_solver` are solved one
+    LP at a time.
+    """
+    module = sys.modules.get(getattr(fn, "__module__", None) or "")
+    if getattr(module, "LP_BATCH", False) and getattr(module, "solve", None) is fn:
+        return module
+    return None
 
 
 def _registered() -> list[str]:

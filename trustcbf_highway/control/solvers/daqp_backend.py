@@ -35,6 +35,9 @@ import numpy as np
 __all__ = ["solve", "DAQP_INF", "EXIT_FLAGS"]
 
 #: DAQP's "no bound" value (``DAQP_INF`` in its C sources).
+#: Capability flag of the solver registry (solvers.lp_batch_backend): qp.solve_lp_max_many
+#: solves batches of LPs with this module's ``solve`` by calling daqp directly.
+LP_BATCH = True
 DAQP_INF = 1e30
 
 #: DAQP exit flag -> (status, message).
