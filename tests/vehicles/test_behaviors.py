@@ -172,9 +172,9 @@ def test_traffic_braking_to_a_stop_ends_at_zero_and_is_not_acting_there(behavior
 
 
 def test_without_the_rule_highway_env_would_reverse_it(monkeypatch):
-    import trustcbf_highway.vehicles.behaviors as behaviors
+    import trustcbf_highway.vehicles.traffic_base as traffic_base
 
-    monkeypatch.setattr(behaviors, "no_reverse", lambda a, v, dt: a)
+    monkeypatch.setattr(traffic_base, "no_reverse", lambda a, v, dt: a)
     road, car = _stopped_behind_a_close_car("idm")
     run(road, 2.0)
     assert car.speed < -0.5
