@@ -33,6 +33,7 @@ from trustcbf_highway.errors import (
     SolverNotFoundError,
     TrustCBFError,
 )
+from trustcbf_highway.lazy import lazy_exports
 
 try:
     __version__ = version("trustcbf-highway")
@@ -67,14 +68,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'trustcbf_highway' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *_LAZY})
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY, globals())
 
 
 def register_envs() -> None:

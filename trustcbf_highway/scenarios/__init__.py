@@ -9,8 +9,7 @@ that registering does not import highway-env.
 
 from __future__ import annotations
 
-from typing import Any
-
+from trustcbf_highway.lazy import lazy_exports
 from trustcbf_highway.scenarios.registry import ENV_IDS, describe_env, env_class, register_envs
 
 __all__ = [
@@ -32,9 +31,4 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        import importlib
-
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY, globals())

@@ -8,7 +8,7 @@ highway-env.
 
 from __future__ import annotations
 
-from typing import Any
+from trustcbf_highway.lazy import lazy_exports
 
 __all__ = [
     "TrafficVehicle",
@@ -20,9 +20,6 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> Any:
-    if name in __all__:
-        from trustcbf_highway.vehicles import behaviors
-
-        return getattr(behaviors, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__, __dir__ = lazy_exports(
+    __name__, dict.fromkeys(__all__, "trustcbf_highway.vehicles.behaviors"), globals()
+)
