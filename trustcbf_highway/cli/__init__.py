@@ -98,8 +98,9 @@ def build_parser() -> argparse.ArgumentParser:
     envs = sub.add_parser(
         "envs",
         help="list env IDs and their config keys",
-        description="List our gymnasium env IDs and, for each, its config keys with default "
-        "and meaning (ours first, then highway-env's).",
+        description="List our gymnasium env IDs (the scenario IDs and their -rl- variants) and, "
+        "for each, its config keys with their full default and meaning (ours first, then "
+        "highway-env's).",
     )
     envs.add_argument(
         "env_ids", nargs="*", metavar="ENV", help="env IDs or short names (default: all)"
@@ -201,6 +202,11 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("dir", type=Path, metavar="DIR", help="the --out folder of a bench run")
     report.add_argument("--title", help="first heading of the report")
     report.add_argument("--no-plots", action="store_true", help="tables and report only")
+    report.add_argument(
+        "--tables", action="store_true",
+        help="only write DIR/tables.md, the headline tables (success, winnable success, "
+        "ego-at-fault crashes, stuck, mean speed, median time to goal), and print them",
+    )  # fmt: skip
     report.set_defaults(func=_cmd_report)
 
     verdict = sub.add_parser(

@@ -14,6 +14,13 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
     if not args.dir.is_dir():
         raise BenchmarkError(f"no such directory: {str(args.dir)!r}")
+    if args.tables:
+        from trustcbf_highway.analysis.headline import write_headline_tables
+
+        path = write_headline_tables(args.dir)
+        print(path.read_text().rstrip())
+        print(f"\ntables: {path}")
+        return 0
     path = load_and_report(args.dir, title=args.title, plots=not args.no_plots)
     print(f"report: {path}")
     return 0
