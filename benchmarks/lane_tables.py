@@ -2,7 +2,7 @@
 
 ``ContactRecordingRoad._lane_table`` lists the objects on a lane and their ``s`` once per frame
 (the leader/follower searches of traffic and egos share it). On straight lanes it now projects
-every object at once (``scenarios.base._straight_lane_rows``); this script times whole
+every object at once (``scenarios.contacts._straight_lane_rows``); this script times whole
 ``env.step`` calls of benchmark episodes with that and with the per-object loop it replaced,
 interleaved in one process (thread CPU time), and checks that both give identical trajectories.
 
@@ -21,7 +21,7 @@ import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 
 import trustcbf_highway  # noqa: E402
-from trustcbf_highway.scenarios import base  # noqa: E402
+from trustcbf_highway.scenarios import contacts as base  # noqa: E402  (the lane tables)
 
 trustcbf_highway.register_envs()
 
