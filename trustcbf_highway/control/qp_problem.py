@@ -27,14 +27,19 @@ class ProblemError(SolverError, ValueError):
 
 
 # -- array validation ---------------------------------------------------------------------------
-def _vector(x: Any, name: str, n: int | None = None, *, scalar_ok: bool = False) -> np.ndarray:
-    """``x`` as a C-contiguous float64 vector of length ``n`` (scalars broadcast if allowed)."""
+def _float64(x: Any, name: str) -> np.ndarray:
+    """``x`` as a C-contiguous float64 array; :class:`ProblemError` naming ``name`` if it is not
+    an array of numbers."""
     try:
         arr = np.asarray(x, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise ProblemError(f"{name} must be an array of numbers, got {x!r}") from exc
-    if not arr.flags.c_contiguous:
-        arr = np.ascontiguousarray(arr)
+    return arr if arr.flags.c_contiguous else np.ascontiguousarray(arr)
+
+
+def _vector(x: Any, name: str, n: int | None = None, *, scalar_ok: bool = False) -> np.ndarray:
+    """``x`` as a C-contiguous float64 vector of length ``n`` (scalars broadcast if allowed)."""
+    arr = _float64(x, name)
     if arr.ndim != 1:
         if arr.ndim == 0 and scalar_ok and n is not None:
             return np.full(n, float(arr))
@@ -47,12 +52,7 @@ def _vector(x: Any, name: str, n: int | None = None, *, scalar_ok: bool = False)
 
 def _matrix(x: Any, name: str, rows: int | None, cols: int) -> np.ndarray:
     """``x`` as a C-contiguous float64 matrix of shape ``(rows, cols)`` (rows free if None)."""
-    try:
-        arr = np.asarray(x, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ProblemError(f"{name} must be an array of numbers, got {x!r}") from exc
-    if not arr.flags.c_contiguous:
-        arr = np.ascontiguousarray(arr)
+    arr = _float64(x, name)
     want = f"({'m' if rows is None else rows}, {cols})"
     if arr.ndim != 2 or arr.shape[1] != cols or (rows is not None and arr.shape[0] != rows):
         raise ProblemError(f"{name} must have shape {want}, got shape {arr.shape}")
