@@ -47,3 +47,9 @@ def test_idm_desired_speed_inverts_idm(speed, accel, gap, closing_speed):
         assert abs(idm_acceleration(speed, v0, gap, closing_speed) - accel) < 1e-6 * (
             1 + abs(accel)
         )
+
+
+def test_a_clipped_acceleration_identifies_no_desired_speed():
+    # hypothesis found it: -9 m/s² is beyond IDM's ±6 clip, so no v0 reproduces it
+    assert idm_desired_speed(1.0, -9.0, 6.0, 0.0) is None
+    assert idm_desired_speed(10.0, 6.0, math.inf, 0.0) is None

@@ -106,7 +106,10 @@ def idm_desired_speed(
 
     a = A (1 − (v/v0)⁴ − (s*/s)²) ⇒ v0 = v / (1 − a/A − (s*/s)²)^¼. The sample is informative only
     when the car moves and the bracket is clearly inside (0, 1): near 0 the car accelerates at
-    full IDM rate (v0 ≫ v, any large value fits), below 0 it brakes for its leader."""
+    full IDM rate (v0 ≫ v, any large value fits), below 0 it brakes for its leader. An
+    acceleration at or beyond the clip ±:data:`ACC_MAX` is no sample of the unclipped law."""
+    if not abs(accel) < ACC_MAX:
+        return None
     rest = 1.0 - accel / p.a
     if math.isfinite(gap):
         rest -= (p.desired_gap(speed, closing_speed) / max(gap, 1e-3)) ** 2
