@@ -6,9 +6,9 @@ import pytest
 
 from trustcbf_highway.control.gaps import GapConfig
 from trustcbf_highway.control.tactical import EGO_FIRST, OTHER_FIRST, ConflictSet, TacticalConfig
+from trustcbf_highway.control.tactical_controller import TacticalScene
 from trustcbf_highway.errors import ConfigError
 from trustcbf_highway.scenarios.registry import register_envs
-from trustcbf_highway.control.tactical_controller import TacticalScene
 from trustcbf_highway.vehicles.merge_gaps import GapOrder, MergeTacticalEgoVehicle
 
 

@@ -61,6 +61,7 @@ from typing import Any
 
 import numpy as np
 
+from trustcbf_highway.control.controller import Neighbours
 from trustcbf_highway.control.gaps import (
     GapChoice,
     GapChooser,
@@ -76,7 +77,6 @@ from trustcbf_highway.control.tactical import (
     OrderResult,
     TacticalConfig,
 )
-from trustcbf_highway.control.controller import Neighbours
 from trustcbf_highway.control.tactical_controller import TacticalController, TacticalScene
 from trustcbf_highway.vehicles.ego import MERGE_END_X, RAMP_LANES
 from trustcbf_highway.vehicles.tactical_ego import TacticalEgoVehicle
