@@ -297,7 +297,7 @@ class _EgoMixin:
             recs.append(rec)
         return recs
 
-    def _position_barrier(self, others: list) -> np.ndarray:
+    def _position_barrier(self, others: list, shape: EllipseBarrier | None = None) -> np.ndarray:
         """h0 = rᵀ M r − 1 of the ego's safety ellipse for each car (r: its centre relative to the
         ego's; docs/design.md §2): < 0 while the car's centre is inside the ellipse. The same
         ellipse for every controller (the tactical layer's rows too), so ``min_h0`` compares
@@ -305,7 +305,7 @@ class _EgoMixin:
         if not others:
             return np.zeros(0)
         r = np.array([v.position for v in others], dtype=float) - np.asarray(self.position)[None]
-        M, c = self._shape(others).matrices(len(others))
+        M, c = (shape or self._shape(others)).matrices(len(others))
         return np.einsum("mi,mij,mj->m", r, M, r) - c
 
     def step_info(self) -> dict:
@@ -464,9 +464,8 @@ class TrustCBFVehicle(_EgoMixin, ControlledVehicle):
                 accel = nom.accel[keep, None] * D
                 nominal = nom.nominal[keep, None] * D
                 r = x[None, :2] - P
-                M, c = shape.matrices(len(others))
                 extras = {
-                    "h0": np.einsum("mi,mij,mj->m", r, M, r) - c,
+                    "h0": self._position_barrier(others, shape),
                     "lateral_mps2": nom.lateral[keep],
                 }
                 if nom.parallel is not None:
