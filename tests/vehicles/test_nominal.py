@@ -214,3 +214,33 @@ def test_a_car_stopping_behind_an_obstacle_gives_no_evidence():
     after_learning = slice(16, None)
     assert np.max(np.abs(acc - nominal)[after_learning]) < 0.3, np.abs(acc - nominal).max()
     env.close()
+
+
+@pytest.mark.parametrize("seed", [4, 5])
+def test_the_replicated_priority_rule_holds_the_cars_the_road_holds(seed):
+    """At the intersection the nominal replicates ``RegulatedRoad``: after every regulation step
+    the cars the replica holds are the cars highway-env holds (among those the ego observes).
+    The ego acts before the traffic; a car past its lane's end drops its route's first step in
+    its own ``act``, before the road applies the rule — the replica must predict it along the
+    route the road will use (without that, on tuning seed 4 a car was held by the replica only,
+    and its ordinary braking read as −0.8 of trust)."""
+    env = gym.make(
+        "trustcbf/intersection-v0",
+        config={"controller": "tactical", "duration": 20.0, "vehicles_count": 6,
+                "traffic_mix": {"indifferent": 1.0}},
+    )  # fmt: skip
+    env.reset(seed=seed)
+    base = env.unwrapped
+    ego = base.controlled_vehicles[0]
+    checked = 0
+    for _ in range(100):
+        _, _, term, trunc, _ = env.step(base.action_space.sample())
+        if term or trunc:
+            break
+        seen = {int(v.vid) for v in ego._observed()}
+        real = {int(v.vid) for v in base.road.vehicles
+                if v is not ego and getattr(v, "is_yielding", False)} & seen  # fmt: skip
+        assert ego.nominal_model._yielders & seen == real
+        checked += bool(real)
+    assert checked > 5  # the rule held someone on several steps
+    env.close()

@@ -17,7 +17,12 @@ behaviours or internal controller state.
   yielding gets the speed limit as its desired speed (what ``RegulatedRoad`` does).
 * **Priority rule** (intersections): highway-env's ``RegulatedRoad`` rule replicated on observed
   states at its own cadence — a car that must yield to any other car (the ego included) brakes to a
-  stop (IDM with v0 = 0, i.e. −6 m/s²).
+  stop (IDM with v0 = 0, i.e. −6 m/s²). The replica predicts each car along the route the road
+  will use this frame (a car past its lane's end drops the route's first step in its own ``act``,
+  after the ego's). A held car may brake anywhere between that yield and its free nominal: the
+  nominal is the measured acceleration clipped to that band, so braking or standing while the
+  rule holds a car is never hostile evidence (highway-env releases and re-holds a yielder at every
+  regulation step, and the replica's timing is only approximate).
 * **Timing**: a car's measured acceleration over the last frame is what it commanded one frame
   ago, so it is compared with the nominal predicted one frame ago (same information).
 * **Wrecks**: a crashed car gives no evidence.
@@ -39,6 +44,7 @@ behaviours or internal controller state.
 from __future__ import annotations
 
 import math
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -141,6 +147,8 @@ class IndifferentDriverModel:
     lane_changes: bool = True  # score cut-ins by MOBIL's safety rule (multi-lane roads)
     _speed: dict[int, float] = field(default_factory=dict, repr=False)
     _nominal: dict[int, float] = field(default_factory=dict, repr=False)
+    #: free (not held) nominal of a car the rule holds: the band's top (module docstring)
+    _nominal_free: dict[int, float] = field(default_factory=dict, repr=False)
     _v0: dict[int, tuple[float, float]] = field(default_factory=dict, repr=False)
     _yielders: set[int] = field(default_factory=set, repr=False)
     _seen: dict[int, int] = field(default_factory=dict, repr=False)
@@ -150,6 +158,7 @@ class IndifferentDriverModel:
     def reset(self) -> None:
         self._speed.clear()
         self._nominal.clear()
+        self._nominal_free.clear()
         self._v0.clear()
         self._yielders.clear()
         self._seen.clear()
@@ -160,13 +169,14 @@ class IndifferentDriverModel:
         """RegulatedRoad.enforce_road_rules on observed states: who must yield to whom."""
         vehicles = [ego, *cars]
         yielders: set[int] = set()
-        for a in range(len(vehicles)):
-            for b in range(a + 1, len(vehicles)):
-                va, vb = vehicles[a], vehicles[b]
-                if RegulatedRoad.is_conflict_possible(va, vb):
-                    y = RegulatedRoad.respect_priorities(va, vb)
-                    if y is not ego and y is not None:
-                        yielders.add(int(getattr(y, "vid", -1)))
+        with _routes_after_act(cars):
+            for a in range(len(vehicles)):
+                for b in range(a + 1, len(vehicles)):
+                    va, vb = vehicles[a], vehicles[b]
+                    if RegulatedRoad.is_conflict_possible(va, vb):
+                        y = RegulatedRoad.respect_priorities(va, vb)
+                        if y is not ego and y is not None:
+                            yielders.add(int(getattr(y, "vid", -1)))
         # the rule releases a yielder with its desired speed set to the speed limit
         for vid in self._yielders - yielders:
             first, _ = self._v0.get(vid, (self.time, None))
@@ -196,11 +206,13 @@ class IndifferentDriverModel:
             if self._seen.get(vid) != self._frame - 1:  # new, or back in view after a gap
                 self._speed.pop(vid, None)
                 self._nominal.pop(vid, None)
+                self._nominal_free.pop(vid, None)
             self._seen[vid] = self._frame
             prev = self._speed.get(vid)
             a_meas = (speed - prev) / self.dt if prev is not None else 0.0
             accel[k] = a_meas
-            nominal[k] = self._nominal.get(vid, a_meas)  # first frame: no evidence
+            lo = self._nominal.get(vid, a_meas)  # first frame: no evidence
+            nominal[k] = min(max(a_meas, lo), self._nominal_free.get(vid, lo))
             front, _ = road.neighbour_vehicles(v, v.lane_index)
             gap = v.lane_distance_to(front) if front is not None else np.inf
             v_lead = _closing(v, front)
@@ -218,8 +230,6 @@ class IndifferentDriverModel:
                 v0 = float(limit) if limit is not None else max(speed, 1.0)
             if limit is not None:
                 v0 = min(v0, float(limit))
-            if vid in self._yielders:
-                v0 = 0.0
             a_nom = idm_acceleration(speed, v0, gap, v_lead, self.idm)
             target = _heading_to(v)  # the lane its route turns into next (turn signal)
             if target is not None and target != v.lane_index:
@@ -228,11 +238,21 @@ class IndifferentDriverModel:
                     gap_t = v.lane_distance_to(front_t)
                     a_t = idm_acceleration(speed, v0, gap_t, _closing(v, front_t), self.idm)
                     a_nom = min(a_nom, a_t)
-            a_nom = no_reverse(a_nom, speed, self.dt)  # road traffic does not reverse
+            a_hi = a_nom = no_reverse(a_nom, speed, self.dt)  # road traffic does not reverse
+            if vid in self._yielders:  # the rule holds it: IDM with v0 = 0
+                a_yield = idm_acceleration(speed, 0.0, gap, v_lead, self.idm)
+                a_nom = min(no_reverse(a_yield, speed, self.dt), a_hi)
+                # it may brake anywhere between the yield and its free nominal: the rule's timing
+                # is only replicated, and highway-env releases and re-holds a yielder at every
+                # regulation step — braking or standing there is no hostility
             if v.crashed:  # a wreck's motion says nothing about intent
-                a_nom = a_meas
+                a_nom = a_hi = a_meas
                 nominal[k] = a_meas
             self._nominal[vid] = a_nom
+            if a_hi > a_nom:
+                self._nominal_free[vid] = a_hi
+            else:
+                self._nominal_free.pop(vid, None)
             self._speed[vid] = speed
             if self.lane_changes and not learning:
                 lateral[k] = self._lane_change_evidence(ego, v)
@@ -288,6 +308,34 @@ def _conflict_roles(ego) -> set:
     if MERGE_TARGET_LANE in roles:
         roles.add("ramp")
     return roles
+
+
+@contextmanager
+def _routes_after_act(cars: list):
+    """Cars' routes as highway-env's ``RegulatedRoad`` will see them this frame.
+
+    The ego acts first; each car's own ``act`` (``follow_road`` → ``next_lane``) then drops the
+    route's first step once the car is past its target lane's end, before the road enforces the
+    rule. The replica drops it too (temporarily), so both predict the same trajectories — without
+    it a car just past a lane's end was predicted along its old lane and flagged as a yielder the
+    road never held (then its normal braking looked like hostility against the −6 m/s² yield)."""
+    saved = []
+    for v in cars:
+        route, target = getattr(v, "route", None), getattr(v, "target_lane_index", None)
+        if not route or target is None or route[0][:2] != tuple(target[:2]):
+            continue
+        try:
+            past_end = v.road.network.get_lane(target).after_end(v.position)
+        except (KeyError, IndexError, AttributeError):
+            continue
+        if past_end:
+            saved.append((v, route))
+            v.route = list(route[1:])
+    try:
+        yield
+    finally:
+        for v, route in saved:
+            v.route = route
 
 
 def _closing(v, front) -> float:
