@@ -93,3 +93,28 @@ def test_four_egos_decide_every_pair_oppositely_on_their_true_routes():
     # an exit lane's end does not lead back into the approach beside it
     assert egos[0].table.next_lanes(("il0", "o0", 0)) == []
     env.close()
+
+
+def test_the_intersection_ego_clears_at_the_acceleration_its_order_assumes():
+    """The order's t_clear assumes ``ego_accel_mps2`` (4 m/s² at the intersection, the bicycle's
+    a_max); while the last decision took every conflict first, the reference accelerates at
+    nearly that much up to the desired speed — otherwise at the IDM's 3 m/s² with δ = 4."""
+    from types import SimpleNamespace
+
+    from trustcbf_highway.vehicles.tactical_ego import INTERSECTION_TACTICAL_DEFAULTS
+
+    env, u, ego = _env()
+    assert ego.tactical_config.ego_accel_mps2 == INTERSECTION_TACTICAL_DEFAULTS["ego_accel_mps2"]
+    assert ego.tactical_config.ego_accel_mps2 <= ego.dynamics.a_max
+    ego.speed = 0.7 * ego.target_speed
+    ego._path_leader = (np.inf, 0.0)
+    ego.last_decision = SimpleNamespace(car_order=np.array([1, 0, 1]))
+    clearing = ego.reference_input()[0]
+    ego.last_decision = SimpleNamespace(car_order=np.array([1, -1, 1]))
+    waiting = ego.reference_input()[0]
+    assert clearing > 0.9 * ego.tactical_config.ego_accel_mps2
+    assert waiting == pytest.approx(3.0 * (1 - 0.7**4), rel=1e-3)
+    env.close()
+    env, u, ego = _env(controller_config={"tactical": {"ego_accel_mps2": 2.5}})
+    assert ego.tactical_config.ego_accel_mps2 == 2.5  # the user's value wins
+    env.close()

@@ -52,6 +52,7 @@ __all__ = [
     "make_tactical_ego",
     "TACTICAL_DEFAULTS",
     "TACTICAL_CONTROLLERS",
+    "INTERSECTION_TACTICAL_DEFAULTS",
 ]
 
 #: The ego waits this far before the node where its lane branches into the junction [m]:
@@ -70,6 +71,13 @@ TACTICAL_DEFAULTS: dict[str, dict[str, Any]] = {
     "rates": {"alpha_min": 2.0, "alpha_max": 6.0, "k_alpha": 1.0},
     "road": dict(ROAD_TRUST_DEFAULTS["intersection"]["road"]),
 }
+
+
+#: Defaults of the intersection's layer under the user's ``controller_config["tactical"]``
+#: (tuned on seeds 0-11, docs/results/tactical-intersection/README.md): the ego clears a conflict
+#: it takes first at its full 4 m/s² (``KinematicBicycle.a_max``; the reference follows it,
+#: :meth:`TacticalEgoVehicle.reference_input`), so the gap it needs is that much shorter.
+INTERSECTION_TACTICAL_DEFAULTS: dict[str, Any] = {"ego_accel_mps2": 4.0}
 
 
 def tactical_settings(
@@ -318,11 +326,24 @@ class TacticalEgoVehicle(TrustCBFVehicle):
             return super().reference_input()
         self.follow_road()
         delta = self.steering_control(self.target_lane_index)
-        a = _idm(self.speed, self.target_speed, *self._path_leader)
+        if self._clearing():  # going first: accelerate as the order's t_clear assumes
+            a = _idm(self.speed, self.target_speed, *self._path_leader,
+                     a_max=self.tactical_config.ego_accel_mps2, delta=CLEARING_IDM_DELTA)  # fmt: skip
+        else:
+            a = _idm(self.speed, self.target_speed, *self._path_leader)
         a = float(np.clip(a, self.dynamics.a_min, self.dynamics.a_max))
         from trustcbf_highway.control.dynamics import omega_from_steering
 
         return np.array([a, float(omega_from_steering(delta, self.speed, self.LENGTH))])
+
+    def _clearing(self) -> bool:
+        """The last decision took every conflict first (some, none second): the ego is clearing."""
+        dec = self.last_decision
+        order = getattr(dec, "car_order", None)
+        if order is None or not len(order):
+            return False
+        order = np.asarray(order)
+        return bool((order > 0).any() and not (order < 0).any())
 
     # -- one simulation step ------------------------------------------------------------------
     def act(self, action: dict | str | None = None) -> None:
@@ -458,16 +479,26 @@ def make_tactical_ego(
         if getattr(config, key, None) is not None:
             overrides[key] = getattr(config, key)
     ctrl_map = dict(getattr(config, "controller_config", None) or {})
+    if scenario == "intersection":
+        layer = ctrl_map.get("tactical")
+        ctrl_map["tactical"] = {**INTERSECTION_TACTICAL_DEFAULTS, **dict(layer or {})}
     ctrl, ego_cfg, tac = tactical_settings(scenario, ctrl_map, overrides)
     return TacticalEgoVehicle(road, position, heading, speed, lane_index, None, route,
                               scenario=scenario, controller_config=ctrl, ego_config=ego_cfg,
                               tactical_config=tac, dt=dt)  # fmt: skip
 
 
-def _idm(v: float, v0: float, gap: float, v_lead: float) -> float:
+#: IDM's acceleration exponent while clearing: nearly the full ``ego_accel_mps2`` up to the
+#: desired speed (δ = 4 gives 2.5 of 4 m/s² at 7 of 9 m/s), as the order's t_clear assumes
+CLEARING_IDM_DELTA = 16.0
+
+
+def _idm(
+    v: float, v0: float, gap: float, v_lead: float, a_max: float = 3.0, delta: float = 4.0
+) -> float:
     """IDM acceleration [m/s²] (Treiber et al. 2000) with highway-env's ego reference
     parameters (a 3 m/s², b 5 m/s², s0 10 m, T 1.5 s, δ 4), leader at bumper gap ``gap``."""
-    a_max, b, s0, tau, delta = 3.0, 5.0, 10.0, 1.5, 4.0
+    b, s0, tau = 5.0, 10.0, 1.5
     v0 = max(float(v0), 1e-3)
     acc = a_max * (1.0 - (max(v, 0.0) / v0) ** delta)
     if np.isfinite(gap):
