@@ -63,8 +63,8 @@ _LAZY = {
     "TrustCBFController": "trustcbf_highway.control.controller",
     "ControllerConfig": "trustcbf_highway.control.controller",
     "Neighbours": "trustcbf_highway.control.controller",
-    "TrustCBFSafetyFilter": "trustcbf_highway.safety_filter",
-    "ActionError": "trustcbf_highway.safety_filter",
+    "TrustCBFSafetyFilter": "trustcbf_highway.safety_filter.wrapper",
+    "ActionError": "trustcbf_highway.safety_filter.wrapper",
 }
 
 
@@ -79,14 +79,10 @@ def register_envs() -> None:
     Registering imports gymnasium, but neither highway-env nor the env modules (gymnasium loads
     them on ``make``).
     """
+    from trustcbf_highway.safety_filter.registration import register_rl_envs
     from trustcbf_highway.scenarios.registry import register_envs as register_scenario_envs
 
     register_scenario_envs()
-    partial = sys.modules.get("trustcbf_highway.safety_filter")
-    if partial is not None and not hasattr(partial, "register_rl_envs"):
-        return  # safety_filter is importing gymnasium right now; it registers its IDs at its end
-    from trustcbf_highway.safety_filter import register_rl_envs
-
     register_rl_envs()
 
 

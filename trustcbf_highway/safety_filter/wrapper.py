@@ -1,122 +1,31 @@
-"""Safety filter for learning agents: the trust-tuned CBF-QP between any policy and the road.
-
-:class:`TrustCBFSafetyFilter` is a :class:`gymnasium.Wrapper` that takes the policy's action as the
-ego's reference input u_ref and lets :class:`~trustcbf_highway.vehicles.ego.TrustCBFVehicle` filter
-it through its CBF-QP at **every simulation step** (the ego's ``reference_action`` replaces its own
-reference; docs/design.md §2). ``info["safety_filter"]`` reports the filtered action, the size of the
-intervention and trust/α per neighbour.
-
-:func:`register_rl_envs` registers ``trustcbf/merge-rl-v0``, ``trustcbf/merge-main-rl-v0`` and
-``trustcbf/intersection-rl-v0``: the scenario env in ``action_mode="reference"`` (continuous
-``[a, steering]`` action) with the filter added by gymnasium's ``additional_wrappers``.
-"""
+"""The wrapper: :class:`TrustCBFSafetyFilter` between any policy and the road (docs/safety_filter.md)."""
 
 from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from trustcbf_highway.control.dynamics import omega_from_steering, steering_from_omega
 from trustcbf_highway.errors import ConfigError, TrustCBFError
-
-__all__ = [
-    "TrustCBFSafetyFilter",
-    "ActionError",
-    "register_rl_envs",
-    "RL_ENV_IDS",
-    "META_ACTION_MAP",
-    "DEFAULT_META_ACCELERATION_MPS2",
-]
-
-#: RL variant → the scenario it wraps.
-RL_ENV_IDS: Mapping[str, str] = {
-    "trustcbf/merge-rl-v0": "trustcbf/merge-v0",
-    "trustcbf/merge-main-rl-v0": "trustcbf/merge-main-v0",
-    "trustcbf/intersection-rl-v0": "trustcbf/intersection-v0",
-}
-
-#: The controller names the filter takes (the vocabulary of trustcbf_highway/controllers.py, the
-#: filtering ones; ``"fixed"`` with ``alpha=`` is the mode-name spelling of ``"fixed:<α>"``).
-FILTER_CONTROLLERS = ("trust-road", "trust", "fixed:<α>")
-DEFAULT_FILTER_CONTROLLER = "trust-road"
-#: Scenarios where the filter owns the steering (the policy's steering is replaced by the route
-#: follower's; see the class docstring, "Steering at the intersection").
-ROUTE_STEERING_SCENARIOS = ("intersection",)
-SPEED_GOVERNOR_TIME_S = 0.5  # [s] time constant of the speed-limit cap of route steering
-DEFAULT_META_ACCELERATION_MPS2 = 2.0
-
-#: How a DiscreteMetaAction becomes a reference (acceleration; steering), see the class docstring.
-META_ACTION_MAP: Mapping[str, str] = {
-    "FASTER": "a = +meta_acceleration_mps2; steer to the target lane",
-    "SLOWER": "a = -meta_acceleration_mps2; steer to the target lane",
-    "IDLE": "a = 0 (hold the current speed); steer to the target lane (hold it)",
-    "LANE_LEFT": "target lane id - 1 if reachable (highway-env's rule); a = 0; steer to it",
-    "LANE_RIGHT": "target lane id + 1 if reachable (highway-env's rule); a = 0; steer to it",
-}
+from trustcbf_highway.safety_filter.frames import (
+    _change_lane,
+    _FrameHook,
+    _meta_reference,
+    _Normaliser,
+)
+from trustcbf_highway.safety_filter.vocabulary import (
+    DEFAULT_FILTER_CONTROLLER,
+    DEFAULT_META_ACCELERATION_MPS2,
+    ROUTE_STEERING_SCENARIOS,
+    _filter_controller,
+)
 
 
 class ActionError(TrustCBFError, ValueError):
     """An action passed to the safety filter is not usable (NaN/inf, wrong shape or index)."""
-
-
-def _lmap(v: float, lo_hi: tuple[float, float]) -> float:
-    """Physical value in ``lo_hi`` → normalised [-1, 1] (inverse of highway-env's ``lmap``)."""
-    lo, hi = float(lo_hi[0]), float(lo_hi[1])
-    return 2.0 * (float(v) - lo) / (hi - lo) - 1.0
-
-
-def _filter_controller(controller: Any, alpha: Any) -> tuple[str, str | None, float | None]:
-    """``(mode, trust_model, alpha)`` of a filter's controller name (see :data:`FILTER_CONTROLLERS`).
-
-    ``alpha`` [1/s] is the fixed rate (``"fixed"``) or the initial rate of the trust controllers;
-    None keeps the env's. :class:`ConfigError` names a bad name or a rate given twice differently.
-    """
-    from trustcbf_highway.controllers import parse_controller
-
-    if alpha is not None and (
-        isinstance(alpha, bool)
-        or not isinstance(alpha, (int, float))
-        or not math.isfinite(alpha)
-        or alpha <= 0
-    ):
-        raise ConfigError(
-            f"TrustCBFSafetyFilter alpha must be a finite number > 0 or None, got {alpha!r}"
-        )
-    allowed = ", ".join(repr(c) for c in FILTER_CONTROLLERS)
-    if controller == "fixed":  # the mode name: the rate comes from alpha= (or the env's)
-        return "fixed", None, None if alpha is None else float(alpha)
-    if controller == "none":
-        raise ConfigError(
-            "TrustCBFSafetyFilter controller 'none' does not filter: use filter=False (the same "
-            f"info fields, for A/B comparisons), or one of {allowed}"
-        )
-    try:
-        choice = parse_controller(controller)
-    except ConfigError as err:
-        raise ConfigError(f"TrustCBFSafetyFilter: {err} (the filter takes {allowed})") from None
-    if choice.kind not in ("trust", "trust-road", "fixed"):
-        why = (
-            "the tactical layer drives its own route and cannot filter a policy"
-            if choice.kind.startswith("tactical")
-            else "highway-env's IDM driver ignores the policy"
-        )
-        raise ConfigError(
-            f"TrustCBFSafetyFilter controller {controller!r}: {why}; the filter takes {allowed}"
-        )
-    keys = choice.env_config()
-    if alpha is not None and choice.alpha is not None and float(alpha) != choice.alpha:
-        raise ConfigError(
-            f"TrustCBFSafetyFilter controller {controller!r} sets alpha={choice.alpha!r}, but "
-            f"alpha={alpha!r} is given too; drop one of them"
-        )
-    rate = choice.alpha if choice.alpha is not None else alpha
-    trust_model = keys.get("trust_model", "paper" if choice.kind == "trust" else None)
-    return keys["controller"], trust_model, None if rate is None else float(rate)
 
 
 def _refuse_second_filter(env: gym.Env) -> None:
@@ -133,131 +42,6 @@ def _refuse_second_filter(env: gym.Env) -> None:
                 "TrustCBFSafetyFilter(gym.make('trustcbf/merge-v0'), filter=False)"
             )
         inner = getattr(inner, "env", None)
-
-
-class _FrameHook:
-    """Replaces ``ego.act`` on the instance: per-frame reference (meta-actions) and a record.
-
-    A plain object (not a closure) so that deep copies of the road re-bind it to the copied ego.
-    """
-
-    def __init__(self, ego: Any, norm: _Normaliser, meta: bool, route_steering: bool) -> None:
-        self.ego = ego
-        self.norm = norm
-        self.meta_mode = meta
-        self.route_steering = route_steering
-        self.meta: str | None = None
-        self.policy_ref: dict[str, float] | None = None
-        self.frames: list[dict[str, Any]] = []
-        self.decided = False
-
-    def __call__(self, action: Any = None) -> None:
-        ego = self.ego
-        if self.meta_mode and self.meta is not None and not ego.crashed:
-            ego.reference_action = _meta_reference(ego, self.meta, self.norm)
-        crashed = bool(ego.crashed)
-        speed = float(ego.speed)
-        if self.route_steering and self.policy_ref is not None:
-            ref = dict(self.policy_ref)
-            if not crashed:
-                ego.reference_action = _route_reference(ego, ref, self.norm)
-        else:
-            ref = dict(ego.reference_action or {"acceleration": 0.0, "steering": 0.0})
-        type(ego).act(ego, action)
-        self.frames.append(self.norm.frame_record(ego, ref, speed, crashed))
-        self.decided = self.decided or not crashed
-
-
-class _Normaliser:
-    """Physical (a, δ) ↔ the normalised action, and per-frame intervention records."""
-
-    def __init__(
-        self, acc_range, steer_range, longitudinal: bool, lateral: bool, meta_acceleration: float
-    ) -> None:
-        self.meta_acceleration = float(meta_acceleration)
-        self.acc_range = (float(acc_range[0]), float(acc_range[1]))
-        self.steer_range = (float(steer_range[0]), float(steer_range[1]))
-        self.longitudinal = longitudinal
-        self.lateral = lateral
-
-    def normalise(self, a: float, delta: float) -> np.ndarray:
-        return np.array([_lmap(a, self.acc_range), _lmap(delta, self.steer_range)])
-
-    def as_action(self, vec2: np.ndarray) -> np.ndarray:
-        """The [a, steering] normalised pair in the shape of the action (1 or 2 entries)."""
-        keep = [i for i, on in enumerate((self.longitudinal, self.lateral)) if on]
-        return np.asarray(vec2, dtype=np.float32)[keep]
-
-    def frame_record(self, ego: Any, ref: dict, speed: float, crashed: bool) -> dict[str, Any]:
-        ref_n = self.normalise(ref["acceleration"], ref["steering"])
-        applied = ego.action
-        out_n = self.normalise(applied["acceleration"], applied["steering"])
-        u = [float(applied["acceleration"]),
-             float(omega_from_steering(applied["steering"], speed, ego.LENGTH))]  # fmt: skip
-        dec = None if crashed else ego.last_decision
-        if dec is not None:
-            u_ref = np.asarray(dec.u_ref, dtype=float)
-            dyn = ego.dynamics
-            lb, ub = np.array(dyn.u_min, float), np.array(dyn.u_max, float)
-            lb[0] = max(lb[0], -speed / ego.sim_dt)  # the ego's own box (no reversing)
-            box = np.clip(u_ref, lb, ub)
-            d_box = float(steering_from_omega(box[1], speed, ego.LENGTH))
-            d_box = float(np.clip(d_box, -ego.MAX_STEERING_ANGLE, ego.MAX_STEERING_ANGLE))
-            box_n = self.normalise(box[0], d_box)
-            status = str(dec.status)
-        else:
-            u_ref = np.array([float(ref["acceleration"]),
-                              float(omega_from_steering(ref["steering"], speed, ego.LENGTH))])  # fmt: skip
-            box_n = out_n
-            status = "crashed" if crashed else "none"
-        total = 0.0 if crashed else float(np.linalg.norm(out_n - ref_n))
-        return {
-            "reference": [float(x) for x in ref_n],
-            "filtered_action": [float(x) for x in out_n],
-            "intervention": total,
-            "cbf_intervention": 0.0 if crashed else float(np.linalg.norm(out_n - box_n)),
-            "u": u,
-            "u_ref": [float(x) for x in u_ref],
-            "qp_status": status,
-            "crashed": crashed,
-        }
-
-
-def _meta_reference(ego: Any, name: str, norm: _Normaliser) -> dict[str, float]:
-    """Reference of a meta-action for the current frame (highway-env's lane-following law)."""
-    ego.follow_road()
-    delta = float(ego.steering_control(ego.target_lane_index))
-    delta = float(np.clip(delta, *norm.steer_range))
-    acc = {"FASTER": 1.0, "SLOWER": -1.0}.get(name, 0.0) * norm.meta_acceleration
-    return {"acceleration": float(np.clip(acc, *norm.acc_range)), "steering": delta}
-
-
-def _route_reference(ego: Any, policy_ref: dict[str, float], norm: _Normaliser) -> dict[str, float]:
-    """The policy's reference projected onto the ego's route: the route follower's steering
-    (highway-env's lane-following law toward the route's next lane) and the policy's
-    acceleration, capped so that the speed settles at the lane's speed limit,
-    ``a ≤ (v_limit − v) / SPEED_GOVERNOR_TIME_S`` (the turns can be followed at that speed with
-    the ego's turn-rate bound; 10 m/s at the intersection)."""
-    ego.follow_road()
-    delta = float(np.clip(ego.steering_control(ego.target_lane_index), *norm.steer_range))
-    lane = ego.road.network.get_lane(ego.lane_index)
-    limit = getattr(lane, "speed_limit", None)
-    a = float(policy_ref["acceleration"])
-    if limit is not None:
-        a = min(a, (float(limit) - float(ego.speed)) / SPEED_GOVERNOR_TIME_S)
-    return {"acceleration": a, "steering": delta}
-
-
-def _change_lane(ego: Any, name: str) -> None:
-    """highway-env's ``ControlledVehicle`` rule for LANE_LEFT / LANE_RIGHT on ``target_lane_index``."""
-    step = {"LANE_LEFT": -1, "LANE_RIGHT": 1}.get(name)
-    if step is None:
-        return
-    _from, _to, _id = ego.target_lane_index
-    n_lanes = len(ego.road.network.graph[_from][_to])
-    target = (_from, _to, int(np.clip(_id + step, 0, n_lanes - 1)))
-    if ego.road.network.get_lane(target).is_reachable_from(ego.position):
-        ego.target_lane_index = target
 
 
 class TrustCBFSafetyFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
@@ -642,36 +426,3 @@ class TrustCBFSafetyFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if self._kind == "continuous":
             return self._norm.as_action(np.asarray(vec2))
         return np.asarray(vec2, dtype=np.float32)
-
-
-def register_rl_envs() -> None:
-    """Register :data:`RL_ENV_IDS` with gymnasium (idempotent: skips IDs already registered).
-
-    Each is the scenario env with ``config={"action_mode": "reference"}`` (its default action is
-    highway-env's ContinuousAction ``[a, steering]``) and :class:`TrustCBFSafetyFilter`
-    (``controller="trust-road"``) added by ``additional_wrappers``, so ``env.unwrapped`` is the plain
-    scenario env and ``gym.make(env.spec)`` rebuilds the same stack. Other filter settings: wrap
-    the plain ID, e.g. ``TrustCBFSafetyFilter(gym.make("trustcbf/merge-v0"), filter=False)``.
-    """
-    from gymnasium.envs.registration import register, registry
-
-    from trustcbf_highway.scenarios.registry import ENTRY_POINTS
-
-    wrapper = TrustCBFSafetyFilter.wrapper_spec(
-        controller=DEFAULT_FILTER_CONTROLLER, alpha=None, filter=True,
-        meta_acceleration_mps2=DEFAULT_META_ACCELERATION_MPS2,
-    )  # fmt: skip
-    for env_id, base_id in RL_ENV_IDS.items():
-        if env_id in registry:
-            continue
-        register(
-            id=env_id,
-            entry_point=ENTRY_POINTS[base_id],
-            kwargs={"config": {"action_mode": "reference"}},
-            additional_wrappers=(wrapper,),
-        )
-
-
-# Idempotent registration (the package's register_envs skips these IDs while this module is
-# still being imported, when importing it is what first imported gymnasium).
-register_rl_envs()
