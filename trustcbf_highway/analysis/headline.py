@@ -79,7 +79,7 @@ def headline_rows(episodes: pd.DataFrame, scenario: str) -> list[list[str]]:
 
 def headline_markdown(result: BenchmarkResult) -> list[str]:
     """The headline tables of every scenario of ``result`` as markdown lines."""
-    from trustcbf_highway.analysis.reports import _md_table
+    from trustcbf_highway.analysis.markdown import markdown_table
 
     episodes = result.episodes
     lines: list[str] = []
@@ -87,7 +87,7 @@ def headline_markdown(result: BenchmarkResult) -> list[str]:
         rows = headline_rows(episodes, scenario)
         if rows:
             lines += [f"### {scenario}", ""]
-            lines += _md_table(["controller", "mix", *HEADLINE_COLUMNS], rows)
+            lines += markdown_table(["controller", "mix", *HEADLINE_COLUMNS], rows)
             lines.append("")
     if lines:
         lines.append(

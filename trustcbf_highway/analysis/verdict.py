@@ -286,13 +286,13 @@ def _fixed_lines(group: pd.DataFrame, against: str) -> list[str]:
             "–" if not math.isfinite(high) else f"{100 * high:+.2f}",
             "yes" if r["non_inferior"] else "no", role,
         ])  # fmt: skip
-    from trustcbf_highway.analysis.reports import _md_table
+    from trustcbf_highway.analysis.markdown import markdown_table
 
     return [
         "Fixed α of this road (rates pooled over mixes, equal weight; non-inferior = upper end of "
         f"the 95 % interval of Δ ego-at-fault rate against the safest ≤ +{100 * AT_FAULT_MARGIN:g} pp):",
         "",
-        *_md_table(
+        *markdown_table(
             ["fixed α", "success", "ego-at-fault", "Δ at-fault high [pp]", "non-inferior", "role"],
             rows,
         ),
@@ -309,7 +309,7 @@ def verdict_markdown(
 ) -> list[str]:
     """Markdown lines of a :func:`verdict_table`: per scenario, the baseline (and, with
     ``episodes``, the fixed-α table it was chosen from) and one row per controller and mix."""
-    from trustcbf_highway.analysis.reports import _md_table
+    from trustcbf_highway.analysis.markdown import markdown_table
 
     lines: list[str] = []
     if not len(table):
@@ -343,7 +343,7 @@ def verdict_markdown(
             seeds = g["n_seeds"].max()
             out.append(str(int(seeds)) if pd.notna(seeds) else "–")
             rows.append(out)
-        lines += _md_table(
+        lines += markdown_table(
             [
                 "controller", "mix", "Δ success [pp]", "Δ ego-at-fault [pp]",
                 "Δ time to goal [s]", "seeds",

@@ -24,8 +24,8 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     import pandas as pd
 
     from trustcbf_highway.analysis.files import write_text
+    from trustcbf_highway.analysis.markdown import markdown_table
     from trustcbf_highway.analysis.plots import save_figure
-    from trustcbf_highway.analysis.reports import _md_table
     from trustcbf_highway.scenarios.paper import run_paper_scenario
 
     out: Path = args.out
@@ -94,7 +94,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         "uncooperative agents (`trustcbf_highway.scenarios.paper`). min h < 0 = a barrier was "
         "violated; final errors = distance of each robot to its target at the end.",
         "",
-        *_md_table(header, md_rows),
+        *markdown_table(header, md_rows),
         "",
         "## Figures",
         "",
