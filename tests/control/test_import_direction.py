@@ -3,8 +3,6 @@
 (AST) and at run time (a fresh interpreter); env registration stays explicit and idempotent."""
 
 import ast
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -45,22 +43,13 @@ NOT_LOADED = (
 )  # fmt: skip
 
 
-def _fresh(code: str) -> str:
-    root = str(Path(control.__file__).parents[2])
-    done = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
-        env={"PYTHONPATH": root, "PATH": "/usr/bin:/bin"}, check=False,
-    )  # fmt: skip
-    assert done.returncode == 0, done.stderr
-    return done.stdout.strip()
-
 
 @pytest.mark.parametrize(
     "module",
     ["trustcbf_highway", "trustcbf_highway.control", "trustcbf_highway.control.controller"],
 )
-def test_importing_the_control_core_loads_nothing_above_it(module):
-    loaded = _fresh(
+def test_importing_the_control_core_loads_nothing_above_it(module, fresh_python):
+    loaded = fresh_python(
         f"import sys, {module}\n"
         f"print(' '.join(m for m in {NOT_LOADED!r} if any(k == m or k.startswith(m + '.') "
         "for k in sys.modules)))"
@@ -77,8 +66,8 @@ def test_importing_the_control_core_loads_nothing_above_it(module):
         "import gymnasium as gym\ngym.make('trustcbf_highway:trustcbf/merge-v0')",
     ],
 )
-def test_gym_make_works_after_importing_the_package(code):
-    out = _fresh(
+def test_gym_make_works_after_importing_the_package(code, fresh_python):
+    out = fresh_python(
         code + "\nimport gymnasium as gym\n"
         "print(sorted(i for i in gym.registry if i.startswith('trustcbf/')))\n"
         "env = gym.make('trustcbf/merge-v0'); env.reset(seed=0); env.close(); print('ok')"
@@ -88,8 +77,8 @@ def test_gym_make_works_after_importing_the_package(code):
     assert "trustcbf/merge-v0" in ids and "trustcbf/intersection-rl-v0" in ids
 
 
-def test_register_envs_is_idempotent():
-    out = _fresh(
+def test_register_envs_is_idempotent(fresh_python):
+    out = fresh_python(
         "import trustcbf_highway, gymnasium as gym\n"
         "n = len(gym.registry); trustcbf_highway.register_envs(); trustcbf_highway.register_envs()\n"
         "print(len(gym.registry) - n, sum(i.startswith('trustcbf/') for i in gym.registry))"

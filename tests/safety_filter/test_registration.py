@@ -2,10 +2,6 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
-from pathlib import Path
-
 import gymnasium as gym
 
 import trustcbf_highway
@@ -35,18 +31,9 @@ def test_registered_wrapper_is_the_wrappers_own_spec() -> None:
         env.close()
 
 
-def _fresh(code: str) -> str:
-    root = str(Path(trustcbf_highway.__file__).parents[1])
-    done = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
-        env={"PYTHONPATH": root, "PATH": "/usr/bin:/bin"}, check=False,
-    )  # fmt: skip
-    assert done.returncode == 0, done.stderr
-    return done.stdout.strip()
 
-
-def test_registering_loads_neither_the_wrapper_nor_highway_env() -> None:
-    out = _fresh(
+def test_registering_loads_neither_the_wrapper_nor_highway_env(fresh_python) -> None:
+    out = fresh_python(
         "import sys, gymnasium, trustcbf_highway\n"
         "from gymnasium.envs.registration import registry\n"
         "print('trustcbf/merge-rl-v0' in registry,\n"
@@ -56,10 +43,10 @@ def test_registering_loads_neither_the_wrapper_nor_highway_env() -> None:
     assert out == "True False False"
 
 
-def test_importing_the_filter_first_registers_every_id() -> None:
+def test_importing_the_filter_first_registers_every_id(fresh_python) -> None:
     """The old partial-import guard is gone: importing the filter module first (which imports
     gymnasium through the package's hook) still registers the ``-rl-`` IDs."""
-    out = _fresh(
+    out = fresh_python(
         "from trustcbf_highway.safety_filter import TrustCBFSafetyFilter\n"
         "from gymnasium.envs.registration import registry\n"
         "print(all(i in registry for i in ('trustcbf/merge-v0', 'trustcbf/merge-rl-v0',"
