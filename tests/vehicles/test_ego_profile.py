@@ -1,0 +1,93 @@
+"""Scenario profiles of the ego: every env has one, they are checked, and the ego reads them
+instead of branching on a scenario's name."""
+
+import ast
+import dataclasses
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import trustcbf_highway  # noqa: F401  (registers the envs)
+from trustcbf_highway.errors import ConfigError
+from trustcbf_highway.scenarios.config import ScenarioConfig
+from trustcbf_highway.scenarios.registry import ENV_IDS, env_class
+from trustcbf_highway.vehicles import ego as ego_module
+from trustcbf_highway.vehicles.ego import TrustCBFVehicle, ego_settings, make_ego_vehicle
+from trustcbf_highway.vehicles.merge_profile import MERGE_PROFILE, RAMP_LANES
+from trustcbf_highway.vehicles.profiles import EGO_PROFILES, ego_profile
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_every_env_has_the_profile_of_its_scenario(env_id):
+    name = env_class(env_id).SCENARIO
+    assert ego_profile(name).name == name
+
+
+def test_unknown_scenario_names_the_known_profiles():
+    with pytest.raises(ConfigError, match="no ego profile for scenario 'roundabout'.*'merge'"):
+        ego_profile("roundabout")
+    assert ego_profile(MERGE_PROFILE) is MERGE_PROFILE
+
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        ({"barrier_frame": "lane"}, "barrier_frame must be one of"),
+        ({"semi_long_m": 0.0}, "semi_long_m must be a positive finite number"),
+        ({"target_speed_mps": float("inf")}, "target_speed_mps must be a positive"),
+        ({"c_abs_mps2": -0.1}, "c_abs_mps2 must be >= 0"),
+        ({"input_weight": (1.0,)}, "input_weight must be two positive weights"),
+        ({"road_trust": {"rate": {}}}, r"road_trust keys must be .*\['rate'\]"),
+    ],
+)
+def test_a_bad_profile_is_rejected_by_name(change, match):
+    with pytest.raises(ConfigError, match=match):
+        dataclasses.replace(MERGE_PROFILE, **change)
+
+
+def test_merge_profile_lanes():
+    assert RAMP_LANES == {("j", "k", 0), ("k", "b", 0), ("b", "c", 2)}
+    for lane in RAMP_LANES:
+        assert MERGE_PROFILE.aimed_lane(lane, lane) == ("b", "c", 1)
+    assert MERGE_PROFILE.target_lane(("b", "c", 2), ("b", "c", 2)) == ("b", "c", 1)
+    assert MERGE_PROFILE.target_lane(("k", "b", 0), ("k", "b", 0)) == ("k", "b", 0)
+    main = EGO_PROFILES["merge-main"]
+    assert main.aimed_lane(("b", "c", 2), ("c", "d", 1)) == ("c", "d", 1)
+
+
+def test_the_ego_modules_never_compare_a_scenario_name():
+    root = Path(ego_module.__file__).parent
+    bad = []
+    for name in ("ego.py", "ego_config.py", "ego_diagnostics.py"):
+        tree = ast.parse((root / name).read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Compare):
+                names = {n.attr if isinstance(n, ast.Attribute) else getattr(n, "id", None)
+                         for n in ast.walk(node)}  # fmt: skip
+                if "scenario" in names:
+                    bad.append(f"{name}:{node.lineno}")
+    assert not bad, f"scenario-name branches in {bad}"
+
+
+def test_a_profile_passed_directly_drives_the_ego():
+    """A new scenario needs no code in the ego: its profile is enough (here: a slow merge ego
+    whose route follower steers)."""
+    env = gym.make("trustcbf/merge-main-v0", config={"vehicles_count": 0})
+    env.reset(seed=0)
+    road = env.unwrapped.road
+    slow = dataclasses.replace(
+        EGO_PROFILES["merge-main"], name="slow-main", target_speed_mps=12.0, route_steers=True,
+        input_weight=(1.0, 2.0),
+    )  # fmt: skip
+    cfg = ScenarioConfig.from_dict({"controller": "trust", "trust_model": "road"})
+    ego = make_ego_vehicle(road, ("a", "b", 1), 30.0, 15.0, scenario=slow, config=cfg)
+    assert isinstance(ego, TrustCBFVehicle)
+    assert ego.scenario == "slow-main" and ego.target_speed == 12.0
+    assert tuple(ego.controller.config.input_weight) == (1.0, 2.0)
+    lb, ub = ego._input_bounds(np.array([0.5, 0.05]))
+    assert lb[1] == ub[1] == 0.05  # the route follower's ω, pinned
+    ctrl, _ = ego_settings(slow, {}, {"mode": "trust", "alpha": 1.0, "trust_model": "road"})
+    assert ctrl.rates.alpha_min == 3.0  # merge-main's road-trust defaults, from the profile
+    env.close()
