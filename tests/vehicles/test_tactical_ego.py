@@ -118,3 +118,22 @@ def test_the_intersection_ego_clears_at_the_acceleration_its_order_assumes():
     env, u, ego = _env(controller_config={"tactical": {"ego_accel_mps2": 2.5}})
     assert ego.tactical_config.ego_accel_mps2 == 2.5  # the user's value wins
     env.close()
+
+
+def test_a_slow_car_whose_lane_leader_is_the_ego_is_passed_first():
+    """A car crawling up behind the ego on its own lane cannot reach a conflict before the ego
+    has left that lane: the ego goes first through its conflicts (forced, like a peer's
+    order); a car that moves on at speed, or whose leader is another car, is not forced."""
+    env, u, ego = _env()
+    car = next(v for v in u.road.vehicles if v is not ego)
+    lane = u.road.network.get_lane(car.lane_index)
+    s, _ = lane.local_coordinates(car.position)
+    ego.position = lane.position(s + 9.0, 0.0)  # 9 m ahead of the car, on its lane
+    car.speed = 1.0
+    assert ego._waits_behind_ego(car)
+    car.speed = 6.0
+    assert not ego._waits_behind_ego(car)
+    car.speed = 1.0
+    ego.position = lane.position(s - 30.0, 0.0)  # behind it: not its leader
+    assert not ego._waits_behind_ego(car)
+    env.close()

@@ -32,6 +32,7 @@ from trustcbf_highway.control.barriers import pairwise_barrier
 from trustcbf_highway.control.controller import ControllerConfig, Neighbours
 from trustcbf_highway.control.estimation import MotionEstimate
 from trustcbf_highway.control.tactical import (
+    EGO_FIRST,
     ConflictSet,
     TacticalConfig,
     footprint_axes,
@@ -59,6 +60,9 @@ __all__ = [
 #: turning cars sweep wider than their centre-lines (a car turning into the exit lane beside the
 #: approach clipped an ego that waited at the junction's mouth).
 STOP_LINE_M = 3.0
+
+#: A car slower than this whose lane leader is the ego waits for it (:meth:`_waits_behind_ego`)
+WAITS_BEHIND_SPEED_MPS = 2.0
 
 #: Env-level ``controller`` values served by this ego: trust-tuned α or fixed α on the rows.
 TACTICAL_CONTROLLERS = {"tactical": "trust", "tactical-fixed": "fixed"}
@@ -220,6 +224,8 @@ class TacticalEgoVehicle(TrustCBFVehicle):
             except Exception:  # noqa: BLE001 - a bad lane never stops the control loop
                 degenerate[k] = True
                 continue
+            if decision == 0 and self._waits_behind_ego(v):
+                decision = EGO_FIRST
             if len(c):
                 key = int(getattr(v, "vid", k)) * 4096 + np.clip(c.route_s, 0, 4095).astype(int)
                 parts.append((np.full(len(c), k), c, key, np.full(len(c), decision)))
@@ -250,6 +256,20 @@ class TacticalEgoVehicle(TrustCBFVehicle):
                              degenerate=degenerate, queue_leader=q_leader,
                              queue_gap=q_gap, stop_line_m=stop_line, speed_limit=limit,
                              forced=forced if forced.any() else None), speed  # fmt: skip
+
+    def _waits_behind_ego(self, v) -> bool:
+        """A slow car whose leader on its own lane is this ego (highway-env's lane logic on the
+        observed positions) waits for the ego: it cannot reach a conflict before the ego has
+        left its lane, so the ego goes first through its conflicts (otherwise both wait — on
+        tuning seed 11, all-indifferent, the ego stood between two conflicts with a car that
+        crept up behind it for the last 5 s)."""
+        if float(v.speed) >= WAITS_BEHIND_SPEED_MPS or getattr(v, "crashed", False):
+            return False
+        try:
+            front, _ = self.road.neighbour_vehicles(v, v.lane_index)
+        except Exception:  # noqa: BLE001 - a car on no lane: not behind the ego
+            return False
+        return front is self
 
     def _peer_conflicts(self, v, path: tuple, ego_s: float, offset: float):
         """Conflicts with another ego of this layer, on *its* route, and the peer rule's order.
