@@ -117,6 +117,7 @@ def test_the_intersection_ego_clears_at_the_acceleration_its_order_assumes():
     env.close()
     env, u, ego = _env(controller_config={"tactical": {"ego_accel_mps2": 2.5}})
     assert ego.tactical_config.ego_accel_mps2 == 2.5  # the user's value wins
+    assert ego.tactical_config.backstop_kappa == INTERSECTION_TACTICAL_DEFAULTS["backstop_kappa"]
     env.close()
 
 

@@ -80,8 +80,10 @@ TACTICAL_DEFAULTS: dict[str, dict[str, Any]] = {
 #: Defaults of the intersection's layer under the user's ``controller_config["tactical"]``
 #: (tuned on seeds 0-11, docs/results/tactical-intersection/README.md): the ego clears a conflict
 #: it takes first at its full 4 m/s² (``KinematicBicycle.a_max``; the reference follows it,
-#: :meth:`TacticalEgoVehicle.reference_input`), so the gap it needs is that much shorter.
-INTERSECTION_TACTICAL_DEFAULTS: dict[str, Any] = {"ego_accel_mps2": 4.0}
+#: :meth:`TacticalEgoVehicle.reference_input`), so the gap it needs is that much shorter; the
+#: footprint backstop's high-order barrier uses κ = 4 1/s (2 braked the ego to a crawl past every
+#: car standing at its zone's edge: tuning successes 25 -> 29 of 48, no ego-at-fault crash).
+INTERSECTION_TACTICAL_DEFAULTS: dict[str, Any] = {"ego_accel_mps2": 4.0, "backstop_kappa": 4.0}
 
 
 def tactical_settings(
