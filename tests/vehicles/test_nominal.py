@@ -244,3 +244,37 @@ def test_the_replicated_priority_rule_holds_the_cars_the_road_holds(seed):
         checked += bool(real)
     assert checked > 5  # the rule held someone on several steps
     env.close()
+
+
+@pytest.mark.parametrize("to_ego_evidence", [False, True])
+def test_a_held_car_braking_is_no_hostility_and_held_for_the_ego_it_is_cooperative(
+    to_ego_evidence,
+):
+    """A car the replicated rule holds brakes by −2 m/s², less than the yield's −6: its nominal
+    is the measured value (no evidence). With ``yield_to_ego_is_evidence`` and the car held for
+    the ego, the nominal is its free IDM: braking below it is cooperative evidence (> 0)."""
+    from trustcbf_highway.vehicles.nominal import IndifferentDriverModel
+
+    env = gym.make("trustcbf/intersection-v0", config={"trust_model": "road"})
+    env.reset(seed=0)
+    ego = env.unwrapped.controlled_vehicles[0]
+    car = next(v for v in env.unwrapped.road.vehicles if v is not ego)
+    dt = 1.0 / 15.0
+    model = IndifferentDriverModel(dt=dt, idm=INTERSECTION_IDM, lane_changes=False,
+                                   yield_to_ego_is_evidence=to_ego_evidence)  # fmt: skip
+    model._regulation_due = lambda road: False  # the test sets who is held
+    car.speed = 8.0
+    for _ in range(20):  # seen long enough for its norms to be learnt
+        model.update(ego, [car])
+    model._yielders = {int(car.vid)}
+    model._yield_to_ego = {int(car.vid)}
+    model.update(ego, [car])  # the nominal of the held car for the next frame
+    free = model._nominal_free.get(int(car.vid), model._nominal[int(car.vid)])
+    car.speed -= 2.0 * dt
+    est = model.update(ego, [car])
+    assert est.accel[0] == pytest.approx(-2.0)
+    if to_ego_evidence:
+        assert est.nominal[0] == pytest.approx(free) and est.nominal[0] > est.accel[0] + 1.0
+    else:
+        assert est.nominal[0] == pytest.approx(est.accel[0])  # inside the band: no evidence
+    env.close()

@@ -118,6 +118,7 @@ def test_the_intersection_ego_clears_at_the_acceleration_its_order_assumes():
     env, u, ego = _env(controller_config={"tactical": {"ego_accel_mps2": 2.5}})
     assert ego.tactical_config.ego_accel_mps2 == 2.5  # the user's value wins
     assert ego.tactical_config.backstop_kappa == INTERSECTION_TACTICAL_DEFAULTS["backstop_kappa"]
+    assert ego.nominal_model.yield_to_ego_is_evidence  # a car held for this ego gives way
     env.close()
 
 

@@ -150,7 +150,12 @@ class IndifferentDriverModel:
     #: free (not held) nominal of a car the rule holds: the band's top (module docstring)
     _nominal_free: dict[int, float] = field(default_factory=dict, repr=False)
     _v0: dict[int, tuple[float, float]] = field(default_factory=dict, repr=False)
+    #: count a car's yield *to the ego* under the priority rule as cooperative evidence: its
+    #: nominal is then the driver that does not yield to the ego (the tactical ego sets it;
+    #: off, such a yield is indifferent — the rule's — behaviour)
+    yield_to_ego_is_evidence: bool = False
     _yielders: set[int] = field(default_factory=set, repr=False)
+    _yield_to_ego: set[int] = field(default_factory=set, repr=False)
     _seen: dict[int, int] = field(default_factory=dict, repr=False)
     _frame: int = 0
     time: float = 0.0
@@ -161,6 +166,7 @@ class IndifferentDriverModel:
         self._nominal_free.clear()
         self._v0.clear()
         self._yielders.clear()
+        self._yield_to_ego.clear()
         self._seen.clear()
         self._frame = 0
         self.time = 0.0
@@ -169,6 +175,7 @@ class IndifferentDriverModel:
         """RegulatedRoad.enforce_road_rules on observed states: who must yield to whom."""
         vehicles = [ego, *cars]
         yielders: set[int] = set()
+        to_ego: set[int] = set()
         with _routes_after_act(cars):
             for a in range(len(vehicles)):
                 for b in range(a + 1, len(vehicles)):
@@ -177,6 +184,9 @@ class IndifferentDriverModel:
                         y = RegulatedRoad.respect_priorities(va, vb)
                         if y is not ego and y is not None:
                             yielders.add(int(getattr(y, "vid", -1)))
+                            if va is ego:
+                                to_ego.add(int(getattr(y, "vid", -1)))
+        self._yield_to_ego = to_ego
         # the rule releases a yielder with its desired speed set to the speed limit
         for vid in self._yielders - yielders:
             first, _ = self._v0.get(vid, (self.time, None))
@@ -239,7 +249,9 @@ class IndifferentDriverModel:
                     a_t = idm_acceleration(speed, v0, gap_t, _closing(v, front_t), self.idm)
                     a_nom = min(a_nom, a_t)
             a_hi = a_nom = no_reverse(a_nom, speed, self.dt)  # road traffic does not reverse
-            if vid in self._yielders:  # the rule holds it: IDM with v0 = 0
+            if self.yield_to_ego_is_evidence and vid in self._yield_to_ego:
+                pass  # held for the ego: its braking is measured against the free nominal
+            elif vid in self._yielders:  # the rule holds it: IDM with v0 = 0
                 a_yield = idm_acceleration(speed, 0.0, gap, v_lead, self.idm)
                 a_nom = min(no_reverse(a_yield, speed, self.dt), a_hi)
                 # it may brake anywhere between the yield and its free nominal: the rule's timing

@@ -147,6 +147,10 @@ class TacticalEgoVehicle(TrustCBFVehicle):
                          scenario=scenario, controller_config=ctrl.replace(trust_model="road"),
                          ego_config=ego_config, dt=dt)  # fmt: skip
         self._target_locked = True  # from here on RegulatedRoad cannot change it
+        model = getattr(self, "nominal_model", None)
+        if model is not None and hasattr(model, "yield_to_ego_is_evidence"):
+            # a car the priority rule holds for this ego gives way to it: cooperative evidence
+            model.yield_to_ego_is_evidence = True
         self.tactical_config = tactical_config or TacticalConfig()
         self.controller = TacticalController(self.dynamics, ctrl, self.tactical_config)
         self.full_route = tuple(tuple(li) for li in (route or ()))
