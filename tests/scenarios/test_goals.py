@@ -1,14 +1,23 @@
-"""The intersection goal is the ego's own exit (scenarios/goals.py)."""
+"""Goals decided geometrically (scenarios/goals.py): the intersection ego's own exit, merged."""
 
 from __future__ import annotations
 
+import functools
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from trustcbf_highway.errors import ConfigError
-from trustcbf_highway.scenarios.goals import EXIT_DISTANCE_M, exit_lane_index, own_exit_reached
+from trustcbf_highway.scenarios.goals import (
+    EXIT_DISTANCE_M,
+    MERGED_LATERAL_M,
+    exit_lane_index,
+    merged,
+    own_exit_reached,
+)
 
 EXITS = ("o0", "o1", "o2", "o3")
 
@@ -81,12 +90,47 @@ def test_exit_lane_errors_name_the_problem(make_env):
         exit_lane_index(road, destination="o9")
 
 
-def test_merge_goals_are_unchanged(make_env):
+def test_merge_goal_is_settled_in_a_main_lane_not_a_lane_index(make_env):
     env = make_env("trustcbf/merge-v0", vehicles_count=0)
     env.reset(seed=0)
     u = env.unwrapped
     ego = u.controlled_vehicles[0]
-    ego.lane_index = ("b", "c", 1)
-    assert u._goal_reached(ego)
+    # in lane 1 (centre y = 4), heading along it: merged, whatever lane_index says
+    ego.position, ego.heading = np.array([260.0, 4.6]), 0.0
     ego.lane_index = ("b", "c", 2)
+    assert u._goal_reached(ego)
+    # the brush of a fixed-α ego that steered back (tuning seed 1, attack-heavy): lane_index was
+    # lane 1 for one frame (heading-weighted closest lane), the centre 2 m from lane 1's
+    ego.position, ego.heading = np.array([255.81, 5.97]), -0.353
+    ego.lane_index = ("b", "c", 1)
     assert not u._goal_reached(ego)
+    # on the merge lane, or driving backwards in lane 1: not merged
+    ego.position, ego.heading = np.array([260.0, 8.0]), 0.0
+    assert not u._goal_reached(ego)
+    ego.position, ego.heading = np.array([260.0, 4.0]), np.pi
+    assert not u._goal_reached(ego)
+    # past the merge area, in lane 0 of c→d: merged
+    ego.position, ego.heading = np.array([330.0, 0.3]), 0.0
+    assert u._goal_reached(ego)
+
+
+@given(
+    st.floats(230.0, 460.0), st.floats(-2.0, 10.0), st.floats(-np.pi / 2 + 0.01, np.pi / 2 - 0.01)
+)
+def test_merged_means_within_a_metre_of_a_main_lane_centre(x, y, heading):
+    road = _merge_road()
+    car = type("Car", (), {"position": np.array([x, y]), "heading": heading})()
+    assert merged(road, car) == (min(abs(y - 0.0), abs(y - 4.0)) <= MERGED_LATERAL_M)
+
+
+@functools.lru_cache(maxsize=1)
+def _merge_road():
+    import gymnasium as gym
+
+    import trustcbf_highway
+
+    trustcbf_highway.register_envs()
+
+    env = gym.make("trustcbf/merge-v0", config={"vehicles_count": 0})
+    env.reset(seed=0)
+    return env.unwrapped.road

@@ -1,4 +1,6 @@
-"""The ego's own goal at the intersection: ≥ 25 m into the exit lane of *its* route.
+"""Goals decided geometrically: the intersection ego's own exit, and merged on merge-v0.
+
+Intersection: ≥ 25 m into the exit lane of *its* route.
 
 highway-env's ``IntersectionEnv.has_arrived`` accepts *any* ``il* → o*`` exit lane 25 m in, and it
 reads ``vehicle.lane_index``, which highway-env picks as the closest lane *weighted by heading*
@@ -32,7 +34,14 @@ from highway_env.road.road import LaneIndex, Road, RoadNetwork
 
 from trustcbf_highway.errors import ConfigError
 
-__all__ = ["EXIT_DISTANCE_M", "exit_lane_index", "own_exit_reached"]
+__all__ = [
+    "EXIT_DISTANCE_M",
+    "MAIN_ROAD_LANES",
+    "MERGED_LATERAL_M",
+    "exit_lane_index",
+    "merged",
+    "own_exit_reached",
+]
 
 EXIT_DISTANCE_M = 25.0  # [m] along the exit lane (highway-env's has_arrived distance)
 
@@ -122,3 +131,31 @@ def own_exit_reached(
     if not (exit_distance_m <= s <= lane.length and abs(r) <= lane.width_at(s) / 2.0):
         return False
     return bool(np.cos(float(vehicle.heading) - float(lane.heading_at(s))) > 0.0)
+
+
+#: Main-road lanes a merging ego may settle in (merge-v0's goal).
+MAIN_ROAD_LANES: tuple[LaneIndex, ...] = (
+    ("b", "c", 0), ("b", "c", 1), ("c", "d", 0), ("c", "d", 1),
+)  # fmt: skip
+MERGED_LATERAL_M = 1.0  # [m] centre within this of a main lane's centre: merged
+
+
+def merged(road: Road | RoadNetwork, vehicle: Any, lateral_m: float = MERGED_LATERAL_M) -> bool:
+    """merge-v0's goal, decided geometrically: the vehicle's centre is within ``lateral_m`` of the
+    centre of a main-road lane (:data:`MAIN_ROAD_LANES`), inside its length, heading along it
+    (less than 90° off).
+
+    highway-env's ``lane_index`` is the closest lane *weighted by heading*, so an ego that only
+    swerves towards lane 1 (centre 2 m from the line at y = 6, heading −0.35 rad) has lane 1 as
+    its ``lane_index`` for a frame and then steers back onto the merge lane: with the goal read
+    off ``lane_index`` (and latched), such a brush counted as a merge and ended the episode.
+    """
+    net = _network(road)
+    position = np.asarray(vehicle.position, dtype=float)
+    for index in MAIN_ROAD_LANES:
+        lane = net.get_lane(index)
+        s, r = lane.local_coordinates(position)
+        if 0.0 <= s <= lane.length and abs(r) <= lateral_m:
+            if abs(lane.local_angle(float(vehicle.heading), s)) < np.pi / 2:
+                return True
+    return False

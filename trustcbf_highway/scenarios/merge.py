@@ -21,6 +21,7 @@ from highway_env.vehicle.controller import ControlledVehicle
 from highway_env.vehicle.kinematics import Vehicle
 
 from trustcbf_highway.scenarios.base import TrustCBFEnv
+from trustcbf_highway.scenarios.goals import merged
 
 __all__ = ["TrustMergeEnv", "TrustMergeMainEnv", "RAMP_ROUTE", "MAIN_ROUTE"]
 
@@ -116,7 +117,9 @@ class TrustMergeEnv(_MergeBase):
     the ego at 20 ± 1 m/s, at least 18 m apart in a lane, so that they are around the merge area
     when the ego gets there; cars that do not fit are skipped.
 
-    Goal: *merged* — the ego's lane is ``("b", "c", 0|1)`` or on ``("c", "d")``. The episode ends
+    Goal: *merged* — the ego's centre is within 1 m of the centre of main lane 0 or 1 of
+    ``b→c`` or ``c→d``, heading along it (:func:`~trustcbf_highway.scenarios.goals.merged`; a
+    swerve that only brushes the lane line is no merge). The episode ends
     ``settle_time`` (default 3 s) after every ego merged or crashed — so that what happens right
     after a merge (a brake-check, a tailgater) is part of the episode — or when all crashed, and
     is truncated after ``duration`` seconds.
@@ -142,8 +145,7 @@ class TrustMergeEnv(_MergeBase):
         )
 
     def _goal_reached(self, ego: Vehicle) -> bool:
-        road, lane = tuple(ego.lane_index[:2]), ego.lane_index[2]
-        return (road == ("b", "c") and lane != 2) or road == ("c", "d")
+        return merged(self.road, ego)
 
 
 class TrustMergeMainEnv(_MergeBase):
