@@ -12,6 +12,7 @@ import math
 from collections.abc import Iterable, Mapping
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from trustcbf_highway.errors import BenchmarkError
@@ -200,6 +201,21 @@ def step_records(
                 pair_cols["attacking"].append(bool(nb.get("attacking", False)))
                 pair_cols["relevant"].append(bool(nb.get("relevant", True)))
                 pair_cols["behavior"].append(nb.get("behavior"))
-    ego_steps = cast_frame(pd.DataFrame(ego_cols), EGO_STEP_DTYPES)
-    pair_steps = cast_frame(pd.DataFrame(pair_cols), PAIR_STEP_DTYPES)
-    return ego_steps, pair_steps
+    return _typed_frame(ego_cols, EGO_STEP_DTYPES), _typed_frame(pair_cols, PAIR_STEP_DTYPES)
+
+
+def _typed_frame(columns: Mapping[str, list[Any]], dtypes: Mapping[str, str | None]) -> pd.DataFrame:
+    """The frame :func:`cast_frame` would give for these columns, built typed at once (no
+    inferred column to cast afterwards: pandas would infer text columns as strings first)."""
+    data: dict[str, Any] = {}
+    for c, t in dtypes.items():
+        values = columns[c]
+        if t is None:
+            data[c] = values
+        elif t == "object":
+            data[c] = pd.Series(values, dtype=object)
+        elif t in ("float64", "int64", "bool"):
+            data[c] = np.asarray(values, dtype=t) if values else np.empty(0, dtype=t)
+        else:
+            data[c] = pd.array(values, dtype=t)
+    return pd.DataFrame(data)

@@ -45,9 +45,15 @@ class _Record(Mapping[str, Any]):
     """Base of the step-info records: read-only mapping of the fields, NaN-aware equality."""
 
     def __getitem__(self, key: str) -> Any:
-        if key in _field_names(type(self)):
+        if key in _field_set(type(self)):
             return getattr(self, key)
         raise KeyError(key)
+
+    def get(self, key: str, default: Any = None) -> Any:
+        return getattr(self, key) if key in _field_set(type(self)) else default
+
+    def __contains__(self, key: object) -> bool:
+        return key in _field_set(type(self))
 
     def __iter__(self) -> Iterator[str]:
         return iter(_field_names(type(self)))
@@ -78,6 +84,11 @@ def _plain(value: Any) -> Any:
 @cache
 def _field_names(cls: type) -> tuple[str, ...]:
     return tuple(f.name for f in dataclasses.fields(cls))
+
+
+@cache
+def _field_set(cls: type) -> frozenset[str]:
+    return frozenset(_field_names(cls))
 
 
 @cache
@@ -176,42 +187,67 @@ def _type_name(tp: Any) -> str:
     return getattr(tp, "__name__", None) or str(tp).replace("typing.", "")
 
 
-def _check_value(value: Any, tp: Any, where: str) -> None:
+_PLAIN = (float, int, bool, str)
+
+
+@cache
+def _checker(tp: Any) -> Any:
+    """A function ``(value, where) -> None`` that checks ``value`` against the type hint ``tp``
+    (built once per hint: the runner checks every step of every episode)."""
     origin = get_origin(tp)
     if origin is Union or origin is types.UnionType:
         args = get_args(tp)
-        if value is None and type(None) in args:
-            return
         (inner,) = [a for a in args if a is not type(None)]
-        _check_value(value, inner, where)
-        return
+        check_inner = _checker(inner)
+        optional = type(None) in args
+
+        def check_union(value: Any, where: str) -> None:
+            if value is None and optional:
+                return
+            check_inner(value, where)
+
+        return check_union
     if origin is tuple:
-        item = get_args(tp)[0]
-        if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
-            raise ScenarioError(f"{where}: expected a list, got {type(value).__name__}")
-        for i, v in enumerate(value):
-            _check_value(v, item, f"{where}[{i}]")
-        return
+        check_item = _checker(get_args(tp)[0])
+
+        def check_tuple(value: Any, where: str) -> None:
+            if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+                raise ScenarioError(f"{where}: expected a list, got {type(value).__name__}")
+            for i, v in enumerate(value):
+                check_item(v, f"{where}[{i}]")
+
+        return check_tuple
     if isinstance(tp, type) and issubclass(tp, _Record):
-        _check_record(value, tp, where)
-        return
-    ok = {
-        float: lambda v: type(v) is float,
-        int: lambda v: type(v) is int,
-        bool: lambda v: type(v) is bool,
-        str: lambda v: type(v) is str,
-    }[tp](value)
-    if not ok:
-        raise ScenarioError(
-            f"{where}: expected a plain {_type_name(tp)}, got {type(value).__name__} {value!r}"
-        )
+        return lambda value, where: _check_record(value, tp, where)
+    if tp not in _PLAIN:
+        raise TypeError(f"no step-info check for the type hint {tp!r}")
+
+    def check_plain(value: Any, where: str) -> None:
+        if type(value) is not tp:
+            raise ScenarioError(
+                f"{where}: expected a plain {_type_name(tp)}, got {type(value).__name__} {value!r}"
+            )
+
+    return check_plain
+
+
+def _check_value(value: Any, tp: Any, where: str) -> None:
+    _checker(tp)(value, where)
+
+
+@cache
+def _field_checkers(cls: type) -> tuple[tuple[str, Any], ...]:
+    hints = _hints(cls)
+    return tuple((name, _checker(hints[name])) for name in _field_names(cls))
 
 
 def _check_record(value: Any, cls: type, where: str) -> None:
-    if isinstance(value, cls):
-        items: Mapping[str, Any] = value
-    elif isinstance(value, Mapping) and not isinstance(value, _Record):
-        items = value
+    prefix = f"{where}." if where else ""
+    if isinstance(value, cls):  # a record has every field: read them as attributes
+        for name, check in _field_checkers(cls):
+            check(getattr(value, name), prefix + name)
+        return
+    if isinstance(value, Mapping) and not isinstance(value, _Record):
         missing = [f for f in _field_names(cls) if f not in value and not _has_default(cls, f)]
         if missing:
             raise ScenarioError(f"{where}: missing {', '.join(map(repr, missing))}")
@@ -220,12 +256,11 @@ def _check_record(value: Any, cls: type, where: str) -> None:
             raise ScenarioError(
                 f"{where}: unknown key(s) {', '.join(map(repr, unknown))} (docs/contracts.md)"
             )
-    else:
-        raise ScenarioError(f"{where}: expected a {cls.__name__} or a dict, got {value!r}")
-    hints = _hints(cls)
-    for name in _field_names(cls):
-        if name in items:
-            _check_value(items[name], hints[name], f"{where}.{name}" if where else name)
+        for name, check in _field_checkers(cls):
+            if name in value:
+                check(value[name], prefix + name)
+        return
+    raise ScenarioError(f"{where}: expected a {cls.__name__} or a dict, got {value!r}")
 
 
 @cache
