@@ -11,7 +11,10 @@ Usage (from the repository root)::
     PYTHONPATH=$PWD python benchmarks/bit_for_bit.py record  docs/notes/bit_for_bit_ref
     PYTHONPATH=$PWD python benchmarks/bit_for_bit.py compare docs/notes/bit_for_bit_ref
 
-One grid takes about a minute on an idle core.
+One grid takes about a minute on an idle core. ``--tactical`` adds the tactical layer's other
+controllers (:data:`TACTICAL_EXTRA`: its trust ablations, the oracle and constant α; on the merge
+scenarios each is the merge's gap-choice layer) and more seeds; pass it to both ``record`` and
+``compare``.
 """
 
 from __future__ import annotations
@@ -28,6 +31,10 @@ import pandas as pd
 SCENARIOS = ("trustcbf/merge-v0", "trustcbf/merge-main-v0", "trustcbf/intersection-v0")
 CONTROLLERS = ("trust", "trust-road", "fixed:5", "tactical", "none")
 SEEDS = (0, 1)
+#: with ``--tactical``: the tactical layer's other controllers and seeds
+TACTICAL_EXTRA = ("tactical-optimistic", "tactical-pessimistic", "tactical-oracle",
+                  "tactical-fixed:2")  # fmt: skip
+TACTICAL_SEEDS = (0, 1, 2, 3)
 DURATION_S = 6.0
 TABLES = ("episodes", "steps", "pairs")
 
@@ -36,15 +43,16 @@ def _drop_timing(frame: pd.DataFrame) -> pd.DataFrame:
     return frame[[c for c in frame.columns if not c.startswith("solve_time_us")]]
 
 
-def run_grid(out: Path) -> dict[str, Path]:
-    """Run the grid and write ``<table>.csv`` for each of :data:`TABLES` into ``out``."""
+def run_grid(out: Path, tactical: bool = False) -> dict[str, Path]:
+    """Run the grid and write ``<table>.csv`` for each of :data:`TABLES` into ``out``
+    (``tactical``: with :data:`TACTICAL_EXTRA` and :data:`TACTICAL_SEEDS`)."""
     from trustcbf_highway.analysis.runner import run_benchmark
 
     spec = {
         "scenarios": list(SCENARIOS),
-        "controllers": list(CONTROLLERS),
+        "controllers": list(CONTROLLERS) + (list(TACTICAL_EXTRA) if tactical else []),
         "mixes": ["mixed"],
-        "seeds": list(SEEDS),
+        "seeds": list(TACTICAL_SEEDS if tactical else SEEDS),
         "duration_s": DURATION_S,
         "record_steps": True,
     }
@@ -70,15 +78,17 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("mode", choices=("record", "compare"))
     parser.add_argument("reference", type=Path, help="folder of the reference tables")
+    parser.add_argument("--tactical", action="store_true",
+                        help="add the tactical layer's ablations, oracle and fixed α, 4 seeds")
     args = parser.parse_args(argv)
     if args.mode == "record":
-        for name, path in run_grid(args.reference).items():
+        for name, path in run_grid(args.reference, args.tactical).items():
             rows = sum(1 for _ in path.open()) - 1
             print(f"{name}: {rows} rows, sha256 {_digest(path)}  -> {path}")
         return 0
     with tempfile.TemporaryDirectory() as tmp:
         same = True
-        for name, path in run_grid(Path(tmp)).items():
+        for name, path in run_grid(Path(tmp), args.tactical).items():
             ref = args.reference / f"{name}.csv"
             if path.read_bytes() == ref.read_bytes():
                 print(f"{name}: identical (sha256 {_digest(path)})")
