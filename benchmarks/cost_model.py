@@ -68,6 +68,7 @@ CONTROLLERS: dict[str, dict[str, Any]] = {
     "trust": {"controller": "trust"},
     "trust-road": {"controller": "trust", "trust_model": "road"},
     "trust-road (runner)": {"controller": "trust", "trust_model": "road", "off": True},
+    "tactical": {"controller": "tactical"},  # the tactical layer (docs/tactical.md)
 }
 PARTS = ("observe", "traffic", "road_step", "ego_act", "info", "rest", "records")
 MIX = {"cooperative": 1 / 3, "aggressive": 1 / 3, "indifferent": 1 / 3}
