@@ -63,7 +63,7 @@ def assert_same_decision(new, old, rows_new=None, rows_old=None) -> None:
         _same(getattr(new, name), getattr(old, name), name, TOL)
     assert abs(new.slack - old.slack) <= TOL
     if rows_new is not None:
-        assert len(rows_new) == len(rows_old)
+        assert len(rows_new) == len(rows_old) == 1
         for (A1, b1), (A0, b0) in zip(rows_new, rows_old):
             _same(A1, A0, "A", TOL)
             _same(b1, b0, "b", TOL)
@@ -81,7 +81,8 @@ def rows(monkeypatch):
 
         return wrapped
 
-    monkeypatch.setattr(tc_mod, "solve_safe", spy("new", tc_mod.solve_safe))
+    # the rows before the solver's own normalisation (solve_safe's first step)
+    monkeypatch.setattr(tc_mod, "_unit_problem", spy("new", tc_mod._unit_problem))
     monkeypatch.setattr(oracle_mod, "solve_safe", spy("old", oracle_mod.solve_safe))
     return got
 

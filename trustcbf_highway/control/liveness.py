@@ -39,6 +39,8 @@ class LivenessGuard:
         return self._in_stall
 
     def released_mask(self, ids: np.ndarray) -> np.ndarray:
+        if not self._released:
+            return np.zeros(len(ids), bool)
         return np.array([int(i) in self._released for i in np.asarray(ids).tolist()], bool)
 
     def update(

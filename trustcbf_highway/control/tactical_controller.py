@@ -14,8 +14,11 @@ One :meth:`TacticalController.decide` per control step:
    the ego takes second, a rear-end row to the car ahead on its path, and the footprint backstop
    (the package's high-order ellipse barrier with the worst-case uncertainty ball, Eq. (CBF) and
    Eq. (actual_motion)) for cars within ``backstop_range_m``; plus static rows;
-4. the QP (:func:`~trustcbf_highway.control.qp.solve_safe`: QP, slack-relaxed QP, braking),
-   then the guard's stall timer and the α update.
+4. the QP (:func:`~trustcbf_highway.control.qp.solve_safe`'s steps: QP, slack-relaxed QP,
+   braking; the rows are normalised as there), then the guard's stall timer and the α update.
+
+Per step the cars' speeds and directions of motion are computed once (``_Motion``) and shared by
+the trust estimate, the order (acceleration along the motion) and the backstop.
 
 The barrier value reported per car (``Decision.h``) is the footprint backstop's h for every car
 (also those outside its range), so that ``min_h`` has one unit in every episode.
@@ -45,7 +48,7 @@ from trustcbf_highway.control.controller import (
 )
 from trustcbf_highway.control.dynamics import Dynamics
 from trustcbf_highway.control.estimators import TrustContext
-from trustcbf_highway.control.qp import QPProblem, solve_safe
+from trustcbf_highway.control.qp import QPProblem, _solve_safe, _unit_problem
 from trustcbf_highway.control.road_trust import RoadTrust
 from trustcbf_highway.control.solvers import get_solver
 from trustcbf_highway.control.tactical import (
@@ -215,7 +218,8 @@ class TacticalController:
         self.estimator = RoadTrust(config.road)
         self.order = CrossingOrder(tactical)
         self.guard = LivenessGuard(tactical)
-        get_solver(config.solver)  # fail early on a missing backend
+        self._solve_fn = get_solver(config.solver)  # fails early on a missing backend
+        self._slack_weight = float(config.slack_weight)
         k = dynamics.input_dim
         w = np.asarray(config.input_weight or (1.0,) * k, dtype=float)
         if w.shape != (k,):
@@ -241,7 +245,9 @@ class TacticalController:
         return np.array([get(int(i), a0) for i in np.asarray(ids).tolist()], dtype=float)
 
     # -- trust --------------------------------------------------------------------------------
-    def _trust(self, nb: Neighbours, scene: TacticalScene, dt: float) -> np.ndarray:
+    def _trust(
+        self, nb: Neighbours, scene: TacticalScene, dt: float, motion: _Motion | None = None
+    ) -> np.ndarray:
         m = len(nb)
         if self.trust_model == "optimistic":
             return np.ones(m)
@@ -253,11 +259,11 @@ class TacticalController:
             return np.clip(np.nan_to_num(np.asarray(scene.rho, float)), -1.0, 1.0)
         if m == 0:
             return np.zeros(0)
-        y = np.asarray(nb.y, float)
-        speed = np.hypot(y[:, 2], y[:, 3])
-        heading = y[:, 2:4] / np.maximum(speed, 1e-6)[:, None]
+        if motion is None:
+            motion = _Motion.of(nb)
+        y = motion.y
         extras = dict(nb.extras or {})
-        extras["direction"] = self.give_way_direction(nb, heading)
+        extras["direction"] = self.give_way_direction(nb, motion.unit)
         zeros = np.zeros((m, y.shape[1]))
         ctx = _build(
             TrustContext,
@@ -316,24 +322,25 @@ class TacticalController:
         if other_speed.shape != (m,):
             raise ConfigError(f"TacticalScene.other_speed needs {m} entries")
         conflicts = scene.conflicts
-        if len(conflicts) and (conflicts.car.min() < 0 or conflicts.car.max() >= m):
+        n = len(conflicts.car)
+        if n and (conflicts.car.min() < 0 or conflicts.car.max() >= m):
             raise ConfigError("TacticalScene.conflicts.car must index the m neighbours")
         v = max(float(x[3]), 0.0)  # bicycle state (x, y, ψ, v)
+        motion = _Motion.of(neighbours) if m else None  # shared by trust, order and backstop
 
-        rho = self._trust(neighbours, scene, dt)
+        rho = self._trust(neighbours, scene, dt, motion)
         alpha = self.alpha_of(ids)
         released = self.guard.released_mask(ids) if m else None
         res = self.order.decide(conflicts, v, other_speed, rho, released, scene.queue_leader,
                                 scene.queue_gap, scene.speed_limit, scene.forced,
-                                _along_motion(neighbours))  # fmt: skip
+                                None if motion is None else motion.along(neighbours))  # fmt: skip
         per_car = car_orders(conflicts, res.order, m)
 
-        f_x, g_x = dyn.f(x), dyn.g(x)
-        rows_A: list[np.ndarray] = []
-        rows_b: list[np.ndarray] = []
-        # stopping rows (ego second)
+        # rows in their order: stopping rows, rear-end row, backstop, static rows
+        k_in = dyn.input_dim
+        blocks: list[tuple[np.ndarray | None, np.ndarray, np.ndarray]] = []
         behind = None
-        if len(conflicts):  # the ego passes behind a car that is inside and moving
+        if n:  # the ego passes behind a car that is inside and moving
             behind = ((conflicts.other_in <= 0.0) & (conflicts.other_out > 0.0)
                       & (other_speed[conflicts.car] >= tac.stall_speed_mps))  # fmt: skip
         cars, a_coef, b_stop, h_stop_rows = stopping_rows(
@@ -342,26 +349,20 @@ class TacticalController:
         h_stop = np.full(m, np.nan)
         if len(cars):
             h_stop[cars] = h_stop_rows
-            A = np.zeros((len(cars), dyn.input_dim))
-            A[:, 0] = a_coef
-            rows_A.append(A)
-            rows_b.append(b_stop)
-        # rear-end row (same path)
+            blocks.append((None, a_coef, b_stop))
         if 0 <= scene.leader < m and np.isfinite(scene.leader_gap_m):
             ac, bb, _ = rear_end_row(
                 scene.leader_gap_m, v, other_speed[scene.leader], alpha[scene.leader], tac
             )
-            A = np.zeros((1, dyn.input_dim))
-            A[0, 0] = ac
-            rows_A.append(A)
-            rows_b.append(np.array([bb]))
+            blocks.append((None, np.array([ac]), np.array([bb])))
         # footprint backstop (every car, rows only for the near ones)
+        f_x = g_x = None
         h_all = np.full(m, np.nan)
         if m:
-            y = np.asarray(neighbours.y, float)
+            y = motion.y
             heading = np.arctan2(y[:, 3], y[:, 2])
-            still = np.hypot(y[:, 2], y[:, 3]) < 0.1
             if neighbours.extras and neighbours.extras.get("heading") is not None:
+                still = motion.speed < 0.1
                 heading = np.where(still, np.asarray(neighbours.extras["heading"], float), heading)
             shape = FootprintEllipse(*footprint_axes(heading, float(x[2]), tac), heading)
             bar = pairwise_barrier(shape, dyn, x, y, order=2, kappa=tac.backstop_kappa)
@@ -370,31 +371,31 @@ class TacticalController:
             near = dist <= tac.backstop_range_m
             if scene.degenerate is not None:
                 near |= np.asarray(scene.degenerate, bool) & (dist <= 2.0 * tac.backstop_range_m)
-            if near.any():
-                sub = type(bar)(bar.h[near], bar.h0[near], bar.dh_dxi[near], bar.dh_dyj[near])
-                wc = worst_case_rows(
-                    sub, f_x, g_x, np.asarray(neighbours.y_hat, float)[near],
-                    np.asarray(neighbours.radius, float)[near], alpha[near],
-                    neighbours.uncertain,
-                )  # fmt: skip
-                rows_A.append(wc.A)
-                rows_b.append(wc.b)
+            n_near = np.count_nonzero(near)
+            if n_near:
+                f_x, g_x = dyn.f(x), dyn.g(x)
+                y_hat = np.asarray(neighbours.y_hat, float)
+                radius = np.asarray(neighbours.radius, float)
+                if n_near == m:  # the same arrays as their subsets (the same shapes, too)
+                    sub, a_near = bar, alpha
+                else:
+                    sub = type(bar)(bar.h[near], bar.h0[near], bar.dh_dxi[near], bar.dh_dyj[near])
+                    y_hat, radius, a_near = y_hat[near], radius[near], alpha[near]
+                wc = worst_case_rows(sub, f_x, g_x, y_hat, radius, a_near, neighbours.uncertain)
+                blocks.append((wc.A, None, wc.b))
         if static:
+            if f_x is None:
+                f_x, g_x = dyn.f(x), dyn.g(x)
             for s in static:
                 A, b = static_rows(s, f_x, g_x, cfg.static_alpha)
-                rows_A.append(A)
-                rows_b.append(b)
-        if rows_A:
-            A_all, b_all = _normalise_rows(np.vstack(rows_A), np.concatenate(rows_b))
-        else:
-            A_all, b_all = np.zeros((0, dyn.input_dim)), np.zeros(0)
+                blocks.append((A, None, b))
+        A_all, b_all = _stack_rows(blocks, k_in)
         t_qp = time.perf_counter()
-        sol = solve_safe(
-            QPProblem._unchecked(self._H, self._f_of_uref * u_ref, A_all, b_all, lb, ub),
-            solver=cfg.solver,
-            slack_weight=cfg.slack_weight,
-            fallback_u=dyn.safe_fallback(x),
+        problem = _unit_problem(
+            QPProblem._unchecked(self._H, self._f_of_uref * u_ref, A_all, b_all, lb, ub)
         )
+        sol = _solve_safe(self._solve_fn, cfg.solver, problem, self._slack_weight,
+                          np.asarray(dyn.safe_fallback(x), dtype=float))  # fmt: skip
         qp_time = time.perf_counter() - t_qp
 
         # liveness guard: stall timer, releases; a released car that moves again is forgotten
@@ -424,12 +425,46 @@ class TacticalController:
         return sum(1 for o in last.values() if o == OTHER_FIRST)
 
 
-def _along_motion(nb: Neighbours) -> np.ndarray | None:
-    """Each car's measured acceleration along its velocity [m/s²] (None without ``accel``)."""
-    if nb.accel is None or not len(nb):
-        return None
-    y = np.asarray(nb.y, float)
-    acc = np.asarray(nb.accel, float).reshape(len(nb), -1)
-    speed = np.hypot(y[:, 2], y[:, 3])
-    unit = y[:, 2:4] / np.maximum(speed, 1e-6)[:, None]
-    return np.where(speed > 1e-6, (acc[:, :2] * unit).sum(axis=1), 0.0)
+@dataclass(frozen=True)
+class _Motion:
+    """Per-frame quantities of the observed cars that trust, order and backstop all use: their
+    states ``y`` (m, 4), speeds and unit directions of motion (computed once per step)."""
+
+    y: np.ndarray
+    speed: np.ndarray
+    unit: np.ndarray
+
+    @classmethod
+    def of(cls, nb: Neighbours) -> _Motion:
+        y = np.asarray(nb.y, float)
+        speed = np.hypot(y[:, 2], y[:, 3])
+        return cls(y, speed, y[:, 2:4] / np.maximum(speed, 1e-6)[:, None])
+
+    def along(self, nb: Neighbours) -> np.ndarray | None:
+        """Each car's measured acceleration along its velocity [m/s²] (None without ``accel``)."""
+        if nb.accel is None:
+            return None
+        acc = np.asarray(nb.accel, float).reshape(len(nb), -1)
+        return np.where(self.speed > 1e-6, (acc[:, :2] * self.unit).sum(axis=1), 0.0)
+
+
+def _stack_rows(blocks: list, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The QP's rows ``A u ≥ b`` from blocks ``(A, a_coef, b)`` in order (``a_coef``: rows on the
+    acceleration alone, ``A = [a_coef, 0]``), each scaled to unit norm (``_normalise_rows``)."""
+    if not blocks:
+        return np.zeros((0, k)), np.zeros(0)
+    if len(blocks) == 1 and blocks[0][0] is not None:
+        return _normalise_rows(blocks[0][0], blocks[0][2])
+    rows = sum(len(b) for _, _, b in blocks)
+    A = np.zeros((rows, k))
+    b_all = np.empty(rows)
+    r = 0
+    for A_k, a_coef, b_k in blocks:
+        q = r + len(b_k)
+        if A_k is None:
+            A[r:q, 0] = a_coef
+        else:
+            A[r:q] = A_k
+        b_all[r:q] = b_k
+        r = q
+    return _normalise_rows(A, b_all)
