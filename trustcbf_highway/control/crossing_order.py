@@ -165,8 +165,11 @@ class CrossingOrder:
         v = max(float(ego_speed), 0.0)
         vj = np.maximum(np.asarray(other_speed, float)[j], 0.0)
         r = np.asarray(rho, float)[j]
-        get = self._last.get
-        prev_first = np.array([get(k, OTHER_FIRST) == EGO_FIRST for k in c.key.tolist()], bool)
+        if self._last:
+            get = self._last.get
+            prev_first = np.array([get(k, OTHER_FIRST) == EGO_FIRST for k in c.key.tolist()], bool)
+        else:  # first step, or no conflict at the last one
+            prev_first = np.zeros(n, bool)
         # half the stop margin: an ego standing at its stop point is not committed
         committed = c.ego_in < v * v / (2.0 * cfg.commit_brake_mps2) + 0.5 * cfg.stop_margin_m
         other_in = c.other_in

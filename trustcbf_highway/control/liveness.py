@@ -38,6 +38,11 @@ class LivenessGuard:
     def stalled(self) -> bool:
         return self._in_stall
 
+    @property
+    def has_released(self) -> bool:
+        """Some car is released (:meth:`forget` has something to cancel)."""
+        return bool(self._released)
+
     def released_mask(self, ids: np.ndarray) -> np.ndarray:
         if not self._released:
             return np.zeros(len(ids), bool)

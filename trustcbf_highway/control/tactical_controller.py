@@ -256,7 +256,8 @@ class TacticalController:
         if self.trust_model == "oracle":
             if scene.rho is None or np.shape(scene.rho) != (m,):
                 raise ConfigError("trust_model='oracle' needs TacticalScene.rho, one per car")
-            return np.clip(np.nan_to_num(np.asarray(scene.rho, float)), -1.0, 1.0)
+            r = np.asarray(scene.rho, float)  # NaN: 0, ±inf: ±1 (as nan_to_num, then the clip)
+            return np.minimum(np.maximum(np.where(np.isnan(r), 0.0, r), -1.0), 1.0)
         if m == 0:
             return np.zeros(0)
         if motion is None:
@@ -323,8 +324,10 @@ class TacticalController:
             raise ConfigError(f"TacticalScene.other_speed needs {m} entries")
         conflicts = scene.conflicts
         n = len(conflicts.car)
-        if n and (conflicts.car.min() < 0 or conflicts.car.max() >= m):
-            raise ConfigError("TacticalScene.conflicts.car must index the m neighbours")
+        if n:
+            car_list = conflicts.car.tolist()
+            if min(car_list) < 0 or max(car_list) >= m:
+                raise ConfigError("TacticalScene.conflicts.car must index the m neighbours")
         v = max(float(x[3]), 0.0)  # bicycle state (x, y, ψ, v)
         motion = _Motion.of(neighbours) if m else None  # shared by trust, order and backstop
 
@@ -346,7 +349,8 @@ class TacticalController:
         cars, a_coef, b_stop, h_stop_rows = stopping_rows(
             conflicts, res.order, v, alpha, tac, res.committed, scene.stop_line_m, behind
         )
-        h_stop = np.full(m, np.nan)
+        nan = np.full(m, np.nan)
+        h_stop = nan.copy()
         if len(cars):
             h_stop[cars] = h_stop_rows
             blocks.append((None, a_coef, b_stop))
@@ -357,7 +361,7 @@ class TacticalController:
             blocks.append((None, np.array([ac]), np.array([bb])))
         # footprint backstop (every car, rows only for the near ones)
         f_x = g_x = None
-        h_all = np.full(m, np.nan)
+        h_all = nan
         if m:
             y = motion.y
             heading = np.arctan2(y[:, 3], y[:, 2])
@@ -400,14 +404,13 @@ class TacticalController:
 
         # liveness guard: stall timer, releases; a released car that moves again is forgotten
         self.guard.update(dt, v, ids, conflicts, res, other_speed, rho)
-        if m:
+        if m and self.guard.has_released:
             self.guard.forget(ids[other_speed > 2.0 * tac.stall_speed_mps])
         alpha_next = alpha
         if cfg.mode == "trust" and m:
             alpha_next = _euler_step(alpha, rho, dt, cfg.rates)
             self._alpha.update(zip(ids.tolist(), alpha_next.tolist()))
         self.t += dt
-        nan = np.full(m, np.nan)
         return _build(
             TacticalDecision,
             u=sol.u, u_ref=u_ref, mode=cfg.mode, status=sol.status, slack=float(sol.slack),
