@@ -166,7 +166,7 @@ class RoadTrust(TrustEstimator):
         s_hat = np.where(norm[:, None] > 1e-12, s / np.maximum(norm, 1e-12)[:, None], 0.0)
         dev = np.asarray(ctx.accel, float) - np.asarray(ctx.accel_nominal, float)
         delta = np.einsum("mi,mi->m", s_hat, dev)
-        return np.nan_to_num(delta, nan=0.0, posinf=0.0, neginf=0.0)
+        return np.where(np.isfinite(delta), delta, 0.0)  # nan_to_num(nan=posinf=neginf=0), faster
 
     def evaluate(self, ctx: TrustContext) -> TrustOutput:
         cfg = self.config
