@@ -193,14 +193,22 @@ class RoadTrust(TrustEstimator):
         else:
             weight = 1.0 / (1.0 + np.maximum(np.asarray(h0, float), 0.0) / cfg.relevance_h0)
         decay = np.exp(-ctx.dt / cfg.tau_s)
-        rho = np.empty(len(ctx.ids))
-        for k, i in enumerate(ctx.ids):
-            i = int(i)
-            e = self._evidence.get(i, 0.0) * decay + weight[k] * g[k] * ctx.dt
-            e = min(e, cfg.max_evidence)
-            self._evidence[i] = e
-            rho[k] = np.tanh(e / cfg.evidence_scale)
-            self._rho[i] = float(rho[k])
+        ids = [int(i) for i in np.asarray(ctx.ids).tolist()]
+        if len(set(ids)) == len(ids):  # one pass over the cars (the same operations per car)
+            get = self._evidence.get
+            e = np.array([get(i, 0.0) for i in ids], float) * decay + weight * g * ctx.dt
+            e = np.minimum(e, cfg.max_evidence)
+            rho = np.tanh(e / cfg.evidence_scale)
+            self._evidence.update(zip(ids, e.tolist()))
+            self._rho.update(zip(ids, rho.tolist()))
+        else:  # a repeated id sees its own update
+            rho = np.empty(len(ids))
+            for k, i in enumerate(ids):
+                e = self._evidence.get(i, 0.0) * decay + weight[k] * g[k] * ctx.dt
+                e = min(e, cfg.max_evidence)
+                self._evidence[i] = e
+                rho[k] = np.tanh(e / cfg.evidence_scale)
+                self._rho[i] = float(rho[k])
         rho_theta = 0.5 * (1.0 + np.tanh(cfg.direction_gain * delta))
         nan = np.full(len(ctx.ids), np.nan)
         return TrustOutput(rho=rho, rho_d=nan, rho_theta=rho_theta, d=nan)
