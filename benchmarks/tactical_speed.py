@@ -10,16 +10,24 @@ time per decision [µs] for ``tactical`` (road-aware trust, trust-tuned α) and
 (issue): tactical ≤ 150 µs median at 10 neighbours. Timings depend on the machine's load;
 compare ratios measured side by side.
 
+``--oracle`` also times ``tactical (old)``: the layer's step as it was before the speed-up of
+issue 14, kept as a test oracle in ``tests/control/tactical_oracle.py``, and prints the ratio
+old / new. Every controller decides every state in turn (the order rotates per state), so that
+load changes of the machine hit all alike.
+
 Usage::
 
-    python benchmarks/tactical_speed.py [--states 100] [--repeat 5] [--seed 0]
+    python benchmarks/tactical_speed.py [--states 100] [--repeat 5] [--seed 0] [--oracle]
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import os
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -67,13 +75,26 @@ def make_states(m: int, count: int, rng: np.random.Generator) -> list[tuple]:
     return states
 
 
-def controllers() -> dict:
+OLD = "tactical (old)"
+
+
+def _oracle(ctrl: TacticalController) -> TacticalController:
+    """A copy of ``ctrl`` that runs the old code (tests/control/tactical_oracle.py)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "control"))
+    from tactical_oracle import as_oracle
+
+    return as_oracle(copy.deepcopy(ctrl))
+
+
+def controllers(oracle: bool = False) -> dict:
     dyn = KinematicBicycle(a_min=-6.0, a_max=3.0, omega_max=1.5)
     tac = {"mode": "trust", "alpha": 2.0, "trust_model": "road", "rates": RATES,
            "input_weight": (1.0, 1.0)}  # fmt: skip
     shape = EllipseBarrier(5.5, 3.8)
+    new = TacticalController(dyn, tac)
     return {
-        "tactical": TacticalController(dyn, tac),
+        "tactical": new,
+        **({OLD: _oracle(new)} if oracle else {}),
         "tactical-fixed": TacticalController(dyn, {**tac, "mode": "fixed"}),
         "trust (ellipse)": TrustCBFController(dyn, shape, ControllerConfig(mode="trust",
                                                                            alpha=1.0)),
@@ -81,18 +102,29 @@ def controllers() -> dict:
     }
 
 
-def time_one(name: str, ctrl, states: list[tuple], repeat: int) -> np.ndarray:
+def time_one(name: str, ctrl, state: tuple, repeat: int) -> list[float]:
+    """Wall times [µs] of ``repeat`` decisions of one controller on one state (from reset)."""
+    x, u_ref, nb, scene, lb, ub = state
     out = []
-    for x, u_ref, nb, scene, lb, ub in states:
-        for _ in range(repeat):
-            ctrl.reset()
-            t0 = time.perf_counter()
-            if name.startswith("tactical"):
-                ctrl.decide(x, u_ref, nb, scene, DT, lb=lb, ub=ub)
-            else:
-                ctrl.decide(x, u_ref, nb, DT, lb=lb, ub=ub)
-            out.append(time.perf_counter() - t0)
-    return np.array(out) * 1e6
+    for _ in range(repeat):
+        ctrl.reset()
+        t0 = time.perf_counter()
+        if name.startswith("tactical"):
+            ctrl.decide(x, u_ref, nb, scene, DT, lb=lb, ub=ub)
+        else:
+            ctrl.decide(x, u_ref, nb, DT, lb=lb, ub=ub)
+        out.append((time.perf_counter() - t0) * 1e6)
+    return out
+
+
+def time_all(ctrls: dict, states: list[tuple], repeat: int) -> dict[str, np.ndarray]:
+    """Every controller on every state, interleaved: the order of the controllers rotates."""
+    names = list(ctrls)
+    out: dict[str, list[float]] = {n: [] for n in names}
+    for k, state in enumerate(states):
+        for n in names[k % len(names):] + names[:k % len(names)]:
+            out[n] += time_one(n, ctrls[n], state, repeat)
+    return {n: np.array(t) for n, t in out.items()}
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -100,24 +132,27 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--states", type=int, default=100)
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--m", default="1,5,10,20", help="neighbour counts")
+    parser.add_argument("--m", default="2,5,10,20", help="neighbour counts")
+    parser.add_argument("--oracle", action="store_true", help="also time the old code")
     args = parser.parse_args(argv)
     rng = np.random.default_rng(args.seed)
-    ctrls = controllers()
+    ctrls = controllers(args.oracle)
     rows = []
+    load0 = os.getloadavg()
     for m in [int(v) for v in args.m.split(",")]:
         states = make_states(m, args.states, rng)
-        for name, ctrl in ctrls.items():  # warm-up
-            time_one(name, ctrl, states[:3], 1)
-        med = {}
-        for name, ctrl in ctrls.items():
-            t = time_one(name, ctrl, states, args.repeat)
-            med[name] = float(np.median(t))
-            rows.append((m, name, med[name], float(np.percentile(t, 99))))
+        time_all(ctrls, states[:3], 1)  # warm-up
+        t = time_all(ctrls, states, args.repeat)
+        med = {name: float(np.median(v)) for name, v in t.items()}
+        rows += [(m, name, med[name], float(np.percentile(v, 99))) for name, v in t.items()]
         rows.append((m, "ratio tactical / fixed (ellipse)",
                      med["tactical"] / med["fixed (ellipse)"], float("nan")))  # fmt: skip
+        if OLD in med:
+            rows.append((m, "ratio tactical (old) / tactical", med[OLD] / med["tactical"],
+                         float("nan")))  # fmt: skip
     load = os.getloadavg()
-    print(f"{args.states} states x {args.repeat} per m, load {load[0]:.1f}\n")
+    print(f"{args.states} states x {args.repeat} per m, interleaved; load (1 min) "
+          f"{load0[0]:.1f} before, {load[0]:.1f} after\n")
     print("| m | controller | median [us] | p99 [us] |\n|--:|---|--:|--:|")
     for m, name, med, p99 in rows:
         if name.startswith("ratio"):

@@ -1,12 +1,15 @@
 """Gap choice on hand-built geometry: a gap that closes, a trusted vs a distrusted lag car,
 hysteresis, switching back to a later gap (no highway-env)."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
 from trustcbf_highway.control.gaps import (
+    GapChoice,
     GapChooser,
     GapConfig,
     GapSet,
@@ -216,3 +219,38 @@ def test_stacked_reach_matches_the_ego_and_car_rows():
     L = cfg.car_length_m
     assert ch.upper_m == pytest.approx(240.0 - L - cfg.front_margin_m - cfg.front_headway_s * 20)
     assert ch.lower_m == pytest.approx(200.0 + L + cfg.rear_margin_m + cfg.rear_headway_s * 20)
+
+
+# -- the speed-up of issue 14 chooses what the old code chose (tests/control/gaps_oracle.py) --
+def _same_choice(new: GapChoice, old: GapChoice) -> None:
+    for f in dataclasses.fields(GapChoice):
+        a, b = getattr(new, f.name), getattr(old, f.name)
+        if isinstance(a, np.ndarray):
+            assert a.dtype == b.dtype and np.array_equal(a, b), f.name
+        else:
+            assert (a == b) or (a != a and b != b), f.name  # NaN == NaN here
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_gap_choice_is_the_old_code_on_random_sequences(seed):
+    from gaps_oracle import OracleGapChooser, old_gap_set
+
+    rng = np.random.default_rng(seed)
+    new, old = GapChooser(), OracleGapChooser()
+    for _scene in range(4):  # a new set of cars every 10 steps; the choice keeps its hysteresis
+        m = int(rng.integers(0, 12))
+        s0 = rng.uniform(-80.0, 80.0, m)
+        v0 = rng.choice([0.0, 5.0, 15.0, 22.0], m) + rng.uniform(0, 2, m)
+        ids = rng.permutation(50)[:m]
+        for _ in range(10):
+            s0 = s0 + v0 / 15.0
+            rho = np.where(rng.random(m) < 0.1, np.nan, rng.uniform(-1.5, 1.5, m))
+            cars = GapSet.build(s0, v0, rho, ids)
+            ref = old_gap_set(s0, v0, rho, ids)
+            for f in ("s", "v", "rho", "ids"):
+                assert np.array_equal(getattr(cars, f), getattr(ref, f)), f
+            ego_s, ego_v = float(rng.uniform(-40, 40)), float(rng.uniform(0, 25))
+            zone = (float(rng.uniform(-50, 0)), float(rng.uniform(0, 60)))
+            got = new.choose(ego_s, ego_v, cars, zone)
+            _same_choice(got, old.choose(ego_s, ego_v, ref, zone))
+            assert new.chosen_ids == old.chosen_ids

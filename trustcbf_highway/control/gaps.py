@@ -181,9 +181,10 @@ class GapSet:
         for name, a in (("v", v), ("rho", rho), ("ids", ids)):
             if a.shape != (m,):
                 raise ConfigError(f"GapSet.{name} needs {m} entries, got {a.shape[0]}")
-        if not (np.all(np.isfinite(s)) and np.all(np.isfinite(v))):
+        if not (np.isfinite(s).all() and np.isfinite(v).all()):
             raise ConfigError("GapSet.s and GapSet.v must be finite")
-        return cls(s, v, np.clip(np.where(np.isnan(rho), 0.0, rho), -1.0, 1.0), ids)
+        # NaN: 0, then clipped to [-1, 1] (minimum/maximum: np.clip's values, fewer calls)
+        return cls(s, v, np.minimum(np.maximum(np.where(np.isnan(rho), 0.0, rho), -1.0), 1.0), ids)
 
     def __len__(self) -> int:
         return len(self.s)
@@ -341,12 +342,11 @@ class GapChooser:
         size = np.where(np.isfinite(size), size, c.size_cap_m)
         rho_lag = np.ones(m + 1)
         rho_lag[:m] = rho
-        gap_ids = [
-            (int(ids[g - 1]) if g > 0 else -1, int(ids[g]) if g < m else -1) for g in range(m + 1)
-        ]
+        id_list = ids.tolist()
+        gap_ids = list(zip([-1, *id_list], [*id_list, -1]))  # (lead id, lag id), front to back
         cost = (c.time_weight * T - c.size_weight * np.minimum(size, c.size_cap_m)
                 - c.trust_weight * rho_lag)  # fmt: skip
-        if self._last is not None:
+        if self._last is not None and self._last in gap_ids:
             for g, key in enumerate(gap_ids):
                 if key == self._last:
                     cost[g] -= c.hysteresis
