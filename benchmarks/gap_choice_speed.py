@@ -6,12 +6,21 @@ the merge's ``GapOrder`` (vehicles/merge_gaps.py), side by side, and prints medi
 ratio; then the ordering step alone (``GapOrder.decide`` — which runs ``CrossingOrder`` and the
 gap choice — against ``CrossingOrder.decide`` on the same conflicts). Run:
 ``PYTHONPATH=$PWD python benchmarks/gap_choice_speed.py``.
+
+``--oracle`` also times the old code (before the speed-up of issue 14; test oracles in
+``tests/control/tactical_oracle.py`` and ``gaps_oracle.py``: the old controller step, crossing
+order and gap choice; ``GapSet.build`` and ``GapOrder`` itself are the package's in both),
+interleaved with the new, and prints the ratios old / new.
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
+import os
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -50,6 +59,18 @@ def _state(m: int, rng: np.random.Generator):
     return x, nb, scene, (x_e, lane1, px[lane1], vx[lane1], lane1 + 1)
 
 
+def _old(ctrl: TacticalController) -> TacticalController:
+    """A copy of ``ctrl`` running the old step, crossing order and gap choice (test oracles)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "control"))
+    from gaps_oracle import OracleGapChooser
+    from tactical_oracle import as_oracle
+
+    old = as_oracle(copy.deepcopy(ctrl))
+    if isinstance(old.order, GapOrder):
+        old.order.chooser.__class__ = OracleGapChooser
+    return old
+
+
 def _time(ctrl: TacticalController, states, gap: bool, repeat: int) -> np.ndarray:
     out = []
     u_ref = np.array([0.5, 0.0])
@@ -70,7 +91,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--repeat", type=int, default=5)
     p.add_argument("--neighbours", type=int, default=10)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--oracle", action="store_true", help="also time the old code")
     a = p.parse_args(argv)
+    load0 = os.getloadavg()[0]
     rng = np.random.default_rng(a.seed)
     states = [_state(a.neighbours, rng) for _ in range(a.states)]
     dyn = KinematicBicycle()
@@ -79,37 +102,67 @@ def main(argv: list[str] | None = None) -> None:
     plain = TacticalController(dyn, cfg, TacticalConfig())
     merge = TacticalController(dyn, cfg, TacticalConfig())
     merge.order = GapOrder(merge.tactical, GapConfig())
-    # interleave the two so that machine load hits both alike
-    t_plain, t_gap = [], []
+    variants = {"CrossingOrder": (plain, False), "GapOrder (merge)": (merge, True)}
+    if a.oracle:
+        variants["CrossingOrder (old)"] = (_old(plain), False)
+        variants["GapOrder (merge, old)"] = (_old(merge), True)
+    # interleave the variants so that machine load hits all alike
+    times: dict[str, list] = {name: [] for name in variants}
     for k in range(0, len(states), 10):
-        t_plain.append(_time(plain, states[k:k + 10], False, a.repeat))
-        t_gap.append(_time(merge, states[k:k + 10], True, a.repeat))
-    t_plain, t_gap = np.concatenate(t_plain), np.concatenate(t_gap)
-    print(f"{a.neighbours} neighbours, {len(t_plain)} decisions each [µs]")
-    print(f"{'order':<22}{'median':>10}{'p99':>10}")
-    for name, t in (("CrossingOrder", t_plain), ("GapOrder (merge)", t_gap)):
-        print(f"{name:<22}{np.median(t):>10.0f}{np.percentile(t, 99):>10.0f}")
-    print(f"ratio of medians GapOrder / CrossingOrder: {np.median(t_gap) / np.median(t_plain):.2f}")
+        for name, (ctrl, gap) in variants.items():
+            times[name].append(_time(ctrl, states[k:k + 10], gap, a.repeat))
+    t = {name: np.concatenate(v) for name, v in times.items()}
+    print(f"{a.neighbours} neighbours, {len(t['CrossingOrder'])} decisions each [µs], load (1 min) "
+          f"{load0:.1f}")
+    print(f"{'order':<24}{'median':>10}{'p99':>10}")
+    for name, v in t.items():
+        print(f"{name:<24}{np.median(v):>10.0f}{np.percentile(v, 99):>10.0f}")
+    med = {name: float(np.median(v)) for name, v in t.items()}
+    print(f"ratio of medians GapOrder / CrossingOrder: "
+          f"{med['GapOrder (merge)'] / med['CrossingOrder']:.2f}")
+    if a.oracle:
+        print(f"ratio of medians old / new: CrossingOrder "
+              f"{med['CrossingOrder (old)'] / med['CrossingOrder']:.2f}, GapOrder "
+              f"{med['GapOrder (merge, old)'] / med['GapOrder (merge)']:.2f}")
     # the ordering step alone, interleaved per state
-    cross = CrossingOrder(TacticalConfig())
-    gap = GapOrder(TacticalConfig(), GapConfig())
-    o_plain, o_gap = [], []
+    steps = {"CrossingOrder": CrossingOrder(TacticalConfig()),
+             "GapOrder": GapOrder(TacticalConfig(), GapConfig())}  # fmt: skip
+    if a.oracle:
+        steps["CrossingOrder (old)"] = _old_step(CrossingOrder(TacticalConfig()))
+        steps["GapOrder (old)"] = _old_step(GapOrder(TacticalConfig(), GapConfig()))
+    alone: dict[str, list] = {name: [] for name in steps}
     for x, _, scene, prep in states:
         m = len(scene.other_speed)
         rho = np.zeros(m)
         for _ in range(a.repeat):
-            t0 = time.perf_counter()
-            cross.decide(scene.conflicts, float(x[3]), scene.other_speed, rho)
-            o_plain.append(time.perf_counter() - t0)
-            t0 = time.perf_counter()
-            gap.prepare(prep[0], prep[1], prep[2], prep[3], prep[4],
-                        (MERGE_ZONE_START, MERGE_ZONE_END))  # fmt: skip
-            gap.decide(scene.conflicts, float(x[3]), scene.other_speed, rho)
-            o_gap.append(time.perf_counter() - t0)
-    o_plain, o_gap = np.array(o_plain) * 1e6, np.array(o_gap) * 1e6
-    print(f"ordering step alone [µs]: CrossingOrder {np.median(o_plain):.0f}, GapOrder "
-          f"{np.median(o_gap):.0f}, ratio {np.median(o_gap) / np.median(o_plain):.2f}")
+            for name, step in steps.items():
+                t0 = time.perf_counter()
+                if isinstance(step, GapOrder):
+                    step.prepare(prep[0], prep[1], prep[2], prep[3], prep[4],
+                                 (MERGE_ZONE_START, MERGE_ZONE_END))  # fmt: skip
+                step.decide(scene.conflicts, float(x[3]), scene.other_speed, rho)
+                alone[name].append(time.perf_counter() - t0)
+    md = {name: float(np.median(v)) * 1e6 for name, v in alone.items()}
+    print("ordering step alone [µs]: " + ", ".join(f"{k} {v:.0f}" for k, v in md.items())
+          + f"; ratio GapOrder / CrossingOrder {md['GapOrder'] / md['CrossingOrder']:.2f}")
+    if a.oracle:
+        print(f"ordering step alone, old / new: CrossingOrder "
+              f"{md['CrossingOrder (old)'] / md['CrossingOrder']:.2f}, GapOrder "
+              f"{md['GapOrder (old)'] / md['GapOrder']:.2f}")
 
+
+def _old_step(step):
+    """The old crossing order (and gap choice) in ``step`` (test oracles)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "control"))
+    from gaps_oracle import OracleGapChooser
+    from tactical_oracle import OracleCrossingOrder
+
+    if isinstance(step, GapOrder):
+        step.crossing.__class__ = OracleCrossingOrder
+        step.chooser.__class__ = OracleGapChooser
+    else:
+        step.__class__ = OracleCrossingOrder
+    return step
 
 if __name__ == "__main__":
     main()
