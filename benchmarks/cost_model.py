@@ -69,6 +69,8 @@ CONTROLLERS: dict[str, dict[str, Any]] = {
     "trust-road": {"controller": "trust", "trust_model": "road"},
     "trust-road (runner)": {"controller": "trust", "trust_model": "road", "off": True},
     "tactical": {"controller": "tactical"},  # the tactical layer (docs/tactical.md)
+    # the same with the layer's step as before the speed-up of issue 14 (its test oracle)
+    "tactical (old)": {"controller": "tactical", "oracle": True},
 }
 PARTS = ("observe", "traffic", "road_step", "ego_act", "info", "rest", "records")
 MIX = {"cooperative": 1 / 3, "aggressive": 1 / 3, "indifferent": 1 / 3}
@@ -116,7 +118,7 @@ class Timers:
 
 
 def _make(env_id: str, variant: dict[str, Any], extra: dict[str, Any]) -> gym.Env:
-    cfg = {k: v for k, v in variant.items() if k not in ("plain", "off")}
+    cfg = {k: v for k, v in variant.items() if k not in ("plain", "off", "oracle")}
     cfg.update(extra)
     cfg["compute_observation"] = not variant.get("off", False)
     return gym.make(env_id, config=cfg)
@@ -127,6 +129,13 @@ def _reset(env: gym.Env, variant: dict[str, Any], seed: int) -> None:
     if variant.get("plain"):
         for ego in env.unwrapped.controlled_vehicles:
             ego.act = plain_idm_act(ego)
+    if variant.get("oracle"):  # tests/control/tactical_oracle.py: the old tactical step
+        sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests",
+                                        "control"))  # fmt: skip
+        from tactical_oracle import as_oracle
+
+        for ego in env.unwrapped.controlled_vehicles:
+            as_oracle(ego.controller)
 
 
 def measure(
