@@ -71,9 +71,10 @@ def travel_time(
         return _accelerating(d, v0, accel, v_top, (v_top - v0) / accel)
 
 
-def _accelerating(d, v0, accel: float, v_top, t_acc):
+def _accelerating(d, v0, accel, v_top, t_acc):
     """:func:`travel_time` for ``accel`` > 0 from ``d`` ≥ 0, ``v0`` ≥ 0, ``v_top`` ≥ v0 and the
-    time ``t_acc`` to reach ``v_top`` (arrays or plain floats; the same operations either way)."""
+    time ``t_acc`` to reach ``v_top`` (arrays or plain floats, ``accel`` one per entry or one for
+    all; the same operations on every entry either way)."""
     d_acc = v0 * t_acc + 0.5 * accel * (t_acc * t_acc)  # distance while accelerating
     # still accelerating: d = v0 t + a t²/2, in the form without cancellation (≥ 0; the
     # textbook (-v0 + √(v0² + 2ad))/a went negative for d = 0 and a v0 whose square underflows)
@@ -174,9 +175,6 @@ class CrossingOrder:
         committed = c.ego_in < v * v / (2.0 * cfg.commit_brake_mps2) + 0.5 * cfg.stop_margin_m
         other_in = c.other_in
         inside = (other_in <= 0.0) & (c.other_out > 0.0)
-        # the ego's time to clear: its speed and cap are plain floats (travel_time's operations)
-        a_e, v_top = cfg.ego_accel_mps2, max(v, cfg.ego_speed_max_mps)
-        t_clear = _accelerating(np.maximum(c.ego_out, 0.0), v, a_e, v_top, (v_top - v) / a_e)
         trusted = r >= cfg.trust_threshold
         distrusted = r <= cfg.distrust_threshold
         cap = cfg.other_speed_max_mps
@@ -185,13 +183,20 @@ class CrossingOrder:
             lim = np.asarray(speed_limit, float)[j]
             lawful = ~distrusted & (vj <= lim + cfg.limit_tolerance_mps)
             cap = np.where(lawful, np.minimum(np.maximum(lim, vj), cap), cap)
-        if cfg.other_accel_mps2 > 0:
-            v_top_j = np.maximum(vj, cap)
+        a_e, a_o = cfg.ego_accel_mps2, cfg.other_accel_mps2
+        if a_o > 0:  # the ego's time to clear and the cars' to arrive in one pass (travel_time)
+            d = np.maximum(np.concatenate((c.ego_out, other_in)), 0.0)
+            v0 = np.concatenate((np.full(n, v), vj))
+            v_top = np.concatenate((np.full(n, max(v, cfg.ego_speed_max_mps)),
+                                    np.maximum(vj, cap)))  # fmt: skip
+            acc = np.full(2 * n, a_o)
+            acc[:n] = a_e
             with np.errstate(divide="ignore", invalid="ignore"):  # a cap of 0 (limit 0)
-                t_arr = _accelerating(np.maximum(other_in, 0.0), vj, cfg.other_accel_mps2,
-                                      v_top_j, (v_top_j - vj) / cfg.other_accel_mps2)  # fmt: skip
+                t = _accelerating(d, v0, acc, v_top, (v_top - v0) / acc)
+            t_clear, t_arr = t[:n], t[n:]
         else:
-            t_arr = travel_time(other_in, vj, cfg.other_accel_mps2, cap)
+            t_clear = travel_time(c.ego_out, v, a_e, cfg.ego_speed_max_mps)
+            t_arr = travel_time(other_in, vj, a_o, cap)
         t_arr = np.where(inside, 0.0, t_arr)
         margin = cfg.time_margin_s + np.where(prev_first, 0.0, cfg.hysteresis_s)
         margin = margin + np.where(distrusted, cfg.distrust_margin_s, 0.0)
@@ -256,7 +261,7 @@ class CrossingOrder:
         leader = np.asarray(leader, int)
         i = leader[c.car]
         has = i >= 0
-        if not has.any():
+        if not np.count_nonzero(has):
             return
         g = np.asarray(gap, float)[c.car]
         vj = np.maximum(np.asarray(other_speed, float), 0.0)[c.car]
@@ -265,14 +270,14 @@ class CrossingOrder:
         # not a car inside the conflict the ego is not committed to
         cand = has & (other_in > g) & (vj * vj / (2.0 * self.config.yield_brake_mps2) <= g)
         cand &= ~((other_in <= 0) & ~committed)
-        if not cand.any():
+        if not np.count_nonzero(cand):
             return
         ii = np.where(has, i, 0)
         m = len(leader)
         for _ in range(3):  # queues of up to three cars
             holds = car_orders(c, order, m)[ii] == EGO_FIRST
             new = cand & holds & (order == OTHER_FIRST)
-            if not new.any():
+            if not np.count_nonzero(new):
                 break
             order[new] = EGO_FIRST
             reason[new] = _QUEUED
