@@ -4,7 +4,8 @@ of issue 14 (third stop), kept verbatim only to check that the package decides t
 Not run by the package. :class:`OracleCrossingOrder` and :class:`OracleTacticalController` are
 subclasses whose ``decide`` is the old code (``control/tactical.py`` and
 ``control/tactical_controller.py`` at ``458bb17``); the helper functions it called are copied
-below under their old names.
+below under their old names. :class:`OracleRoadTrust` is the road-aware estimator with its old
+``deviation`` and ``evaluate`` (``control/road_trust.py`` at ``458bb17``).
 """
 
 from __future__ import annotations
@@ -21,7 +22,9 @@ from trustcbf_highway.control.controller import (
     _euler_step,
     _normalise_rows,
 )
+from trustcbf_highway.control.estimators import TrustContext, TrustOutput
 from trustcbf_highway.control.qp import QPProblem, solve_safe
+from trustcbf_highway.control.road_trust import RoadTrust
 from trustcbf_highway.control.tactical import (
     EGO_FIRST,
     OTHER_FIRST,
@@ -44,6 +47,7 @@ _R = {name: k for k, name in enumerate(REASONS)}
 __all__ = [
     "OracleCrossingOrder",
     "OracleTacticalController",
+    "OracleRoadTrust",
     "travel_time",
     "footprint_axes",
     "car_orders",
@@ -498,9 +502,70 @@ def _along_motion(nb: Neighbours) -> np.ndarray | None:
     return np.where(speed > 1e-6, (acc[:, :2] * unit).sum(axis=1), 0.0)
 
 
+class OracleRoadTrust(RoadTrust):
+    """:class:`RoadTrust` with the old ``deviation`` and ``evaluate``."""
+
+    def deviation(self, ctx: TrustContext) -> np.ndarray:
+        """δ_j = ŝ_a · (a_j − a_j^n) [m/s²]; 0 where j's acceleration or nominal is unknown.
+
+        ŝ_a is ∂h/∂v_j unless ``ctx.extras["direction"]`` (m, 2) gives the direction explicitly —
+        on multi-lane roads the ego passes the along-lane direction away from itself (a car ahead
+        that speeds up or a car behind that brakes opens the gap), because for a car in the next
+        lane the ellipse's gradient is dominated by the lateral offset the ego intends to close."""
+        m = len(ctx.ids)
+        if ctx.accel is None or ctx.accel_nominal is None or ctx.A.shape[1] < 4:
+            return np.zeros(m)
+        s = ctx.A[:, 2:4]
+        if ctx.extras and ctx.extras.get("direction") is not None:
+            s = np.asarray(ctx.extras["direction"], dtype=float)
+        norm = np.linalg.norm(s, axis=1)
+        s_hat = np.where(norm[:, None] > 1e-12, s / np.maximum(norm, 1e-12)[:, None], 0.0)
+        dev = np.asarray(ctx.accel, float) - np.asarray(ctx.accel_nominal, float)
+        delta = np.einsum("mi,mi->m", s_hat, dev)
+        return np.nan_to_num(delta, nan=0.0, posinf=0.0, neginf=0.0)
+
+    def evaluate(self, ctx: TrustContext) -> TrustOutput:
+        cfg = self.config
+        delta = self.deviation(ctx)
+        if cfg.parallel_lanes == "pacing" and ctx.extras and ctx.extras.get("parallel") is not None:
+            parallel = np.asarray(ctx.extras["parallel"], dtype=bool)
+            pacing = np.asarray(ctx.extras.get("pacing_mps2", np.zeros(len(parallel))), float)
+            if parallel.shape != delta.shape or pacing.shape != delta.shape:
+                raise ConfigError(
+                    f"extras['parallel'] and extras['pacing_mps2'] need one entry per neighbour "
+                    f"({delta.shape[0]}); got {parallel.shape} and {pacing.shape}"
+                )
+            adverse = np.minimum(np.minimum(delta, 0.0), pacing) + cfg.parallel_margin_mps2
+            delta = np.where(parallel, np.minimum(adverse, 0.0), delta)
+        if ctx.extras and "lateral_mps2" in ctx.extras:
+            delta = delta + np.asarray(ctx.extras["lateral_mps2"], dtype=float)
+        d0 = cfg.dead_zone_mps2
+        g = cfg.gain_positive * np.maximum(delta - d0, 0.0) - cfg.gain_negative * np.maximum(
+            -delta - d0, 0.0
+        )
+        h0 = ctx.extras.get("h0") if ctx.extras else None
+        if h0 is None:
+            weight = np.ones(len(ctx.ids))
+        else:
+            weight = 1.0 / (1.0 + np.maximum(np.asarray(h0, float), 0.0) / cfg.relevance_h0)
+        decay = np.exp(-ctx.dt / cfg.tau_s)
+        rho = np.empty(len(ctx.ids))
+        for k, i in enumerate(ctx.ids):
+            i = int(i)
+            e = self._evidence.get(i, 0.0) * decay + weight[k] * g[k] * ctx.dt
+            e = min(e, cfg.max_evidence)
+            self._evidence[i] = e
+            rho[k] = np.tanh(e / cfg.evidence_scale)
+            self._rho[i] = float(rho[k])
+        rho_theta = 0.5 * (1.0 + np.tanh(cfg.direction_gain * delta))
+        nan = np.full(len(ctx.ids), np.nan)
+        return TrustOutput(rho=rho, rho_d=nan, rho_theta=rho_theta, d=nan)
+
+
 def as_oracle(ctrl: TacticalController) -> TacticalController:
-    """Turn ``ctrl`` (a copy) into one that runs the old code: its class and its order's class
-    (a :class:`CrossingOrder`, or the merge's ``GapOrder`` around one) are swapped in place."""
+    """Turn ``ctrl`` (a copy) into one that runs the old code: its class, its order's class (a
+    :class:`CrossingOrder`, or the merge's ``GapOrder`` around one) and its estimator's are
+    swapped in place."""
     if type(ctrl) is TacticalController:
         ctrl.__class__ = OracleTacticalController
     else:  # e.g. MergeTacticalController: the old decide on the subclass's other methods
@@ -509,4 +574,6 @@ def as_oracle(ctrl: TacticalController) -> TacticalController:
     order = ctrl.order
     target = getattr(order, "crossing", order)
     target.__class__ = OracleCrossingOrder
+    if type(ctrl.estimator) is RoadTrust:
+        ctrl.estimator.__class__ = OracleRoadTrust
     return ctrl

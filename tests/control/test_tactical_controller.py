@@ -1,7 +1,7 @@
 """The tactical controller's step decides what the old code decided (the speed-up of issue 14).
 
 Every test runs the package's :meth:`TacticalController.decide` and the old code kept in
-``tactical_oracle.py`` side by side on the same inputs, each with its own state (hysteresis,
+``tactical_oracle.py`` (the old step, crossing order and road-trust update) side by side on the same inputs, each with its own state (hysteresis,
 α, liveness guard), and checks the order, the reasons, the QP rows and the control: random
 state sequences with every optional input, and the states of recorded env episodes
 (intersection, merge, main road; every trust model).
@@ -15,7 +15,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import tactical_oracle as oracle_mod
-from tactical_oracle import OracleCrossingOrder, as_oracle
+from tactical_oracle import OracleCrossingOrder, OracleRoadTrust, as_oracle
 
 import trustcbf_highway  # noqa: F401  (registers the envs)
 import trustcbf_highway.control.tactical_controller as tc_mod
@@ -23,6 +23,7 @@ from trustcbf_highway.analysis.runner import parse_controller
 from trustcbf_highway.control.barriers import StaticEval
 from trustcbf_highway.control.controller import Neighbours
 from trustcbf_highway.control.dynamics import KinematicBicycle
+from trustcbf_highway.control.road_trust import RoadTrust
 from trustcbf_highway.control.tactical import ConflictSet, CrossingOrder
 from trustcbf_highway.control.tactical_controller import TacticalController, TacticalScene
 
@@ -178,11 +179,15 @@ def test_random_sequences_decide_as_the_old_code(trust_model, mode, rows):
         assert new.order._last == old.order._last
         assert new.guard._released == old.guard._released
         assert new._alpha == old._alpha
+        assert new.estimator._evidence == old.estimator._evidence
+        assert new.estimator._rho == old.estimator._rho
 
 
 def test_the_oracle_is_the_old_code():
     """The test's premise: the oracle is a different implementation, not the package's."""
     assert OracleCrossingOrder.decide is not CrossingOrder.decide
+    assert OracleRoadTrust.evaluate is not RoadTrust.evaluate
+    assert type(as_oracle(TacticalController(KinematicBicycle())).estimator) is OracleRoadTrust
     assert as_oracle(TacticalController(KinematicBicycle())).decide.__func__ is not (
         TacticalController.decide
     )
