@@ -45,6 +45,7 @@ a **speed reference** that tracks the gap (:func:`gap_reference`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -297,7 +298,7 @@ class GapChooser:
         """
         c = self.config
         z0, z1 = float(zone[0]), float(zone[1])
-        if not (np.isfinite(z0) and np.isfinite(z1)) or z1 < z0:
+        if not (math.isfinite(z0) and math.isfinite(z1)) or z1 < z0:
             raise ConfigError(f"GapChooser.choose: zone needs start <= end, got {zone!r}")
         v = max(float(ego_v), 0.0)
         m = len(cars)
@@ -350,8 +351,9 @@ class GapChooser:
             for g, key in enumerate(gap_ids):
                 if key == self._last:
                     cost[g] -= c.hysteresis
-        if feasible.any():
-            g = int(np.argmin(np.where(feasible, cost, np.inf)))
+        cost_feasible = np.where(feasible, cost, np.inf)
+        if np.count_nonzero(feasible):
+            g = int(np.argmin(cost_feasible))
         else:  # the least infeasible: the widest best interval
             best_w = width.max(axis=1)
             g = int(np.argmax(best_w))
@@ -367,7 +369,7 @@ class GapChooser:
             lead=lead, lag=lag, lead_id=gap_ids[g][0], lag_id=gap_ids[g][1],
             feasible=bool(feasible[g]), merge_time_s=float(T[g]), size_m=float(size[g]),
             lower_m=lower0, upper_m=upper0, open_now=bool(lower0 <= ego_s <= upper0),
-            order=order, switched=bool(switched), cost=np.where(feasible, cost, np.inf),
+            order=order, switched=bool(switched), cost=cost_feasible,
         )  # fmt: skip
 
 
