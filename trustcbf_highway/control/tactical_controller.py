@@ -26,6 +26,7 @@ The barrier value reported per car (``Decision.h``) is the footprint backstop's 
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -219,6 +220,7 @@ class TacticalController:
         self.order = CrossingOrder(tactical)
         self.guard = LivenessGuard(tactical)
         self._solve_fn = get_solver(config.solver)  # fails early on a missing backend
+        self._u_bounds = (np.asarray(dynamics.u_min, float), np.asarray(dynamics.u_max, float))
         self._slack_weight = float(config.slack_weight)
         k = dynamics.input_dim
         w = np.asarray(config.input_weight or (1.0,) * k, dtype=float)
@@ -314,8 +316,9 @@ class TacticalController:
         cfg, tac, dyn = self.config, self.tactical, self.dynamics
         x = np.asarray(x, float)
         u_ref = np.asarray(u_ref, float)
-        lb = dyn.u_min if lb is None else np.maximum(np.asarray(lb, float), dyn.u_min)
-        ub = dyn.u_max if ub is None else np.minimum(np.asarray(ub, float), dyn.u_max)
+        u_min, u_max = self._u_bounds  # the (frozen) model's bounds, read once
+        lb = u_min.copy() if lb is None else np.maximum(np.asarray(lb, float), u_min)
+        ub = u_max if ub is None else np.minimum(np.asarray(ub, float), u_max)
         ub = np.maximum(ub, lb)
         m = len(neighbours)
         ids = np.asarray(neighbours.ids, dtype=int)
@@ -354,7 +357,7 @@ class TacticalController:
         if len(cars):
             h_stop[cars] = h_stop_rows
             blocks.append((None, a_coef, b_stop))
-        if 0 <= scene.leader < m and np.isfinite(scene.leader_gap_m):
+        if 0 <= scene.leader < m and math.isfinite(scene.leader_gap_m):
             ac, bb, _ = rear_end_row(
                 scene.leader_gap_m, v, other_speed[scene.leader], alpha[scene.leader], tac
             )
