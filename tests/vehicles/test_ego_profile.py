@@ -60,7 +60,7 @@ def test_merge_profile_lanes():
 def test_the_ego_modules_never_compare_a_scenario_name():
     root = Path(ego_module.__file__).parent
     bad = []
-    for name in ("ego.py", "ego_config.py", "ego_diagnostics.py"):
+    for name in ("ego.py", "ego_base.py", "ego_config.py", "ego_diagnostics.py", "idm_ego.py"):
         tree = ast.parse((root / name).read_text(encoding="utf-8"))
         for node in ast.walk(tree):
             if isinstance(node, ast.Compare):

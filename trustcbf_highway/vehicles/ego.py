@@ -9,7 +9,7 @@ branches on a scenario's name. ``act`` is a short sequence of named steps:
 
 1. :meth:`~TrustCBFVehicle.reference_input` — u_ref = (a, ω): IDM with the observed leader
    (the profile's target speed) and highway-env's lane/route-following steering converted to ω;
-2. :meth:`~_EgoMixin._perceive` — the other vehicles within ``sensing_range_m`` (positions and
+2. :meth:`~trustcbf_highway.vehicles.ego_base.EgoBase._perceive` — the other vehicles within ``sensing_range_m`` (positions and
    velocities only, never their labels or controllers), their accelerations by finite
    differences (:class:`~trustcbf_highway.control.estimation.MotionTracker`, uncertainty ball
    of radius ``c_rel |â| + c_abs``) and which of them the QP considers;
@@ -35,14 +35,13 @@ reporting the same barrier diagnostics (h, gap, TTC) so metrics compare like wit
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.controller import ControlledVehicle
 
-from trustcbf_highway.control.barriers import EllipseBarrier, pairwise_barrier
+from trustcbf_highway.control.barriers import EllipseBarrier
 from trustcbf_highway.control.controller import (
     ControllerConfig,
     Decision,
@@ -54,156 +53,25 @@ from trustcbf_highway.control.dynamics import (
     omega_from_steering,
     steering_from_omega,
 )
-from trustcbf_highway.control.estimation import MotionEstimate, MotionTracker
-from trustcbf_highway.vehicles.behaviors import no_reverse
+from trustcbf_highway.vehicles.ego_base import EgoBase, Perception, _or
 from trustcbf_highway.vehicles.ego_config import (
     ROAD_TRUST_DEFAULTS,
     EgoConfig,
     Scenario,
     ego_settings,
 )
-from trustcbf_highway.vehicles.ego_diagnostics import EgoDiagnostics
-from trustcbf_highway.vehicles.ego_profile import EgoProfile
+from trustcbf_highway.vehicles.idm_ego import _IDM_REFERENCE, IDM_PARAMETERS, IDMEgoVehicle
 from trustcbf_highway.vehicles.merge_profile import MERGE_END_X, RAMP_LANES
-from trustcbf_highway.vehicles.nominal import IndifferentDriverModel
-from trustcbf_highway.vehicles.palette import EGO_COLOR, DrawnColor
 from trustcbf_highway.vehicles.profiles import ego_profile
 
 #: Re-exported for the modules that import them from here (tactical_ego, merge_gaps, safety filter).
 __all__ = [
     "EgoConfig", "TrustCBFVehicle", "IDMEgoVehicle", "make_ego_vehicle", "ego_settings",
-    "ROAD_TRUST_DEFAULTS", "RAMP_LANES", "MERGE_END_X",
+    "ROAD_TRUST_DEFAULTS", "RAMP_LANES", "MERGE_END_X", "IDM_PARAMETERS", "_IDM_REFERENCE",
 ]  # fmt: skip
 
 
-def _or(value, default):
-    """``value`` unless it is None (an :class:`EgoConfig` entry left to the profile)."""
-    return default if value is None else value
-
-
-@dataclass(frozen=True)
-class Perception:
-    """What the ego perceived at one frame (:meth:`_EgoMixin._perceive`).
-
-    ``cars`` are every observed car (by vid), ``keep`` the indices of those in the QP
-    (``relevant``, :meth:`_EgoMixin._relevant`), ``ids`` and ``est`` their ids and motion
-    estimate, ``P`` the positions of every observed car."""
-
-    cars: list
-    keep: list[int]
-    relevant: list
-    ids: np.ndarray
-    P: np.ndarray
-    est: MotionEstimate
-
-
-def _take(est: MotionEstimate, keep: list[int]) -> MotionEstimate:
-    """The rows ``keep`` of a motion estimate."""
-    return MotionEstimate(
-        y=est.y[keep], y_hat=est.y_hat[keep], radius=est.radius[keep], uncertain=est.uncertain,
-        accel=est.accel[keep],
-    )  # fmt: skip
-
-
-class _EgoMixin(EgoDiagnostics):
-    """Observation and barrier geometry shared by the trust and IDM egos (diagnostics:
-    :class:`~trustcbf_highway.vehicles.ego_diagnostics.EgoDiagnostics`)."""
-
-    label = "ego"
-    #: Drawn in highway-env's ego green (red once crashed), whatever the controller.
-    color = DrawnColor(lambda vehicle: EGO_COLOR)
-    #: Build the ``step_info`` diagnostics in ``act`` (the env clears it on the frames of a policy
-    #: step whose info nobody reads: all but the last; the decision is computed either way).
-    record_info = True
-    vid: int
-    scenario: str
-    profile: EgoProfile
-    ego_config: EgoConfig
-    sim_dt: float
-
-    def _setup(self, scenario: Scenario, ego_config: EgoConfig, dt: float) -> None:
-        self.profile = p = ego_profile(scenario)
-        self.scenario = p.name
-        self.ego_config = ego_config
-        self.sim_dt = float(dt)
-        self.semi_long = _or(ego_config.semi_long_m, p.semi_long_m)
-        self.semi_lat = _or(ego_config.semi_lat_m, p.semi_lat_m)
-        self.c_abs = _or(ego_config.c_abs, p.c_abs_mps2)
-        self.tracker = MotionTracker(kind="double", c_rel=ego_config.c_rel, c_abs=self.c_abs)
-        self.last_info: dict[str, Any] = {}
-        self.goal_reached = False
-        self.time = 0.0
-        self.nominal_model = IndifferentDriverModel(
-            dt=self.sim_dt, idm=p.idm, lane_changes=p.scores_lane_changes
-        )
-
-    # -- observation ------------------------------------------------------------------------
-    def _observed(self) -> list:
-        rng = self.ego_config.sensing_range_m
-        out = []
-        for v in self.road.vehicles:
-            if v is self:
-                continue
-            if np.linalg.norm(v.position - self.position) <= rng:
-                out.append(v)
-        out.sort(key=lambda v: getattr(v, "vid", id(v)))
-        return out
-
-    def _frame_heading(self) -> float:
-        lane = self.road.network.get_lane(self.lane_index)
-        s, _ = lane.local_coordinates(self.position)
-        return float(lane.heading_at(s))
-
-    def _shape(self, others: list) -> EllipseBarrier:
-        """The pairwise barrier for ``others``: in the ego's road frame, or aligned with each
-        car's heading (the profile's ``barrier_frame``)."""
-        if self.profile.barrier_frame == "car":
-            heading = np.array([v.heading for v in others]) if others else 0.0
-        else:
-            heading = self._frame_heading()
-        return EllipseBarrier(self.semi_long, self.semi_lat, heading)
-
-    def _relevant_index(self, others: list) -> list[int]:
-        """Indices of ``others`` the QP considers: not directly behind in the same lane and
-        direction (the ego cannot act on those), unless ``ignore_following`` is off."""
-        if not self.ego_config.ignore_following:
-            return list(range(len(others)))
-        keep = []
-        c, s = np.cos(self.heading), np.sin(self.heading)
-        for k, v in enumerate(others):
-            r = v.position - self.position
-            along, across = r[0] * c + r[1] * s, -r[0] * s + r[1] * c
-            same_dir = np.cos(v.heading - self.heading) > 0.7
-            if along < 0 and abs(across) < 2.0 and same_dir:
-                continue
-            keep.append(k)
-        return keep
-
-    def _relevant(self, others: list) -> list:
-        """The cars of ``others`` the QP considers (:meth:`_relevant_index`)."""
-        return [others[k] for k in self._relevant_index(others)]
-
-    def _perceive(self) -> Perception:
-        """Observe and track: the tracker sees every observed car, so that a car ignored for a
-        while (e.g. behind in the ego's lane) has a valid one-step finite difference when it
-        becomes relevant; the estimate returned is that of the relevant cars."""
-        cars = self._observed()
-        keep = self._relevant_index(cars)
-        ids_all = np.array([getattr(v, "vid", k) for k, v in enumerate(cars)], dtype=int)
-        if cars:
-            P_all = np.array([v.position for v in cars])
-            V_all = np.array([v.velocity for v in cars])
-        else:
-            P_all, V_all = np.zeros((0, 2)), np.zeros((0, 2))
-        est_all = self.tracker.update(ids_all, P_all, V_all, self.sim_dt)
-        return Perception(cars=cars, keep=keep, relevant=[cars[k] for k in keep],
-                          ids=ids_all[keep], P=P_all, est=_take(est_all, keep))  # fmt: skip
-
-    def state_vector(self) -> np.ndarray:
-        return np.array([self.position[0], self.position[1], self.heading, self.speed], float)
-
-
-class TrustCBFVehicle(_EgoMixin, ControlledVehicle):
+class TrustCBFVehicle(EgoBase, ControlledVehicle):
     """highway-env vehicle driven by the trust-based CBF-QP at every simulation step."""
 
     def __init__(
@@ -371,85 +239,6 @@ class TrustCBFVehicle(_EgoMixin, ControlledVehicle):
     # keeps RegulatedRoad cheap (docs/design.md §6)
     def predict_trajectory_constant_speed(self, times):
         return ControlledVehicle.predict_trajectory_constant_speed(self, times)
-
-
-#: The ego's own IDM/MOBIL parameters: highway-env 1.12's class defaults as literals, never read
-#: from ``IDMVehicle`` (highway-env's intersection-v0 rewrites its class attributes for the whole
-#: process, which must not change our egos).
-IDM_PARAMETERS: dict[str, float] = {
-    "ACC_MAX": 6.0,  # [m/s²]
-    "COMFORT_ACC_MAX": 3.0,  # [m/s²]
-    "COMFORT_ACC_MIN": -5.0,  # [m/s²]
-    "DISTANCE_WANTED": 10.0,  # [m] jam distance (5 m + vehicle length), centre to centre
-    "TIME_WANTED": 1.5,  # [s]
-    "DELTA": 4.0,
-    "POLITENESS": 0.0,
-    "LANE_CHANGE_MIN_ACC_GAIN": 0.2,  # [m/s²]
-    "LANE_CHANGE_MAX_BRAKING_IMPOSED": 2.0,  # [m/s²]
-    "LANE_CHANGE_DELAY": 1.0,  # [s]
-}
-
-
-class _IDMReference:
-    """IDM parameters used for the ego's reference (:data:`IDM_PARAMETERS`, fixed δ = 4)."""
-
-    desired_gap = IDMVehicle.desired_gap
-
-
-for _name, _value in IDM_PARAMETERS.items():
-    setattr(_IDMReference, _name, _value)
-_IDM_REFERENCE = _IDMReference()
-
-
-class IDMEgoVehicle(_EgoMixin, IDMVehicle):
-    """highway-env's IDM/MOBIL driver as an ego (controller ``"idm"``), with the same diagnostics.
-
-    Like our traffic it never reverses (:func:`~trustcbf_highway.vehicles.behaviors.no_reverse`).
-    Its IDM/MOBIL constants are its own (:data:`IDM_PARAMETERS`, set on the class below), not
-    ``IDMVehicle``'s.
-    """
-
-    def __init__(self, road, position, heading=0.0, speed=0.0, target_lane_index=None,
-                 target_speed=None, route=None, *, scenario: Scenario = "merge",
-                 ego_config: EgoConfig | None = None, dt: float = 1.0 / 15.0):  # fmt: skip
-        super().__init__(road, position, heading, speed, target_lane_index, target_speed, route)
-        ego_config = ego_config or EgoConfig()
-        self._setup(scenario, ego_config, dt)
-        self.target_speed = _or(ego_config.target_speed_mps, self.profile.target_speed_mps)
-        self.DELTA = 4.0
-        self.dynamics = KinematicBicycle(length=self.LENGTH)
-        self.controller_mode = "idm"
-
-    def randomize_behavior(self):  # deterministic ego
-        pass
-
-    def act(self, action: dict | str | None = None) -> None:
-        t0 = time.perf_counter()
-        self.target_lane_index = self.profile.target_lane(self.lane_index, self.target_lane_index)
-        IDMVehicle.act(self)
-        self.action["acceleration"] = no_reverse(
-            self.action["acceleration"], self.speed, self.sim_dt
-        )
-        if self.record_info:
-            others = self._observed()
-            h = np.zeros(0)
-            if others:
-                y = np.array([[*v.position, *v.velocity] for v in others])
-                h = pairwise_barrier(self._shape(others), self.dynamics, self.state_vector(), y).h
-            a = float(self.action.get("acceleration", 0.0))
-            omega = float(
-                omega_from_steering(self.action.get("steering", 0.0), self.speed, self.LENGTH)
-            )
-            self.last_info = {
-                "u": [a, omega], "u_ref": [a, omega], "qp_status": "none",
-                "solve_time_us": float((time.perf_counter() - t0) * 1e6), "fallback": False,
-                "slack": 0.0, "neighbours": self._neighbour_records(others, h),
-            }  # fmt: skip
-        self.time += self.sim_dt
-
-
-for _name, _value in IDM_PARAMETERS.items():  # shadow IDMVehicle's process-global attributes
-    setattr(IDMEgoVehicle, _name, _value)
 
 
 def make_ego_vehicle(

@@ -113,22 +113,31 @@ def merge_lane_role(lane_index: LaneIndex | None) -> str | int | None:
     return None
 
 
+#: Attacks that can play out from a spawn lane, per scenario and the lane's merge role
+#: (:func:`merge_lane_role`; ``"other"``: any other lane). merge-v0: the ego comes from the ramp
+#: into lane 1, so lane-1 cars can close, block, brake-check or tailgate it, lane-0 cars cut in,
+#: ramp cars tailgate; merge-main-v0: the ego drives in lane 1, which ramp cars cut into or merge
+#: in front of to brake-check, lane-1 cars tailgate, lane-0 cars cut in.
+FITTING_ATTACKS: Mapping[str, Mapping[str | int, tuple[str, ...]]] = {
+    "merge": {
+        MERGE_TARGET_LANE: ("gap_close", "block", "brake_check", "tailgate"),
+        0: ("cut_in",),
+        "other": ("tailgate",),
+    },
+    "merge-main": {
+        "ramp": ("cut_in", "brake_check"),
+        MERGE_TARGET_LANE: ("tailgate",),
+        "other": ("cut_in",),
+    },
+    "intersection": {"other": INTERSECTION_ATTACKS},
+}
+
+
 def compatible_attacks(scenario: str, lane_index: LaneIndex | None) -> tuple[str, ...]:
-    """Attacks that can play out from a spawn lane (used to sample a fitting attack)."""
-    if scenario == "intersection":
-        return INTERSECTION_ATTACKS
-    role = merge_lane_role(lane_index)
-    if scenario == "merge":
-        if role == MERGE_TARGET_LANE:
-            return ("gap_close", "block", "brake_check", "tailgate")
-        if role == 0:
-            return ("cut_in",)
-        return ("tailgate",)
-    if role == "ramp":
-        return ("cut_in", "brake_check")
-    if role == MERGE_TARGET_LANE:
-        return ("tailgate",)
-    return ("cut_in",)
+    """Attacks that can play out from a spawn lane (used to sample a fitting attack;
+    :data:`FITTING_ATTACKS`)."""
+    by_role = FITTING_ATTACKS[scenario]
+    return by_role.get(merge_lane_role(lane_index), by_role["other"])
 
 
 # -- paths and conflict zones --------------------------------------------------------------------

@@ -1,0 +1,146 @@
+"""What every ego perceives: the cars in sensing range, their motion estimate, which of them the QP considers, and the barrier shape of the scenario profile (docs/design.md §2)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from trustcbf_highway.control.barriers import EllipseBarrier
+from trustcbf_highway.control.estimation import MotionEstimate, MotionTracker
+from trustcbf_highway.vehicles.ego_config import EgoConfig, Scenario
+from trustcbf_highway.vehicles.ego_diagnostics import EgoDiagnostics
+from trustcbf_highway.vehicles.ego_profile import EgoProfile
+from trustcbf_highway.vehicles.nominal import IndifferentDriverModel
+from trustcbf_highway.vehicles.palette import EGO_COLOR, DrawnColor
+from trustcbf_highway.vehicles.profiles import ego_profile
+
+__all__ = ["EgoBase", "Perception"]
+
+
+def _or(value, default):
+    """``value`` unless it is None (an :class:`EgoConfig` entry left to the profile)."""
+    return default if value is None else value
+
+
+@dataclass(frozen=True)
+class Perception:
+    """What the ego perceived at one frame (:meth:`EgoBase._perceive`).
+
+    ``cars`` are every observed car (by vid), ``keep`` the indices of those in the QP
+    (``relevant``, :meth:`EgoBase._relevant`), ``ids`` and ``est`` their ids and motion
+    estimate, ``P`` the positions of every observed car."""
+
+    cars: list
+    keep: list[int]
+    relevant: list
+    ids: np.ndarray
+    P: np.ndarray
+    est: MotionEstimate
+
+
+def _take(est: MotionEstimate, keep: list[int]) -> MotionEstimate:
+    """The rows ``keep`` of a motion estimate."""
+    return MotionEstimate(
+        y=est.y[keep], y_hat=est.y_hat[keep], radius=est.radius[keep], uncertain=est.uncertain,
+        accel=est.accel[keep],
+    )  # fmt: skip
+
+
+class EgoBase(EgoDiagnostics):
+    """Observation and barrier geometry shared by the trust and IDM egos (diagnostics:
+    :class:`~trustcbf_highway.vehicles.ego_diagnostics.EgoDiagnostics`)."""
+
+    label = "ego"
+    #: Drawn in highway-env's ego green (red once crashed), whatever the controller.
+    color = DrawnColor(lambda vehicle: EGO_COLOR)
+    #: Build the ``step_info`` diagnostics in ``act`` (the env clears it on the frames of a policy
+    #: step whose info nobody reads: all but the last; the decision is computed either way).
+    record_info = True
+    vid: int
+    scenario: str
+    profile: EgoProfile
+    ego_config: EgoConfig
+    sim_dt: float
+
+    def _setup(self, scenario: Scenario, ego_config: EgoConfig, dt: float) -> None:
+        self.profile = p = ego_profile(scenario)
+        self.scenario = p.name
+        self.ego_config = ego_config
+        self.sim_dt = float(dt)
+        self.semi_long = _or(ego_config.semi_long_m, p.semi_long_m)
+        self.semi_lat = _or(ego_config.semi_lat_m, p.semi_lat_m)
+        self.c_abs = _or(ego_config.c_abs, p.c_abs_mps2)
+        self.tracker = MotionTracker(kind="double", c_rel=ego_config.c_rel, c_abs=self.c_abs)
+        self.last_info: dict[str, Any] = {}
+        self.goal_reached = False
+        self.time = 0.0
+        self.nominal_model = IndifferentDriverModel(
+            dt=self.sim_dt, idm=p.idm, lane_changes=p.scores_lane_changes
+        )
+
+    # -- observation ------------------------------------------------------------------------
+    def _observed(self) -> list:
+        rng = self.ego_config.sensing_range_m
+        out = []
+        for v in self.road.vehicles:
+            if v is self:
+                continue
+            if np.linalg.norm(v.position - self.position) <= rng:
+                out.append(v)
+        out.sort(key=lambda v: getattr(v, "vid", id(v)))
+        return out
+
+    def _frame_heading(self) -> float:
+        lane = self.road.network.get_lane(self.lane_index)
+        s, _ = lane.local_coordinates(self.position)
+        return float(lane.heading_at(s))
+
+    def _shape(self, others: list) -> EllipseBarrier:
+        """The pairwise barrier for ``others``: in the ego's road frame, or aligned with each
+        car's heading (the profile's ``barrier_frame``)."""
+        if self.profile.barrier_frame == "car":
+            heading = np.array([v.heading for v in others]) if others else 0.0
+        else:
+            heading = self._frame_heading()
+        return EllipseBarrier(self.semi_long, self.semi_lat, heading)
+
+    def _relevant_index(self, others: list) -> list[int]:
+        """Indices of ``others`` the QP considers: not directly behind in the same lane and
+        direction (the ego cannot act on those), unless ``ignore_following`` is off."""
+        if not self.ego_config.ignore_following:
+            return list(range(len(others)))
+        keep = []
+        c, s = np.cos(self.heading), np.sin(self.heading)
+        for k, v in enumerate(others):
+            r = v.position - self.position
+            along, across = r[0] * c + r[1] * s, -r[0] * s + r[1] * c
+            same_dir = np.cos(v.heading - self.heading) > 0.7
+            if along < 0 and abs(across) < 2.0 and same_dir:
+                continue
+            keep.append(k)
+        return keep
+
+    def _relevant(self, others: list) -> list:
+        """The cars of ``others`` the QP considers (:meth:`_relevant_index`)."""
+        return [others[k] for k in self._relevant_index(others)]
+
+    def _perceive(self) -> Perception:
+        """Observe and track: the tracker sees every observed car, so that a car ignored for a
+        while (e.g. behind in the ego's lane) has a valid one-step finite difference when it
+        becomes relevant; the estimate returned is that of the relevant cars."""
+        cars = self._observed()
+        keep = self._relevant_index(cars)
+        ids_all = np.array([getattr(v, "vid", k) for k, v in enumerate(cars)], dtype=int)
+        if cars:
+            P_all = np.array([v.position for v in cars])
+            V_all = np.array([v.velocity for v in cars])
+        else:
+            P_all, V_all = np.zeros((0, 2)), np.zeros((0, 2))
+        est_all = self.tracker.update(ids_all, P_all, V_all, self.sim_dt)
+        return Perception(cars=cars, keep=keep, relevant=[cars[k] for k in keep],
+                          ids=ids_all[keep], P=P_all, est=_take(est_all, keep))  # fmt: skip
+
+    def state_vector(self) -> np.ndarray:
+        return np.array([self.position[0], self.position[1], self.heading, self.speed], float)
