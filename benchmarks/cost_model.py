@@ -298,8 +298,11 @@ def plot(
     print(f"wrote {path}")
 
 
-def profile_ego(env_id: str, controller: str, cars: int, seeds: Sequence[int], top: int) -> str:
-    """cProfile of the egos' ``act`` only (enabled inside it), over whole episodes."""
+def profile_ego(
+    env_id: str, controller: str, cars: int, seeds: Sequence[int], top: int, sort: str = "cum"
+) -> str:
+    """cProfile of the egos' ``act`` only (enabled inside it), over whole episodes; rows by
+    cumulative (``sort="cum"``) or own (``"own"``) time."""
     import cProfile
     import pstats
 
@@ -332,20 +335,21 @@ def profile_ego(env_id: str, controller: str, cars: int, seeds: Sequence[int], t
     env.close()
     stats = pstats.Stats(profiler)
     total = max(sum(v[3] for f, v in stats.stats.items() if f[2] == "act"), 1e-12)  # type: ignore[attr-defined]
-    rows = sorted(stats.stats.items(), key=lambda kv: kv[1][3], reverse=True)  # type: ignore[attr-defined]
+    col = 3 if sort == "cum" else 2
+    rows = sorted(stats.stats.items(), key=lambda kv: kv[1][col], reverse=True)  # type: ignore[attr-defined]
     lines = [
         f"cProfile of the ego's act: {env_id} {controller}, vehicles_count {cars} ({placed} "
         f"placed), seeds {list(seeds)}: {acts} acts, {cpu / max(acts, 1) * 1e3:.2f} ms CPU per act "
         "(profiled, thread CPU time; cProfile inflates small calls)",
         "",
-        "| function | calls/act | cum ms/act | % of act |",
-        "|---|--:|--:|--:|",
+        "| function | calls/act | cum ms/act | % of act | own ms/act |",
+        "|---|--:|--:|--:|--:|",
     ]
-    for (path, line, name), (_cc, nc, _tt, ct, _callers) in rows[: top + 1]:
+    for (path, line, name), (_cc, nc, tt, ct, _callers) in rows[: top + 1]:
         where = path.split("site-packages/")[-1].split("trustcbf_highway/")[-1]
         lines.append(
             f"| {where}:{line}:{name} | {nc / acts:.1f} | {ct / acts * 1e3:.2f} | "
-            f"{ct / total:.0%} |"
+            f"{ct / total:.0%} | {tt / acts * 1e3:.3f} |"
         )
     return "\n".join(lines)
 
@@ -368,13 +372,16 @@ def main(argv: list[str] | None = None) -> None:
         "--profile", default=None, help="comma list of vehicles_count: profile the ego's act only"
     )
     parser.add_argument("--profile-controller", default="trust-road", choices=tuple(CONTROLLERS))
+    parser.add_argument("--profile-top", type=int, default=15, help="rows of the profile")
+    parser.add_argument("--profile-sort", choices=("cum", "own"), default="cum")
     args = parser.parse_args(argv)
     global _clock
     _clock = _CLOCKS[args.clock]
     if args.profile:
         for cars in (int(x) for x in args.profile.split(",")):
             env_id = args.envs.split(",")[0]
-            print(profile_ego(env_id, args.profile_controller, cars, range(args.seeds), 15))
+            print(profile_ego(env_id, args.profile_controller, cars, range(args.seeds),
+                              args.profile_top, args.profile_sort))  # fmt: skip
             print()
         return
     only = set(args.only or ("split", "cars", "egos"))

@@ -1,15 +1,24 @@
 """``TrustCBFController`` — Algorithm 1 of the paper for one ego and any number of neighbours.
 
-Read beside Algorithm 1 ("Trust-based Multi-agent CBF"); one call of :meth:`decide` is one pass of
-its outer loop::
+Read beside Algorithm 1 ("Trust-based Multi-agent CBF"). One call of :meth:`decide` is one pass
+of its outer loop, vectorised over all m neighbours j, in four named steps after the argument
+checks (:mod:`~trustcbf_highway.control.decision_inputs`) and the barriers h_ij, h0_ij
+(:meth:`~TrustCBFController._barriers`)::
 
-    for j in V \\ i:                                          # vectorised over all m neighbours
-        predict a_j^i                    -> cbf.worst_case_rows      (Eq. (actual_motion))
-        compute ρ_θ, ρ_d                 -> LP (Eq. (LP)) + estimator (Eq. (rho_d), (rho_theta))
-        compute ρ                        -> estimator                 (Eq. (trust))
-    nominal input u_r                    -> given by the caller       (Eq. (CLF) or any nominal)
-    implement u_i from the CBF-QP        -> qp.solve_safe             (Eq. (CBF))
-    update α_ij                          -> rates.update_alpha        (Eq. (alpha_dot), Thm. 2)
+    Algorithm 1                              decide                  runs
+    α_ij ← current CBF parameters            alpha_of(ids)           the stored α_ij
+    nominal input u_r (Eq. (CLF))            u_ref                   given by the caller
+    predict a_j^i (Eq. (actual_motion))      1. _rows                cbf.worst_case_rows
+    implement u_i from Eq. (CBF)             2. _qp                  qp.solve_safe (slack, fallback)
+    ρ_θ, ρ_d (Eqs. (rho_theta), (rho_d))     3. _trust               lp (Eq. (LP)) + estimator
+    ρ (Eq. (trust))                          3. _trust               estimator
+    update α_ij (Eq. (alpha_dot), Thm. 2)    4. _rates               rates.update_alpha
+
+**Why the QP comes before trust.** The paper lists ρ before u_i, but ρ enters only α̇, and the
+QP of this step uses the α_ij the step started with (as the paper's: α is updated last). So u
+is the same in either order. Solving the QP first lets modes ``fixed`` and ``none`` stop there,
+and lets the LPs of step 3 reuse the rows of step 1, normalised once. Step 4 writes the new
+α_ij, which the next call's QP uses.
 
 Modes
 -----
@@ -39,20 +48,22 @@ matrices are built once. ``benchmarks/controller_speed.py`` times one decision.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 
 from trustcbf_highway.config import ConfigBase, param
 from trustcbf_highway.control.barriers import QuadraticBarrier, StaticEval, pairwise_barrier
 from trustcbf_highway.control.cbf import _row_norm, static_rows, worst_case_rows
+from trustcbf_highway.control.decision_inputs import checked_inputs as _checked_inputs
+from trustcbf_highway.control.decision_inputs import finite as _finite  # noqa: F401 (benchmarks)
+from trustcbf_highway.control.decision_records import Decision, Neighbours, _build
 from trustcbf_highway.control.dynamics import Dynamics
 from trustcbf_highway.control.estimators import PaperTrust, TrustContext, TrustEstimator
 from trustcbf_highway.control.lp import LP_METHODS, _lp_batch
-from trustcbf_highway.control.qp import ProblemError, QPProblem, _solve_safe
+from trustcbf_highway.control.qp import QPProblem, _solve_safe
 from trustcbf_highway.control.rates import RateConfig, theorem2_lower_bound, update_alpha
 from trustcbf_highway.control.road_trust import RoadTrust, RoadTrustConfig
 from trustcbf_highway.control.scene import SceneAlert, SceneConfig
@@ -120,101 +131,16 @@ class ControllerConfig(ConfigBase):
             )
 
 
-@dataclass(frozen=True)
-class Neighbours:
-    """What the ego observes about m neighbours at one step (never their labels or controllers).
+class _Trust(NamedTuple):
+    """Step 3's result: ρ, ρ_d, ρ_θ, d per neighbour, the LP values (None when skipped) and the
+    number of non-optimal LPs."""
 
-    Attributes
-    ----------
-    ids : (m,) int ndarray
-        Stable identifiers (α_ij and estimator memory are keyed by them).
-    y : (m, n_j) ndarray
-        States: positions (m, 2) or positions and velocities (m, 4).
-    y_hat : (m, n_j) ndarray
-        Estimate of ẋ_j (velocities, or velocities and accelerations).
-    radius : (m,) ndarray
-        Radius b_j ≥ 0 of the uncertainty ball F̂_j.
-    uncertain : (n_j,) bool ndarray, optional
-        Components of ẋ_j the ball covers (default all).
-    n_hat : (m, n_j) ndarray, optional
-        Nominal motion direction of j (paper's n̂_j), if known.
-    accel : (m, 2) ndarray, optional
-        Measured acceleration of j.
-    accel_nominal : (m, 2) ndarray, optional
-        Indifferent-driver nominal acceleration (road-aware trust).
-    shape : QuadraticBarrier, optional
-        Barrier shape for this step (e.g. an ellipse in the current road frame); defaults to the
-        controller's.
-    extras : dict, optional
-        Passed to the trust estimator.
-    """
-
-    ids: np.ndarray
-    y: np.ndarray
-    y_hat: np.ndarray
-    radius: np.ndarray
-    uncertain: np.ndarray | None = None
-    n_hat: np.ndarray | None = None
-    accel: np.ndarray | None = None
-    accel_nominal: np.ndarray | None = None
-    shape: QuadraticBarrier | None = None
-    extras: dict | None = None
-
-    @classmethod
-    def empty(cls, n_j: int = 4) -> Neighbours:
-        return cls(np.zeros(0, int), np.zeros((0, n_j)), np.zeros((0, n_j)), np.zeros(0))
-
-    def __len__(self) -> int:
-        return len(self.ids)
-
-
-@dataclass(frozen=True)
-class Decision:
-    """Result of one controller step: input, reference and all per-neighbour diagnostics.
-
-    Per-neighbour arrays have shape (m,) and follow ``ids``; trust fields are NaN when not
-    evaluated (modes ``none`` and ``fixed``).
-    """
-
-    u: np.ndarray
-    u_ref: np.ndarray
-    mode: str
-    status: str
-    slack: float
-    solve_time_s: float
-    qp_time_s: float
-    ids: np.ndarray
-    h: np.ndarray
-    h0: np.ndarray
-    alpha: np.ndarray
-    alpha_next: np.ndarray
     rho: np.ndarray
     rho_d: np.ndarray
     rho_theta: np.ndarray
     d: np.ndarray
-    lp_infeasible: int = 0
-    #: Neighbours with a NaN/inf reading in this frame (the frame then falls back).
-    nonfinite_inputs: int = 0
-
-    @property
-    def fallback(self) -> bool:
-        return self.status == "fallback"
-
-    def neighbour_records(self) -> list[dict]:
-        """One dict per neighbour with id, h, α, ρ, ρ_d, ρ_θ, d (plain floats)."""
-        return [
-            {
-                "id": int(self.ids[k]),
-                "h": float(self.h[k]),
-                "h0": float(self.h0[k]),
-                "alpha": float(self.alpha[k]),
-                "rho": float(self.rho[k]),
-                "rho_d": float(self.rho_d[k]),
-                "rho_theta": float(self.rho_theta[k]),
-                "d": float(self.d[k]),
-            }
-            for k in range(len(self.ids))
-        ]
+    lp_max: np.ndarray | None
+    lp_bad: int
 
 
 class TrustCBFController:
@@ -341,34 +267,67 @@ class TrustCBFController:
         """
         t_start = time.perf_counter()
         cfg = self.config
-        dyn = self.dynamics
-        x, u_ref, lb, ub, ids, bad = _checked_inputs(dyn, x, u_ref, neighbours, dt, lb, ub)
-        m = len(ids)
-        shape = neighbours.shape or self.shape
+        x, u_ref, lb, ub, ids, bad = _checked_inputs(
+            self.dynamics, x, u_ref, neighbours, dt, lb, ub
+        )
         if bad:  # a non-finite reading: this frame falls back, memory untouched (see Raises)
             return self._nonfinite_frame(t_start, x, u_ref, neighbours, dt, lb, ub, ids, bad)
-        if m:
-            bar = pairwise_barrier(shape, dyn, x, neighbours.y, order=self.order, kappa=cfg.kappa)
-            h, h0 = bar.h, bar.h0
-        else:
-            bar = None
-            h = h0 = np.zeros(0)
-        alpha = self.alpha_of(ids) if cfg.mode == "trust" else np.full(m, cfg.alpha)
-
+        bar = self._barriers(x, neighbours, len(ids))
+        alpha = self.alpha_of(ids) if cfg.mode == "trust" else np.full(len(ids), cfg.alpha)
         if cfg.mode == "none":
-            nan = np.full(m, np.nan)
-            u = u_ref.copy()  # already clipped to [lb, ub] by _checked_inputs
-            self.t += dt
-            return Decision(
-                u=u, u_ref=u_ref, mode="none", status="none", slack=0.0,
-                solve_time_s=time.perf_counter() - t_start, qp_time_s=0.0, ids=ids, h=h, h0=h0,
-                alpha=nan, alpha_next=nan, rho=nan, rho_d=nan, rho_theta=nan, d=nan,
-                lp_infeasible=0, nonfinite_inputs=0,
-            )  # fmt: skip
+            return self._unfiltered(t_start, u_ref, ids, bar, dt)
+        rows, A_all, b_all = self._rows(x, bar, neighbours, alpha, static)  # 1. rows
+        sol, qp_time = self._qp(x, u_ref, A_all, b_all, lb, ub)  # 2. QP, Eq. (CBF)
+        trust = self._trust(ids, bar, rows, A_all, b_all, lb, ub, alpha, neighbours, dt)  # 3.
+        alpha_next = self._rates(ids, bar, rows, alpha, trust, neighbours, dt)  # 4. α update
+        self.t += dt
+        h = bar.h if bar is not None else np.zeros(0)
+        return _build(
+            Decision,
+            u=sol.u, u_ref=u_ref, mode=cfg.mode, status=sol.status, slack=float(sol.slack),
+            solve_time_s=time.perf_counter() - t_start, qp_time_s=qp_time, ids=ids, h=h,
+            h0=bar.h0 if bar is not None else h, alpha=alpha,
+            alpha_next=np.asarray(alpha_next, float), rho=np.asarray(trust.rho, float),
+            rho_d=np.asarray(trust.rho_d, float), rho_theta=np.asarray(trust.rho_theta, float),
+            d=np.asarray(trust.d, float), lp_infeasible=trust.lp_bad, nonfinite_inputs=0,
+        )  # fmt: skip
 
+    # -- the steps of decide, in their order (module docstring) -------------------------------
+    def _barriers(self, x: np.ndarray, neighbours: Neighbours, m: int):
+        """h_ij, h0_ij and their gradients for every neighbour (None without neighbours), with
+        this step's shape (``neighbours.shape``) or the controller's."""
+        if not m:
+            return None
+        shape = neighbours.shape or self.shape
+        cfg = self.config
+        return pairwise_barrier(shape, self.dynamics, x, neighbours.y, order=self.order,
+                                kappa=cfg.kappa)  # fmt: skip
+
+    def _unfiltered(self, t_start: float, u_ref: np.ndarray, ids, bar, dt: float) -> Decision:
+        """Mode ``"none"``: the reference (already clipped to [lb, ub]) with h for the metrics."""
+        m = len(ids)
+        h = h0 = np.zeros(0)
+        if bar is not None:
+            h, h0 = bar.h, bar.h0
+        nan = np.full(m, np.nan)
+        self.t += dt
+        return Decision(
+            u=u_ref.copy(), u_ref=u_ref, mode="none", status="none", slack=0.0,
+            solve_time_s=time.perf_counter() - t_start, qp_time_s=0.0, ids=ids, h=h, h0=h0,
+            alpha=nan, alpha_next=nan, rho=nan, rho_d=nan, rho_theta=nan, d=nan,
+            lp_infeasible=0, nonfinite_inputs=0,
+        )  # fmt: skip
+
+    def _rows(self, x, bar, neighbours: Neighbours, alpha: np.ndarray, static):
+        """Step 1 — the rows A u ≥ b of Eq. (CBF): per neighbour the worst case over the ball
+        (Eq. (actual_motion)), then the static rows at ``static_alpha``; all normalised.
+
+        Returns the neighbour rows (``None`` without neighbours: the LPs and trust need their
+        L_f h, L_g h and a_j) and the normalised stacked ``A_all, b_all``."""
+        dyn = self.dynamics
         f_x, g_x = dyn.f(x), dyn.g(x)
         rows = None
-        if m:
+        if bar is not None:
             rows = worst_case_rows(
                 bar, f_x, g_x, neighbours.y_hat, neighbours.radius, alpha, neighbours.uncertain
             )
@@ -376,67 +335,72 @@ class TrustCBFController:
         else:
             A_rows, b_rows = np.zeros((0, dyn.input_dim)), np.zeros(0)
         if static:  # neighbour rows first, then the static rows
-            parts = [static_rows(s, f_x, g_x, cfg.static_alpha) for s in static]
+            parts = [static_rows(s, f_x, g_x, self.config.static_alpha) for s in static]
             A_rows = np.vstack([A_rows, *(p[0] for p in parts)])
             b_rows = np.concatenate([b_rows, *(p[1] for p in parts)])
         A_all, b_all = _normalise_rows(A_rows, b_rows)
+        return rows, A_all, b_all
 
+    def _qp(self, x, u_ref, A_all, b_all, lb, ub):
+        """Step 2 — u = argmin ‖u − u_r‖²_W s.t. the rows and [lb, ub] (Eq. (CBF)); then the
+        slack-relaxed QP; then the model's safe fallback clipped to [lb, ub]."""
+        cfg = self.config
         fq = self._f_of_uref * u_ref
         t_qp = time.perf_counter()
         # the arrays are float64 and shaped here (H is the validated 2W): no checks needed;
         # solve_safe clips the fallback to [lb, ub] itself
         sol = _solve_safe(  # solve_safe without re-normalising the rows normalised above
             self._solve_fn, cfg.solver, QPProblem._unchecked(self._H, fq, A_all, b_all, lb, ub),
-            cfg.slack_weight, np.asarray(dyn.safe_fallback(x), dtype=float),
+            cfg.slack_weight, np.asarray(self.dynamics.safe_fallback(x), dtype=float),
         )  # fmt: skip
-        qp_time = time.perf_counter() - t_qp
+        return sol, time.perf_counter() - t_qp
 
-        alpha_next = alpha
-        lp_bad = 0
-        evaluate_trust = m and (cfg.mode == "trust" or cfg.diagnose_fixed)
-        if not evaluate_trust:
-            rho = rho_d = rho_theta = d = np.full(m, np.nan)
-        else:
-            lp_max, lp_bad = self._lp_max(rows, A_all, b_all, lb, ub)
-            # allowed half-space A ẋ_j ≥ b (Eq. (allowed_halfspace))
-            b_half = -alpha * h - lp_max
-            ctx = _build(
-                TrustContext,
-                ids=ids, dt=dt, t=self.t, h=h, A=bar.dh_dyj, b_half=b_half, a_j=rows.a_j,
-                y=np.asarray(neighbours.y, float), y_hat=np.asarray(neighbours.y_hat, float),
-                n_hat=neighbours.n_hat, accel=neighbours.accel,
-                accel_nominal=neighbours.accel_nominal, extras=neighbours.extras,
-            )  # fmt: skip
-            out = self.estimator.evaluate(ctx)
-            rho, rho_d, rho_theta, d = out.rho, out.rho_d, out.rho_theta, out.d
-            if cfg.mode == "trust":
-                lower = None
-                if cfg.rates.theorem2:
-                    L_hdot, L_F, L_h = cfg.theorem2_constants
-                    B = np.linalg.norm(neighbours.y_hat, axis=1) + neighbours.radius
-                    margin = rows.worst + alpha * h + lp_max  # d_j = ḣ_j + α_j h_j at best u
-                    lower = theorem2_lower_bound(margin, h, alpha, L_hdot, L_F, B, L_h)
-                alpha_next = np.asarray(
-                    update_alpha(alpha, rho, dt, cfg.rates, lower_bound=lower), dtype=float
-                )
-                if self.scene.enabled:
-                    self.scene.observe(ids, rho)
-                    alpha_next = self.scene.cap(alpha, alpha_next, dt)
-                    if self.scene.raised and len(self._alpha) > m:  # cars out of sight too
-                        here = set(ids.tolist())
-                        away = [k for k in self._alpha if k not in here]
-                        old = np.array([self._alpha[k] for k in away])
-                        self._alpha.update(zip(away, self.scene.cap(old, old, dt).tolist()))
-                self._alpha.update(zip(ids.tolist(), alpha_next.tolist()))
-        self.t += dt
-        return _build(
-            Decision,
-            u=sol.u, u_ref=u_ref, mode=cfg.mode, status=sol.status, slack=float(sol.slack),
-            solve_time_s=time.perf_counter() - t_start, qp_time_s=qp_time, ids=ids, h=h, h0=h0,
-            alpha=alpha, alpha_next=np.asarray(alpha_next, float), rho=np.asarray(rho, float),
-            rho_d=np.asarray(rho_d, float), rho_theta=np.asarray(rho_theta, float),
-            d=np.asarray(d, float), lp_infeasible=lp_bad, nonfinite_inputs=0,
+    def _trust(self, ids, bar, rows, A_all, b_all, lb, ub, alpha, neighbours, dt) -> _Trust:
+        """Step 3 — ρ_j for every neighbour: the LPs of Eq. (LP) (best ḣ_ij over the other rows),
+        the allowed half-space Eq. (allowed_halfspace), then the estimator (Eqs. (rho_d),
+        (rho_theta), (trust)). Skipped (NaN) in mode ``fixed`` unless ``diagnose_fixed``."""
+        cfg, m = self.config, len(ids)
+        if not (m and (cfg.mode == "trust" or cfg.diagnose_fixed)):
+            nan = np.full(m, np.nan)
+            return _Trust(nan, nan, nan, nan, None, 0)
+        lp_max, lp_bad = self._lp_max(rows, A_all, b_all, lb, ub)
+        b_half = -alpha * bar.h - lp_max  # allowed half-space A ẋ_j ≥ b
+        ctx = _build(
+            TrustContext,
+            ids=ids, dt=dt, t=self.t, h=bar.h, A=bar.dh_dyj, b_half=b_half, a_j=rows.a_j,
+            y=np.asarray(neighbours.y, float), y_hat=np.asarray(neighbours.y_hat, float),
+            n_hat=neighbours.n_hat, accel=neighbours.accel,
+            accel_nominal=neighbours.accel_nominal, extras=neighbours.extras,
         )  # fmt: skip
+        out = self.estimator.evaluate(ctx)
+        return _Trust(out.rho, out.rho_d, out.rho_theta, out.d, lp_max, lp_bad)
+
+    def _rates(self, ids, bar, rows, alpha, trust: _Trust, neighbours, dt) -> np.ndarray:
+        """Step 4 — α_ij ← α_ij + dt·f_α(ρ_j) (Eq. (alpha_dot); Theorem 2's lower bound if
+        ``rates.theorem2``), the scene alert's cap, stored for the next step. Mode ``trust``
+        only; otherwise α is unchanged."""
+        cfg, m = self.config, len(ids)
+        if not (m and cfg.mode == "trust"):
+            return alpha
+        lower = None
+        if cfg.rates.theorem2:
+            L_hdot, L_F, L_h = cfg.theorem2_constants
+            B = np.linalg.norm(neighbours.y_hat, axis=1) + neighbours.radius
+            margin = rows.worst + alpha * bar.h + trust.lp_max  # d_j = ḣ_j + α_j h_j at best u
+            lower = theorem2_lower_bound(margin, bar.h, alpha, L_hdot, L_F, B, L_h)
+        alpha_next = np.asarray(
+            update_alpha(alpha, trust.rho, dt, cfg.rates, lower_bound=lower), dtype=float
+        )
+        if self.scene.enabled:
+            self.scene.observe(ids, trust.rho)
+            alpha_next = self.scene.cap(alpha, alpha_next, dt)
+            if self.scene.raised and len(self._alpha) > m:  # cars out of sight too
+                here = set(ids.tolist())
+                away = [k for k in self._alpha if k not in here]
+                old = np.array([self._alpha[k] for k in away])
+                self._alpha.update(zip(away, self.scene.cap(old, old, dt).tolist()))
+        self._alpha.update(zip(ids.tolist(), alpha_next.tolist()))
+        return alpha_next
 
     def _nonfinite_frame(self, t_start, x, u_ref, neighbours, dt, lb, ub, ids, bad) -> Decision:
         """The decision of a frame with ``bad`` neighbours whose readings are not finite.
@@ -493,155 +457,6 @@ def _euler_step(alpha: np.ndarray, rho: np.ndarray, dt: float, rates: RateConfig
     """The α step of Eq. (alpha_dot) without Theorem 2's bound: :func:`~.rates.update_alpha`
     (its one implementation), as a float array; the name control/tactical_controller.py uses."""
     return np.asarray(update_alpha(alpha, rho, dt, rates), dtype=float)
-
-
-def _build(cls: type, **fields: object) -> Any:
-    """``cls(**fields)`` for a frozen dataclass given *every* field, without its ``__init__``
-    (which sets each field through ``object.__setattr__``); for the per-step results."""
-    obj = object.__new__(cls)
-    obj.__dict__.update(fields)
-    return obj
-
-
-def _bad_bounds(name: str, value: Any, k: int) -> ConfigError:
-    return ConfigError(
-        f"TrustCBFController.decide: {name} must be a finite array of shape ({k},), got {value!r}"
-    )
-
-
-def _checked_inputs(
-    dyn: Dynamics,
-    x: Any,
-    u_ref: Any,
-    nb: Neighbours,
-    dt: Any,
-    lb: Any,
-    ub: Any,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
-    """The checks of :meth:`TrustCBFController.decide` (its Raises section), done once.
-
-    Returns ``x``, ``u_ref`` clipped to the bounds, ``lb``, ``ub`` (float64, intersected with
-    the model's bounds), the integer ``ids`` and the number of neighbours with a non-finite
-    reading (0 on a clean frame). Cheap on the clean path: shape tests and one dot product per
-    array.
-    """
-    where = "TrustCBFController.decide"
-    k = dyn.input_dim
-    x = np.asarray(x, dtype=float)
-    u_ref = np.asarray(u_ref, dtype=float)
-    if x.shape != (dyn.state_dim,):
-        raise ConfigError(
-            f"{where}: x must have shape ({dyn.state_dim},) for {type(dyn).__name__}, got {x.shape}"
-        )
-    if u_ref.shape != (k,):
-        raise ConfigError(
-            f"{where}: u_ref must have shape ({k},) for {type(dyn).__name__}, got {u_ref.shape}"
-        )
-    if not _finite(x, u_ref):
-        raise ConfigError(f"{where}: x and u_ref must be finite, got x={x}, u_ref={u_ref}")
-    if type(dt) is not float and (isinstance(dt, bool) or not isinstance(dt, (int, float))):
-        raise ConfigError(f"{where}: dt must be a positive number [s], got {dt!r}")
-    if not 0.0 < dt < math.inf:
-        raise ConfigError(f"{where}: dt must be a positive finite number [s], got {dt!r}")
-    lo, hi = dyn.u_min, dyn.u_max
-    if lb is not None:
-        given = np.asarray(lb, dtype=float)
-        if given.shape != (k,) or not _finite(given):
-            raise _bad_bounds("lb", lb, k)
-        lo = np.maximum(given, lo)
-    if ub is not None:
-        given = np.asarray(ub, dtype=float)
-        if given.shape != (k,) or not _finite(given):
-            raise _bad_bounds("ub", ub, k)
-        hi = np.minimum(given, hi)
-    if lb is not None or ub is not None:
-        for i, (a, b) in enumerate(zip(lo.tolist(), hi.tolist())):
-            if a > b:
-                raise ConfigError(
-                    f"{where}: input {i} has no admissible value: lb={lb!r} and ub={ub!r} "
-                    f"intersected with the model's bounds [{dyn.u_min[i]:g}, {dyn.u_max[i]:g}] "
-                    f"give [{a:g}, {b:g}]"
-                )
-    u_ref = np.minimum(np.maximum(u_ref, lo), hi)
-    ids, bad = _checked_neighbours(nb, where)
-    return x, u_ref, lo, hi, ids, bad
-
-
-def _checked_neighbours(nb: Neighbours, where: str) -> tuple[np.ndarray, int]:
-    """Shapes, ids and radii of ``nb``; returns the int ids and the count of bad readings."""
-    raw = np.asarray(nb.ids)
-    if raw.ndim != 1:
-        raise ConfigError(f"{where}: Neighbours.ids must be 1-D, got shape {raw.shape}")
-    m = raw.shape[0]
-    if raw.dtype.kind in "iu":
-        ids = raw.astype(int, copy=False)
-    elif (
-        raw.dtype.kind == "f"
-        and m
-        and bool((np.isfinite(raw) & (raw == np.round(raw)) & (np.abs(raw) < 2.0**63)).all())
-    ):
-        ids = raw.astype(int)
-    elif m == 0:
-        ids = np.zeros(0, dtype=int)
-    else:
-        raise ConfigError(f"{where}: Neighbours.ids must be finite integers, got {raw.tolist()!r}")
-    if m and len(set(ids.tolist())) != m:
-        seen, dup = set(), []
-        for i in ids.tolist():
-            (dup.append(i) if i in seen else seen.add(i))
-        raise ConfigError(f"{where}: Neighbours.ids must be unique, got {dup} twice")
-    y = np.asarray(nb.y, dtype=float)
-    if y.ndim != 2 or y.shape[0] != m:
-        raise ConfigError(f"{where}: Neighbours.y must have shape ({m}, n_j), got {y.shape}")
-    n_j = y.shape[1]
-    arrays = [y]
-    for name, want in (
-        ("y_hat", (m, n_j)), ("radius", (m,)), ("n_hat", (m, n_j)), ("accel", (m, 2)),
-        ("accel_nominal", (m, 2)),
-    ):  # fmt: skip
-        value = getattr(nb, name)
-        if value is None:
-            if name in ("y_hat", "radius"):
-                raise ConfigError(f"{where}: Neighbours.{name} is required")
-            continue
-        arr = np.asarray(value, dtype=float)
-        if arr.shape != want:
-            raise ConfigError(
-                f"{where}: Neighbours.{name} must have shape {want} (m = {m} ids), got {arr.shape}"
-            )
-        arrays.append(arr)
-    if nb.uncertain is not None and np.shape(nb.uncertain) != (n_j,):
-        raise ConfigError(
-            f"{where}: Neighbours.uncertain must have shape ({n_j},), got {np.shape(nb.uncertain)}"
-        )
-    radius = arrays[2]
-    if m and (min(radius.tolist()) if m <= 32 else float(radius.min())) < 0.0:
-        k = int(np.flatnonzero(radius < 0.0)[0])
-        raise ProblemError(
-            f"{where}: the uncertainty radius of neighbour {ids[k]} is {float(radius[k])!r}; radii "
-            "must be >= 0 (a negative radius would switch its barrier off)"
-        )
-    if not m:
-        return ids, 0
-    flat = np.concatenate([a.ravel() for a in arrays])  # one dot product: finite or not
-    if math.isfinite(flat.dot(flat)):
-        return ids, 0
-    bad = np.zeros(m, dtype=bool)
-    for arr in arrays:
-        bad |= ~np.isfinite(arr.reshape(m, -1)).all(axis=1)
-    return ids, int(bad.sum())  # 0 when the dot product merely overflowed
-
-
-def _finite(*arrays: np.ndarray) -> bool:
-    """True if every entry is finite (exact: plain floats for small vectors, else one dot product
-    per array and the elementwise check only if that is not finite)."""
-    if all(a.ndim == 1 and a.shape[0] <= 16 for a in arrays):
-        return all(map(math.isfinite, [v for a in arrays for v in a.tolist()]))
-    total = 0.0
-    for a in arrays:
-        flat = a.ravel()
-        total += flat.dot(flat)
-    return math.isfinite(total) or all(bool(np.isfinite(a).all()) for a in arrays)
 
 
 def _normalise_rows(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
