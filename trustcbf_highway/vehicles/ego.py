@@ -132,7 +132,7 @@ class TrustCBFVehicle(EgoBase, ControlledVehicle):
         if self.lane_index != self.target_lane_index:
             front_t, _ = self.road.neighbour_vehicles(self, self.target_lane_index)
             a = min(a, IDMVehicle.acceleration(_IDM_REFERENCE, self, front_vehicle=front_t))
-        a = float(np.clip(a, self.dynamics.a_min, self.dynamics.a_max))
+        a = float(min(max(a, self.dynamics.a_min), self.dynamics.a_max))  # = np.clip, cheaper
         return np.array([a, float(omega_from_steering(delta, self.speed, self.LENGTH))])
 
     def _static_barriers(self, x: np.ndarray) -> list:
@@ -221,7 +221,7 @@ class TrustCBFVehicle(EgoBase, ControlledVehicle):
         self.nonfinite_inputs = getattr(self, "nonfinite_inputs", 0) + dec.nonfinite_inputs
         a, omega = float(dec.u[0]), float(dec.u[1])
         delta = float(steering_from_omega(omega, self.speed, self.LENGTH))
-        delta = float(np.clip(delta, -self.MAX_STEERING_ANGLE, self.MAX_STEERING_ANGLE))
+        delta = float(min(max(delta, -self.MAX_STEERING_ANGLE), self.MAX_STEERING_ANGLE))
         self.action = {"steering": delta, "acceleration": a}
 
     def _record(self, dec: Decision, seen: Perception, t0: float) -> None:

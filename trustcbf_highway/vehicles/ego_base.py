@@ -92,10 +92,21 @@ class EgoBase(EgoDiagnostics):
         out.sort(key=lambda v: getattr(v, "vid", id(v)))
         return out
 
+    def _lane_frame(self) -> tuple[Any, float, float]:
+        """The ego's lane, its arc length s on it and the lane's heading there, computed once per
+        frame (no vehicle moves while the vehicles act): memoised on (lane, position)."""
+        p = self.position
+        key = (self.lane_index, float(p[0]), float(p[1]))
+        memo = self.__dict__.get("_lane_frame_memo")
+        if memo is None or memo[0] != key:
+            lane = self.road.network.get_lane(self.lane_index)
+            s, _ = lane.local_coordinates(p)
+            memo = self._lane_frame_memo = (key, lane, s, float(lane.heading_at(s)))
+        return memo[1], memo[2], memo[3]
+
     def _frame_heading(self) -> float:
-        lane = self.road.network.get_lane(self.lane_index)
-        s, _ = lane.local_coordinates(self.position)
-        return float(lane.heading_at(s))
+        """Heading of the ego's lane at the ego (the road frame of the barrier)."""
+        return self._lane_frame()[2]
 
     def _shape(self, others: list) -> EllipseBarrier:
         """The pairwise barrier for ``others``: in the ego's road frame, or aligned with each

@@ -69,10 +69,8 @@ def _ramp_edges(ego, x: np.ndarray, kappa: float) -> list:
     turn with the lane, so following the sine lane down is allowed; the error of the tangent line
     against the curved edge is κ_lane·Δs²/2 (< 1 cm over one step here).
     """
-    lane = ego.road.network.get_lane(ego.lane_index)
-    s_lane, _ = lane.local_coordinates(ego.position)
+    lane, s_lane, phi = ego._lane_frame()
     c = lane.position(s_lane, 0.0)
-    phi = float(lane.heading_at(s_lane))
     n = (-math.sin(phi), math.cos(phi))  # highway-env's lateral direction (+r)
     r_c = n[0] * float(c[0]) + n[1] * float(c[1])
     edges = [HalfPlaneBarrier((-n[0], -n[1]), -(r_c + RAMP_EDGE_OFFSET_M), kappa=kappa)]

@@ -188,6 +188,7 @@ class IndifferentDriverModel:
         parallel = np.zeros(m, dtype=bool)
         pacing = np.zeros(m)
         conflict = _conflict_roles(ego) if self.lane_changes else None
+        geo = _FrameGeometry(ego)  # lane coordinates of this frame, each computed once
         road = ego.road
         self._frame += 1
         for k, v in enumerate(cars):
@@ -202,7 +203,7 @@ class IndifferentDriverModel:
             accel[k] = a_meas
             nominal[k] = self._nominal.get(vid, a_meas)  # first frame: no evidence
             front, _ = road.neighbour_vehicles(v, v.lane_index)
-            gap = v.lane_distance_to(front) if front is not None else np.inf
+            gap = geo.lane_distance(v, front) if front is not None else np.inf
             v_lead = _closing(v, front)
             limit = getattr(v.lane, "speed_limit", None)
             first, v0 = self._v0.get(vid, (self.time, None))
@@ -221,11 +222,11 @@ class IndifferentDriverModel:
             if vid in self._yielders:
                 v0 = 0.0
             a_nom = idm_acceleration(speed, v0, gap, v_lead, self.idm)
-            target = _heading_to(v)  # the lane its route turns into next (turn signal)
+            target = _heading_to(v, geo)  # the lane its route turns into next (turn signal)
             if target is not None and target != v.lane_index:
                 front_t, _ = road.neighbour_vehicles(v, target)
                 if front_t is not None:
-                    gap_t = v.lane_distance_to(front_t)
+                    gap_t = geo.lane_distance(v, front_t)
                     a_t = idm_acceleration(speed, v0, gap_t, _closing(v, front_t), self.idm)
                     a_nom = min(a_nom, a_t)
             a_nom = no_reverse(a_nom, speed, self.dt)  # road traffic does not reverse
@@ -235,12 +236,13 @@ class IndifferentDriverModel:
             self._nominal[vid] = a_nom
             self._speed[vid] = speed
             if self.lane_changes and not learning:
-                lateral[k] = self._lane_change_evidence(ego, v)
+                lateral[k] = self._lane_change_evidence(ego, v, geo)
             if conflict:
                 role = merge_lane_role(v.lane_index)
                 if role is not None and role not in conflict:
                     parallel[k] = True
-                    towards = np.clip((float(ego.speed) - speed) / PACING_SPEED_BAND_MPS, -1.0, 1.0)
+                    towards = (float(ego.speed) - speed) / PACING_SPEED_BAND_MPS
+                    towards = min(max(towards, -1.0), 1.0)  # np.clip's value, without its overhead
                     pacing[k] = -max(towards * (accel[k] - nominal[k]), 0.0)
         if self._regulation_due(road):
             self._update_yielders(ego, cars)
@@ -250,18 +252,19 @@ class IndifferentDriverModel:
         )
 
     @staticmethod
-    def _lane_change_evidence(ego, v) -> float:
+    def _lane_change_evidence(ego, v, geo: _FrameGeometry | None = None) -> float:
         """Braking beyond MOBIL's safety limit that v's lane change into the ego's lane imposes on
-        the ego (≤ 0 m/s²; 0 when v is not cutting in ahead of it)."""
-        network = ego.road.network
-        lane = network.get_lane(_aimed_lane(ego) or ego.lane_index)
-        if not isinstance(lane, StraightLane) or v.lane is lane:
+        the ego (≤ 0 m/s²; 0 when v is not cutting in ahead of it). ``geo``: the frame's
+        :class:`_FrameGeometry` (built here if not given)."""
+        geo = geo or _FrameGeometry(ego)
+        lane = geo.aimed_lane()
+        if not geo.aimed_straight or v.lane is lane:
             return 0.0
-        s_own, lat_own = v.lane.local_coordinates(v.position)
+        s_own, lat_own = geo.local(v.lane, v)
         if abs(lat_own) < LANE_KEEP_M:  # on its lane's centre: a heading lag, not a lane change
             return 0.0
-        s_e, _ = lane.local_coordinates(ego.position)
-        s_v, offset = lane.local_coordinates(v.position)  # offset from the lane the ego aims for
+        s_e = geo.local(lane, ego)[0]
+        s_v, offset = geo.local(lane, v)  # offset from the lane the ego aims for
         ahead = s_v - s_e
         if ahead <= 0.0 or abs(offset) < 0.5 or abs(offset) > 5.0:
             return 0.0
@@ -272,6 +275,42 @@ class IndifferentDriverModel:
             float(ego.speed), max(float(ego.speed), 1.0), ahead, _closing(ego, v)
         )
         return float(min(imposed + MOBIL_SAFE_BRAKING, 0.0))
+
+
+class _FrameGeometry:
+    """Lane coordinates of one frame, each computed once: no vehicle moves while the vehicles
+    act, so ``lane.local_coordinates(obj.position)`` is memoised per (lane, object) for the
+    duration of one :meth:`IndifferentDriverModel.update` (the same call on the same inputs, so
+    the same values); and the lane the ego aims for, looked up when first needed."""
+
+    __slots__ = ("_ego", "_local", "_aimed", "aimed_straight")
+
+    def __init__(self, ego) -> None:
+        self._ego = ego
+        self._local: dict[tuple[int, int], tuple[float, float]] = {}
+        self._aimed = None
+        self.aimed_straight = False
+
+    def local(self, lane, obj) -> tuple[float, float]:
+        """``lane.local_coordinates(obj.position)``: (s, lateral) [m]."""
+        key = (id(lane), id(obj))
+        hit = self._local.get(key)
+        if hit is None:
+            hit = self._local[key] = lane.local_coordinates(obj.position)
+        return hit
+
+    def lane_distance(self, v, other) -> float:
+        """highway-env's ``v.lane_distance_to(other)``: s of ``other`` minus s of ``v`` on v's lane."""
+        lane = v.lane
+        return self.local(lane, other)[0] - self.local(lane, v)[0]
+
+    def aimed_lane(self):
+        """The lane the ego aims for (:func:`_aimed_lane`, else its own lane)."""
+        if self._aimed is None:
+            ego = self._ego
+            self._aimed = ego.road.network.get_lane(_aimed_lane(ego) or ego.lane_index)
+            self.aimed_straight = isinstance(self._aimed, StraightLane)
+        return self._aimed
 
 
 def _aimed_lane(ego):
@@ -297,14 +336,16 @@ def _closing(v, front) -> float:
     return float(np.dot(v.velocity - front.velocity, v.direction))
 
 
-def _heading_to(v):
+def _heading_to(v, geo: _FrameGeometry | None = None):
     """The lane v will follow next, as highway-env's ``follow_road`` decides at this frame: its
     target lane, or — once past that lane's end — the next lane of its planned route."""
     target = getattr(v, "target_lane_index", None)
     if target is None:
         return None
     network = v.road.network
-    if not network.get_lane(target).after_end(v.position):
+    lane = network.get_lane(target)
+    s_v = geo.local(lane, v)[0] if geo is not None else None
+    if not lane.after_end(v.position, longitudinal=s_v):
         return target
     for step in getattr(v, "route", None) or ():
         if step[0] == target[1]:
