@@ -87,17 +87,20 @@ class MotionTracker:
                 raise ConfigError("MotionTracker(kind='double') needs velocities")
             obs = np.asarray(velocities, dtype=float).reshape(-1, 2)
         rate = np.zeros((m, 2))
-        new = np.zeros(m, dtype=bool)
+        new = np.ones(m, dtype=bool)
         self._step += 1
-        for k, i in enumerate(ids):
-            i = int(i)
-            last = self._last.get(i)
-            if last is None or self._seen.get(i) != self._step - 1:
-                new[k] = True  # never seen, or missed frames: no valid finite difference
-            else:
-                rate[k] = (obs[k] - last) / dt
-            self._last[i] = obs[k].copy()
-            self._seen[i] = self._step
+        prev = np.empty((m, 2))
+        kept = obs.copy()  # rows stored below: this step's observations, never written again
+        last_of, seen = self._last, self._seen
+        for k, i in enumerate(ids.tolist()):
+            last = last_of.get(i)
+            if last is not None and seen.get(i) == self._step - 1:
+                new[k] = False  # else never seen, or missed frames: no valid finite difference
+                prev[k] = last
+            last_of[i] = kept[k]
+            seen[i] = self._step
+        old = ~new
+        rate[old] = (obs[old] - prev[old]) / dt  # elementwise: the same values row by row
         radius = self.c_rel * np.linalg.norm(rate, axis=1) + self.c_abs + self.c_new * new
         if self.kind == "position":
             return MotionEstimate(

@@ -82,13 +82,22 @@ class EgoBase(EgoDiagnostics):
 
     # -- observation ------------------------------------------------------------------------
     def _observed(self) -> list:
+        """The other vehicles within ``sensing_range_m`` of the ego, by vid.
+
+        One distance per car as ``np.linalg.norm(v.position - self.position) <= range``; the
+        distances are computed for all cars at once and the per-car norm is evaluated only for
+        the cars within 1e-9 (relative) of the range, where the two roundings could disagree."""
         rng = self.ego_config.sensing_range_m
-        out = []
-        for v in self.road.vehicles:
-            if v is self:
-                continue
-            if np.linalg.norm(v.position - self.position) <= rng:
-                out.append(v)
+        others = [v for v in self.road.vehicles if v is not self]
+        if not others:
+            return []
+        r = np.array([v.position for v in others], dtype=float) - self.position
+        d = np.sqrt(r[:, 0] * r[:, 0] + r[:, 1] * r[:, 1])
+        near = np.abs(d - rng) <= 1e-9 * rng
+        out = [
+            v for v, dk, nk in zip(others, d.tolist(), near.tolist())
+            if (np.linalg.norm(v.position - self.position) <= rng if nk else dk <= rng)
+        ]  # fmt: skip
         out.sort(key=lambda v: getattr(v, "vid", id(v)))
         return out
 
@@ -119,19 +128,20 @@ class EgoBase(EgoDiagnostics):
 
     def _relevant_index(self, others: list) -> list[int]:
         """Indices of ``others`` the QP considers: not directly behind in the same lane and
-        direction (the ego cannot act on those), unless ``ignore_following`` is off."""
-        if not self.ego_config.ignore_following:
+        direction (the ego cannot act on those), unless ``ignore_following`` is off. The
+        along/across offsets of all cars in one pass (the same products and sums as per car);
+        the heading test only for the cars behind and in line."""
+        if not self.ego_config.ignore_following or not others:
             return list(range(len(others)))
-        keep = []
         c, s = np.cos(self.heading), np.sin(self.heading)
-        for k, v in enumerate(others):
-            r = v.position - self.position
-            along, across = r[0] * c + r[1] * s, -r[0] * s + r[1] * c
-            same_dir = np.cos(v.heading - self.heading) > 0.7
-            if along < 0 and abs(across) < 2.0 and same_dir:
-                continue
-            keep.append(k)
-        return keep
+        r = np.array([v.position for v in others], dtype=float) - self.position
+        along = r[:, 0] * c + r[:, 1] * s
+        across = -r[:, 0] * s + r[:, 1] * c
+        behind = ((along < 0) & (np.abs(across) < 2.0)).tolist()
+        return [
+            k for k, v in enumerate(others)
+            if not (behind[k] and np.cos(v.heading - self.heading) > 0.7)
+        ]  # fmt: skip
 
     def _relevant(self, others: list) -> list:
         """The cars of ``others`` the QP considers (:meth:`_relevant_index`)."""
