@@ -6,6 +6,7 @@ from trustcbf_highway.control.barriers import (
     EllipseBarrier,
     HalfPlaneBarrier,
     StoppingDistanceBarrier,
+    kinematics,
     pairwise_barrier,
 )
 from trustcbf_highway.control.cbf import actual_motion, worst_case_rows
@@ -129,6 +130,28 @@ def test_static_barriers():
     np.testing.assert_allclose(ev.dh_dxi, num, atol=1e-5)
     with pytest.raises(ConfigError, match="velocity state"):
         sd.evaluate(SingleIntegrator(), np.zeros(2))
+
+
+@pytest.mark.parametrize(
+    ("model", "x"),
+    [
+        (KinematicBicycle(), np.array([3.0, -1.0, 0.7, 12.0])),
+        (SingleIntegrator(), np.array([2.0, 5.0])),
+    ],
+)
+def test_static_barriers_with_shared_kinematics_equal_their_own(model, x):
+    """One kinematics for several static barriers gives what each computes itself, bit for bit,
+    on every evaluation of the same barrier object (its unit normal is cached)."""
+    kin = kinematics(model, x)
+    barriers = [HalfPlaneBarrier((0.3, -2.0), 1.5, kappa=0.7), HalfPlaneBarrier((1.0, 0.0), -4.0)]
+    if model.relative_degree == 2:
+        barriers.append(StoppingDistanceBarrier((0.6, 0.8), s_end=40.0, b_max=4.0, margin=1.0))
+    for bar in barriers:
+        for _ in range(2):
+            own, shared = bar.evaluate(model, x), bar.evaluate(model, x, kin)
+            assert np.array_equal(own.h, shared.h) and np.array_equal(own.dh_dxi, shared.dh_dxi)
+    with pytest.raises(ConfigError, match="HalfPlaneBarrier.normal must be non-zero"):
+        HalfPlaneBarrier((0.0, 0.0), 0.0).evaluate(model, x, kin)
 
 
 def test_ellipse_compact_matrix_follows_reassigned_axes_and_heading():

@@ -30,6 +30,7 @@ Static barriers (no trust, fixed α): :class:`HalfPlaneBarrier` (road edges, n�
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -45,6 +46,8 @@ __all__ = [
     "pairwise_barrier",
     "HalfPlaneBarrier",
     "StoppingDistanceBarrier",
+    "Kinematics",
+    "kinematics",
 ]
 
 
@@ -295,6 +298,37 @@ def _pad(a: np.ndarray, n: int) -> np.ndarray:
     return np.hstack((a, np.zeros((a.shape[0], n - a.shape[1]))))
 
 
+class Kinematics(NamedTuple):
+    """The ego's position p, ∂p/∂x, velocity v and ∂v/∂x at one state (v, ∂v/∂x None for
+    relative degree 1): what every static barrier reads, computed once for all of them."""
+
+    p: np.ndarray
+    dp: np.ndarray
+    v: np.ndarray | None
+    dv: np.ndarray | None
+
+
+def kinematics(dynamics: Dynamics, x_i: np.ndarray) -> Kinematics:
+    """:class:`Kinematics` of ``dynamics`` at ``x_i`` (the velocity only for relative degree 2)."""
+    p, dp = dynamics.position(x_i), dynamics.position_jacobian(x_i)
+    if dynamics.relative_degree == 1:
+        return Kinematics(p, dp, None, None)
+    return Kinematics(p, dp, dynamics.velocity(x_i), dynamics.velocity_jacobian(x_i))
+
+
+def _unit(barrier: object, field: str, what: str) -> np.ndarray:
+    """The barrier's direction ``field`` normalised, computed once per barrier object."""
+    cached = barrier.__dict__.get("_unit")
+    if cached is None:
+        n = np.asarray(getattr(barrier, field), dtype=float)
+        norm = np.linalg.norm(n)
+        if norm == 0:
+            raise ConfigError(f"{what} must be non-zero")
+        cached = n / norm
+        object.__setattr__(barrier, "_unit", cached)  # frozen: a cache, not a field
+    return cached
+
+
 @dataclass(frozen=True)
 class HalfPlaneBarrier:
     """Static half-plane ``h0 = nᵀ p - c ≥ 0`` (a road edge), first or high order.
@@ -313,19 +347,18 @@ class HalfPlaneBarrier:
     offset: float
     kappa: float = 1.0
 
-    def evaluate(self, dynamics: Dynamics, x_i: np.ndarray) -> StaticEval:
-        n = np.asarray(self.normal, dtype=float)
-        norm = np.linalg.norm(n)
-        if norm == 0:
-            raise ConfigError("HalfPlaneBarrier.normal must be non-zero")
-        n = n / norm
-        p = dynamics.position(x_i)
-        h0 = float(n @ p - self.offset)
-        grad = n @ dynamics.position_jacobian(x_i)
-        if dynamics.relative_degree == 1:
+    def evaluate(
+        self, dynamics: Dynamics, x_i: np.ndarray, kin: Kinematics | None = None
+    ) -> StaticEval:
+        """h and ∂h/∂x_i at ``x_i``; ``kin``: the state's :func:`kinematics`, if already known."""
+        n = _unit(self, "normal", "HalfPlaneBarrier.normal")
+        kin = kin or kinematics(dynamics, x_i)
+        h0 = float(n @ kin.p - self.offset)
+        grad = n @ kin.dp
+        if kin.v is None:
             return StaticEval(h=np.array([h0]), dh_dxi=grad[None, :])
-        h = float(n @ dynamics.velocity(x_i)) + self.kappa * h0
-        dh = n @ dynamics.velocity_jacobian(x_i) + self.kappa * grad
+        h = float(n @ kin.v) + self.kappa * h0
+        dh = n @ kin.dv + self.kappa * grad
         return StaticEval(h=np.array([h]), dh_dxi=dh[None, :])
 
 
@@ -343,18 +376,20 @@ class StoppingDistanceBarrier:
     b_max: float = 5.0
     margin: float = 2.0
 
-    def evaluate(self, dynamics: Dynamics, x_i: np.ndarray) -> StaticEval:
+    def evaluate(
+        self, dynamics: Dynamics, x_i: np.ndarray, kin: Kinematics | None = None
+    ) -> StaticEval:
+        """h and ∂h/∂x_i at ``x_i``; ``kin``: the state's :func:`kinematics`, if already known."""
         if dynamics.relative_degree != 2:
             raise ConfigError("StoppingDistanceBarrier needs a model with a velocity state")
         if not self.b_max > 0:
             raise ConfigError(f"StoppingDistanceBarrier.b_max must be > 0, got {self.b_max}")
         e = np.asarray(self.direction, dtype=float)
         e = e / np.linalg.norm(e)
-        s = float(e @ dynamics.position(x_i))
-        v_s = float(e @ dynamics.velocity(x_i))
+        kin = kin or kinematics(dynamics, x_i)
+        s = float(e @ kin.p)
+        v_s = float(e @ kin.v)
         v_pos = max(v_s, 0.0)
         h = (self.s_end - self.margin - s) - v_pos**2 / (2.0 * self.b_max)
-        dh = -(e @ dynamics.position_jacobian(x_i)) - (v_pos / self.b_max) * (
-            e @ dynamics.velocity_jacobian(x_i)
-        )
+        dh = -(e @ kin.dp) - (v_pos / self.b_max) * (e @ kin.dv)
         return StaticEval(h=np.array([h]), dh_dxi=dh[None, :])

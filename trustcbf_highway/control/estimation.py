@@ -101,7 +101,9 @@ class MotionTracker:
             seen[i] = self._step
         old = ~new
         rate[old] = (obs[old] - prev[old]) / dt  # elementwise: the same values row by row
-        radius = self.c_rel * np.linalg.norm(rate, axis=1) + self.c_abs + self.c_new * new
+        # ‖rate‖ per row as np.linalg.norm(rate, axis=1) computes it, without its dispatch
+        norm = np.sqrt(np.add.reduce(rate * rate, axis=1))
+        radius = self.c_rel * norm + self.c_abs + self.c_new * new
         if self.kind == "position":
             return MotionEstimate(
                 y=positions,
@@ -110,7 +112,7 @@ class MotionTracker:
                 uncertain=np.ones(2, bool),
                 accel=np.zeros((m, 2)),
             )
-        y = np.hstack([positions, obs])
-        y_hat = np.hstack([obs, rate])
+        y = np.concatenate((positions, obs), axis=1)  # = np.hstack, without its dispatch
+        y_hat = np.concatenate((obs, rate), axis=1)
         mask = np.array([False, False, True, True])
         return MotionEstimate(y=y, y_hat=y_hat, radius=radius, uncertain=mask, accel=rate)

@@ -8,11 +8,16 @@ at an obstacle at x = 310 m.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from types import MappingProxyType
 
 import numpy as np
 
-from trustcbf_highway.control.barriers import HalfPlaneBarrier, StoppingDistanceBarrier
+from trustcbf_highway.control.barriers import (
+    HalfPlaneBarrier,
+    StoppingDistanceBarrier,
+    kinematics,
+)
 from trustcbf_highway.vehicles.ego_profile import EgoProfile
 from trustcbf_highway.vehicles.nominal import HIGHWAY_IDM
 from trustcbf_highway.vehicles.traffic_shared import (
@@ -43,23 +48,37 @@ def merge_road_barriers(ego, x: np.ndarray, kappa: float) -> list:
     """Static barriers of an ego on the merge road, evaluated at ``x``: the left road edge
     (y ≥ −1); on the main road the right edge of lane 1 (y ≤ 6: stay out of the merge lane,
     which ends at an obstacle); on the ramp its edges (:func:`_ramp_edges`) and the lane end as a
-    stopping-distance barrier (``ego_config.lane_end_brake_mps2``, ``lane_end_margin_m``)."""
+    stopping-distance barrier (``ego_config.lane_end_brake_mps2``, ``lane_end_margin_m``). The
+    ego's kinematics at ``x`` are computed once for all of them."""
     dyn = ego.dynamics
-    out = [HalfPlaneBarrier((0.0, 1.0), -1.0, kappa=kappa).evaluate(dyn, x)]
+    kin = kinematics(dyn, x)
+    left, right = _road_edges(kappa)
+    out = [left.evaluate(dyn, x, kin)]
     if ego.lane_index not in RAMP_LANES:
-        out.append(HalfPlaneBarrier((0.0, -1.0), -MAIN_ROAD_EDGE_Y, kappa=kappa).evaluate(dyn, x))
+        out.append(right.evaluate(dyn, x, kin))
         return out
-    out += _ramp_edges(ego, x, kappa)
+    out += [e.evaluate(dyn, x, kin) for e in _ramp_edges(ego, kappa)]
     cfg = ego.ego_config
-    end = StoppingDistanceBarrier(
-        (1.0, 0.0), s_end=MERGE_END_X - 5.0, b_max=cfg.lane_end_brake_mps2,
-        margin=cfg.lane_end_margin_m,
-    )  # fmt: skip
-    out.append(end.evaluate(dyn, x))
+    out.append(_lane_end(cfg.lane_end_brake_mps2, cfg.lane_end_margin_m).evaluate(dyn, x, kin))
     return out
 
 
-def _ramp_edges(ego, x: np.ndarray, kappa: float) -> list:
+@lru_cache(maxsize=16)
+def _road_edges(kappa: float) -> tuple[HalfPlaneBarrier, HalfPlaneBarrier]:
+    """The main road's left edge (y ≥ −1) and the right edge of lane 1 (y ≤ 6), per κ."""
+    return (
+        HalfPlaneBarrier((0.0, 1.0), -1.0, kappa=kappa),
+        HalfPlaneBarrier((0.0, -1.0), -MAIN_ROAD_EDGE_Y, kappa=kappa),
+    )
+
+
+@lru_cache(maxsize=16)
+def _lane_end(b_max: float, margin: float) -> StoppingDistanceBarrier:
+    """The end of the merge lane as a stopping-distance barrier."""
+    return StoppingDistanceBarrier((1.0, 0.0), s_end=MERGE_END_X - 5.0, b_max=b_max, margin=margin)
+
+
+def _ramp_edges(ego, kappa: float) -> list[HalfPlaneBarrier]:
     """Edges of the ramp in its lane frame: the centre stays within 1 m of the lane centre.
 
     Each edge is the half-plane through the point 1 m beside the lane centre at the ego's arc
@@ -76,7 +95,7 @@ def _ramp_edges(ego, x: np.ndarray, kappa: float) -> list:
     edges = [HalfPlaneBarrier((-n[0], -n[1]), -(r_c + RAMP_EDGE_OFFSET_M), kappa=kappa)]
     if ego.lane_index[:2] in RAMP_ROADS:
         edges.append(HalfPlaneBarrier(n, r_c - RAMP_EDGE_OFFSET_M, kappa=kappa))
-    return [e.evaluate(ego.dynamics, x) for e in edges]
+    return edges
 
 
 #: Settings common to both merge scenarios (measured on the first prototype, docs/design.md §7):
