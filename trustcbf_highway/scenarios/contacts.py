@@ -119,6 +119,7 @@ class ContactRecordingRoad(Road):
         self._velocity_before: dict[int, np.ndarray] = {}
         self._neighbour_memo: dict[tuple, tuple] | None = None
         self._lane_tables: dict[LaneIndex, tuple[Any, list[tuple[Any, float]]]] = {}
+        self._frame_objects: list[RoadObject] | None = None
 
     def act(self) -> None:
         """highway-env's ``Road.act`` with :meth:`neighbour_vehicles` memoised for its duration.
@@ -128,11 +129,11 @@ class ContactRecordingRoad(Road):
         (reference input, the road-aware trust's nominal model of every observed car) share one
         search per pair and frame. Results are the very objects highway-env's search returns.
         """
-        self._neighbour_memo, self._lane_tables = {}, {}
+        self._neighbour_memo, self._lane_tables, self._frame_objects = {}, {}, None
         try:
             super().act()
         finally:
-            self._neighbour_memo, self._lane_tables = None, {}
+            self._neighbour_memo, self._lane_tables, self._frame_objects = None, {}, None
 
     def neighbour_vehicles(
         self, vehicle: Vehicle, lane_index: LaneIndex | None = None
@@ -176,7 +177,10 @@ class ContactRecordingRoad(Road):
         entry = tables.get(lane_index)
         if entry is None:
             lane = self.network.get_lane(lane_index)
-            objs = [v for v in self.vehicles + self.objects if not isinstance(v, Landmark)]
+            objs = self._frame_objects  # the frame's solid objects, listed once for all lanes
+            if objs is None:
+                objs = [v for v in self.vehicles + self.objects if not isinstance(v, Landmark)]
+                self._frame_objects = objs
             if type(lane) is StraightLane and objs:
                 rows = _straight_lane_rows(lane, objs)
             else:

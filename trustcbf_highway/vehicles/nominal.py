@@ -204,7 +204,7 @@ class IndifferentDriverModel:
             nominal[k] = self._nominal.get(vid, a_meas)  # first frame: no evidence
             front, _ = road.neighbour_vehicles(v, v.lane_index)
             gap = geo.lane_distance(v, front) if front is not None else np.inf
-            v_lead = _closing(v, front)
+            v_lead = geo.closing(v, front)
             limit = getattr(v.lane, "speed_limit", None)
             first, v0 = self._v0.get(vid, (self.time, None))
             learning = self.time - first <= DESIRED_SPEED_WINDOW_S
@@ -227,7 +227,7 @@ class IndifferentDriverModel:
                 front_t, _ = road.neighbour_vehicles(v, target)
                 if front_t is not None:
                     gap_t = geo.lane_distance(v, front_t)
-                    a_t = idm_acceleration(speed, v0, gap_t, _closing(v, front_t), self.idm)
+                    a_t = idm_acceleration(speed, v0, gap_t, geo.closing(v, front_t), self.idm)
                     a_nom = min(a_nom, a_t)
             a_nom = no_reverse(a_nom, speed, self.dt)  # road traffic does not reverse
             if v.crashed:  # a wreck's motion says nothing about intent
@@ -272,7 +272,7 @@ class IndifferentDriverModel:
         if lat_speed * offset >= -0.3:  # not moving towards the ego's lane
             return 0.0
         imposed = idm_acceleration(
-            float(ego.speed), max(float(ego.speed), 1.0), ahead, _closing(ego, v)
+            float(ego.speed), max(float(ego.speed), 1.0), ahead, geo.closing(ego, v)
         )
         return float(min(imposed + MOBIL_SAFE_BRAKING, 0.0))
 
@@ -283,11 +283,12 @@ class _FrameGeometry:
     duration of one :meth:`IndifferentDriverModel.update` (the same call on the same inputs, so
     the same values); and the lane the ego aims for, looked up when first needed."""
 
-    __slots__ = ("_ego", "_local", "_aimed", "aimed_straight")
+    __slots__ = ("_ego", "_local", "_motion", "_aimed", "aimed_straight")
 
     def __init__(self, ego) -> None:
         self._ego = ego
         self._local: dict[tuple[int, int], tuple[float, float]] = {}
+        self._motion: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._aimed = None
         self.aimed_straight = False
 
@@ -298,6 +299,21 @@ class _FrameGeometry:
         if hit is None:
             hit = self._local[key] = lane.local_coordinates(obj.position)
         return hit
+
+    def motion(self, obj) -> tuple[np.ndarray, np.ndarray]:
+        """highway-env's ``obj.velocity`` and ``obj.direction`` [m/s, -]."""
+        key = id(obj)
+        hit = self._motion.get(key)
+        if hit is None:
+            hit = self._motion[key] = (obj.velocity, obj.direction)
+        return hit
+
+    def closing(self, v, front) -> float:
+        """(v − v_front)·direction of v [m/s] (0 without a leader), on the frame's velocities."""
+        if front is None:
+            return 0.0
+        vel, direction = self.motion(v)
+        return float(np.dot(vel - self.motion(front)[0], direction))
 
     def lane_distance(self, v, other) -> float:
         """highway-env's ``v.lane_distance_to(other)``: s of ``other`` minus s of ``v`` on v's lane."""
@@ -327,13 +343,6 @@ def _conflict_roles(ego) -> set:
     if MERGE_TARGET_LANE in roles:
         roles.add("ramp")
     return roles
-
-
-def _closing(v, front) -> float:
-    """(v − v_front)·direction of v [m/s] (0 without a leader)."""
-    if front is None:
-        return 0.0
-    return float(np.dot(v.velocity - front.velocity, v.direction))
 
 
 def _heading_to(v, geo: _FrameGeometry | None = None):
