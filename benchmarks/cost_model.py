@@ -406,7 +406,10 @@ def main(argv: list[str] | None = None) -> None:
         print(split_table(results))
         print()
         for n, target in TARGETS.items():
-            worst = max(res[n]["ratio"] for res in results.values() if n in res)
+            ratios = [res[n]["ratio"] for res in results.values() if n in res]
+            if not ratios:  # the variant was not run
+                continue
+            worst = max(ratios)
             print(f"{n}: worst ratio to the floor {worst:.2f} (target <= {target}): "
                   f"{'met' if worst <= target else 'NOT met'}")  # fmt: skip
         print()
