@@ -214,3 +214,30 @@ def test_a_car_stopping_behind_an_obstacle_gives_no_evidence():
     after_learning = slice(16, None)
     assert np.max(np.abs(acc - nominal)[after_learning]) < 0.3, np.abs(acc - nominal).max()
     env.close()
+
+
+def test_conflict_test_on_predicted_paths_is_highway_envs():
+    """conflict_possible on once-per-frame trajectories = RegulatedRoad.is_conflict_possible, for
+    every pair of vehicles at every frame of intersection episodes (conflicts included)."""
+    import itertools
+
+    from highway_env.road.regulation import RegulatedRoad
+
+    from trustcbf_highway.vehicles.nominal import conflict_possible
+
+    env = gym.make("trustcbf/intersection-v0", config={"trust_model": "road", "vehicles_count": 8})
+    times = np.arange(0.25, 3, 0.25)
+    pairs = conflicts = 0
+    for seed in (0, 1):
+        env.reset(seed=seed)
+        for _ in range(25):
+            vehicles = list(env.unwrapped.road.vehicles)
+            paths = [v.predict_trajectory_constant_speed(times) for v in vehicles]
+            for (a, va), (b, vb) in itertools.combinations(enumerate(vehicles), 2):
+                want = bool(RegulatedRoad.is_conflict_possible(va, vb))
+                assert conflict_possible(va, vb, paths[a], paths[b]) == want
+                pairs += 1
+                conflicts += want
+            env.step(np.zeros(env.action_space.shape))
+    env.close()
+    assert pairs > 1000 and conflicts > 10

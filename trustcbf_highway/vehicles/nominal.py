@@ -38,10 +38,12 @@ behaviours or internal controller state.
 
 from __future__ import annotations
 
+import inspect
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from highway_env import utils
 from highway_env.road.lane import StraightLane
 from highway_env.road.regulation import RegulatedRoad
 
@@ -55,6 +57,7 @@ __all__ = [
     "idm_desired_speed",
     "IndifferentDriverModel",
     "NominalEstimate",
+    "conflict_possible",
 ]
 
 ACC_MAX = 6.0  # [m/s²] highway-env's acceleration clip
@@ -118,6 +121,30 @@ def idm_desired_speed(
     return float(speed / rest**0.25)
 
 
+_CONFLICT_DEFAULTS = inspect.signature(RegulatedRoad.is_conflict_possible).parameters
+_CONFLICT_HORIZON_S = _CONFLICT_DEFAULTS["horizon"].default  # highway-env's 3 s ...
+_CONFLICT_STEP_S = _CONFLICT_DEFAULTS["step"].default  # ... in 0.25 s steps
+
+
+def conflict_possible(v1, v2, path_1, path_2) -> bool:
+    """``RegulatedRoad.is_conflict_possible(v1, v2)`` (highway-env 1.12, default horizon and
+    step) on the cars' predicted trajectories ``path_k = v_k.predict_trajectory_constant_speed(
+    times)``, given: the same pre-check and rectangle test at each time."""
+    positions_1, headings_1 = path_1
+    positions_2, headings_2 = path_2
+    for position_1, heading_1, position_2, heading_2 in zip(
+        positions_1, headings_1, positions_2, headings_2, strict=False
+    ):
+        if np.linalg.norm(position_2 - position_1) > v1.LENGTH:  # fast spherical pre-check
+            continue
+        if utils.rotated_rectangles_intersect(
+            (position_1, 1.5 * v1.LENGTH, 0.9 * v1.WIDTH, heading_1),
+            (position_2, 1.5 * v2.LENGTH, 0.9 * v2.WIDTH, heading_2),
+        ):
+            return True
+    return False
+
+
 @dataclass(frozen=True)
 class NominalEstimate:
     """Per observed car (arrays of shape (m,)): measured and nominal longitudinal acceleration
@@ -157,13 +184,19 @@ class IndifferentDriverModel:
         self.time = 0.0
 
     def _update_yielders(self, ego, cars: list) -> None:
-        """RegulatedRoad.enforce_road_rules on observed states: who must yield to whom."""
+        """RegulatedRoad.enforce_road_rules on observed states: who must yield to whom.
+
+        Every pair is tested as ``RegulatedRoad.is_conflict_possible`` does
+        (:func:`conflict_possible`), on each car's constant-speed trajectory predicted once for
+        the frame rather than once per pair."""
         vehicles = [ego, *cars]
+        times = np.arange(_CONFLICT_STEP_S, _CONFLICT_HORIZON_S, _CONFLICT_STEP_S)
+        paths = [v.predict_trajectory_constant_speed(times) for v in vehicles]
         yielders: set[int] = set()
         for a in range(len(vehicles)):
             for b in range(a + 1, len(vehicles)):
                 va, vb = vehicles[a], vehicles[b]
-                if RegulatedRoad.is_conflict_possible(va, vb):
+                if conflict_possible(va, vb, paths[a], paths[b]):
                     y = RegulatedRoad.respect_priorities(va, vb)
                     if y is not ego and y is not None:
                         yielders.add(int(getattr(y, "vid", -1)))
