@@ -241,3 +241,32 @@ def test_conflict_test_on_predicted_paths_is_highway_envs():
             env.step(np.zeros(env.action_space.shape))
     env.close()
     assert pairs > 1000 and conflicts > 10
+
+
+@given(
+    st.lists(
+        st.tuples(
+            st.floats(-50, 50), st.floats(-50, 50), st.floats(0, 2 * np.pi),
+            st.sampled_from([0.0, 1e-12, -1e-12, 0.5, -3.0]), st.floats(-np.pi, np.pi),
+        ),  # fmt: skip
+        min_size=11, max_size=11,
+    )
+)
+def test_conflict_test_at_the_pre_check_boundary_is_highway_envs(rows):
+    """Cars exactly (or within an ulp of) one car length apart: the pre-check decides as
+    highway-env's per-time norm does."""
+    from types import SimpleNamespace
+
+    from highway_env.road.regulation import RegulatedRoad
+
+    from trustcbf_highway.vehicles.nominal import conflict_possible
+
+    L, W = 5.0, 2.0
+    p1 = [np.array([x, y]) for x, y, *_ in rows]
+    p2 = [p + (L + e) * np.array([np.cos(a), np.sin(a)]) for p, (_, _, a, e, _) in zip(p1, rows)]
+    h1 = tuple(float(h) for *_, h in rows)
+    h2 = tuple(float(a) for _, _, a, _, _ in rows)
+    v1 = SimpleNamespace(LENGTH=L, WIDTH=W, predict_trajectory_constant_speed=lambda t: (p1, h1))
+    v2 = SimpleNamespace(LENGTH=L, WIDTH=W, predict_trajectory_constant_speed=lambda t: (p2, h2))
+    want = bool(RegulatedRoad.is_conflict_possible(v1, v2))
+    assert conflict_possible(v1, v2, (p1, h1), (p2, h2)) == want

@@ -129,17 +129,29 @@ _CONFLICT_STEP_S = _CONFLICT_DEFAULTS["step"].default  # ... in 0.25 s steps
 def conflict_possible(v1, v2, path_1, path_2) -> bool:
     """``RegulatedRoad.is_conflict_possible(v1, v2)`` (highway-env 1.12, default horizon and
     step) on the cars' predicted trajectories ``path_k = v_k.predict_trajectory_constant_speed(
-    times)``, given: the same pre-check and rectangle test at each time."""
+    times)``, given: at each time in order, the spherical pre-check and the rectangle test.
+
+    The pre-check ``np.linalg.norm(p_2 - p_1) > L`` is evaluated for all times at once; where a
+    distance is within 1e-9 (relative) of L, where the two roundings could disagree, it is
+    evaluated as highway-env does."""
     positions_1, headings_1 = path_1
     positions_2, headings_2 = path_2
-    for position_1, heading_1, position_2, heading_2 in zip(
-        positions_1, headings_1, positions_2, headings_2, strict=False
-    ):
-        if np.linalg.norm(position_2 - position_1) > v1.LENGTH:  # fast spherical pre-check
+    P1 = np.asarray(positions_1, dtype=float)
+    P2 = np.asarray(positions_2, dtype=float)
+    n = min(len(P1), len(P2))
+    if not n:
+        return False
+    P1, P2 = P1[:n], P2[:n]
+    d = P2 - P1
+    dist = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
+    length = v1.LENGTH
+    near = np.abs(dist - length) <= 1e-9 * length
+    for k in np.flatnonzero(~(dist > length) | near).tolist():
+        if near[k] and np.linalg.norm(P2[k] - P1[k]) > length:  # the exact pre-check
             continue
         if utils.rotated_rectangles_intersect(
-            (position_1, 1.5 * v1.LENGTH, 0.9 * v1.WIDTH, heading_1),
-            (position_2, 1.5 * v2.LENGTH, 0.9 * v2.WIDTH, heading_2),
+            (P1[k], 1.5 * v1.LENGTH, 0.9 * v1.WIDTH, headings_1[k]),
+            (P2[k], 1.5 * v2.LENGTH, 0.9 * v2.WIDTH, headings_2[k]),
         ):
             return True
     return False
@@ -191,7 +203,10 @@ class IndifferentDriverModel:
         the frame rather than once per pair."""
         vehicles = [ego, *cars]
         times = np.arange(_CONFLICT_STEP_S, _CONFLICT_HORIZON_S, _CONFLICT_STEP_S)
-        paths = [v.predict_trajectory_constant_speed(times) for v in vehicles]
+        paths = []
+        for v in vehicles:
+            positions, headings = v.predict_trajectory_constant_speed(times)
+            paths.append((np.asarray(positions, dtype=float), headings))
         yielders: set[int] = set()
         for a in range(len(vehicles)):
             for b in range(a + 1, len(vehicles)):
