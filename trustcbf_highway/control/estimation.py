@@ -87,18 +87,23 @@ class MotionTracker:
                 raise ConfigError("MotionTracker(kind='double') needs velocities")
             obs = np.asarray(velocities, dtype=float).reshape(-1, 2)
         rate = np.zeros((m, 2))
-        new = np.zeros(m, dtype=bool)
+        new = np.ones(m, dtype=bool)
         self._step += 1
-        for k, i in enumerate(ids):
-            i = int(i)
-            last = self._last.get(i)
-            if last is None or self._seen.get(i) != self._step - 1:
-                new[k] = True  # never seen, or missed frames: no valid finite difference
-            else:
-                rate[k] = (obs[k] - last) / dt
-            self._last[i] = obs[k].copy()
-            self._seen[i] = self._step
-        radius = self.c_rel * np.linalg.norm(rate, axis=1) + self.c_abs + self.c_new * new
+        prev = np.empty((m, 2))
+        kept = obs.copy()  # rows stored below: this step's observations, never written again
+        last_of, seen = self._last, self._seen
+        for k, i in enumerate(ids.tolist()):
+            last = last_of.get(i)
+            if last is not None and seen.get(i) == self._step - 1:
+                new[k] = False  # else never seen, or missed frames: no valid finite difference
+                prev[k] = last
+            last_of[i] = kept[k]
+            seen[i] = self._step
+        old = ~new
+        rate[old] = (obs[old] - prev[old]) / dt  # elementwise: the same values row by row
+        # ‖rate‖ per row as np.linalg.norm(rate, axis=1) computes it, without its dispatch
+        norm = np.sqrt(np.add.reduce(rate * rate, axis=1))
+        radius = self.c_rel * norm + self.c_abs + self.c_new * new
         if self.kind == "position":
             return MotionEstimate(
                 y=positions,
@@ -107,7 +112,7 @@ class MotionTracker:
                 uncertain=np.ones(2, bool),
                 accel=np.zeros((m, 2)),
             )
-        y = np.hstack([positions, obs])
-        y_hat = np.hstack([obs, rate])
+        y = np.concatenate((positions, obs), axis=1)  # = np.hstack, without its dispatch
+        y_hat = np.concatenate((obs, rate), axis=1)
         mask = np.array([False, False, True, True])
         return MotionEstimate(y=y, y_hat=y_hat, radius=radius, uncertain=mask, accel=rate)
