@@ -270,3 +270,67 @@ def test_conflict_test_at_the_pre_check_boundary_is_highway_envs(rows):
     v2 = SimpleNamespace(LENGTH=L, WIDTH=W, predict_trajectory_constant_speed=lambda t: (p2, h2))
     want = bool(RegulatedRoad.is_conflict_possible(v1, v2))
     assert conflict_possible(v1, v2, (p1, h1), (p2, h2)) == want
+
+
+@pytest.mark.parametrize("seed", [4, 5])
+def test_the_replicated_priority_rule_holds_the_cars_the_road_holds(seed):
+    """At the intersection the nominal replicates ``RegulatedRoad``: after every regulation step
+    the cars the replica holds are the cars highway-env holds (among those the ego observes).
+    The ego acts before the traffic; a car past its lane's end drops its route's first step in
+    its own ``act``, before the road applies the rule — the replica must predict it along the
+    route the road will use (without that, on tuning seed 4 a car was held by the replica only,
+    and its ordinary braking read as −0.8 of trust)."""
+    env = gym.make(
+        "trustcbf/intersection-v0",
+        config={"controller": "tactical", "duration": 20.0, "vehicles_count": 6,
+                "traffic_mix": {"indifferent": 1.0}},
+    )  # fmt: skip
+    env.reset(seed=seed)
+    base = env.unwrapped
+    ego = base.controlled_vehicles[0]
+    checked = 0
+    for _ in range(100):
+        _, _, term, trunc, _ = env.step(base.action_space.sample())
+        if term or trunc:
+            break
+        seen = {int(v.vid) for v in ego._observed()}
+        real = {int(v.vid) for v in base.road.vehicles
+                if v is not ego and getattr(v, "is_yielding", False)} & seen  # fmt: skip
+        assert ego.nominal_model._yielders & seen == real
+        checked += bool(real)
+    assert checked > 5  # the rule held someone on several steps
+    env.close()
+
+
+@pytest.mark.parametrize("to_ego_evidence", [False, True])
+def test_a_held_car_braking_is_no_hostility_and_held_for_the_ego_it_is_cooperative(
+    to_ego_evidence,
+):
+    """A car the replicated rule holds brakes by −2 m/s², less than the yield's −6: its nominal
+    is the measured value (no evidence). With ``yield_to_ego_is_evidence`` and the car held for
+    the ego, the nominal is its free IDM: braking below it is cooperative evidence (> 0)."""
+    from trustcbf_highway.vehicles.nominal import IndifferentDriverModel
+
+    env = gym.make("trustcbf/intersection-v0", config={"trust_model": "road"})
+    env.reset(seed=0)
+    ego = env.unwrapped.controlled_vehicles[0]
+    car = next(v for v in env.unwrapped.road.vehicles if v is not ego)
+    dt = 1.0 / 15.0
+    model = IndifferentDriverModel(dt=dt, idm=INTERSECTION_IDM, lane_changes=False,
+                                   yield_to_ego_is_evidence=to_ego_evidence)  # fmt: skip
+    model._regulation_due = lambda road: False  # the test sets who is held
+    car.speed = 8.0
+    for _ in range(20):  # seen long enough for its norms to be learnt
+        model.update(ego, [car])
+    model._yielders = {int(car.vid)}
+    model._yield_to_ego = {int(car.vid)}
+    model.update(ego, [car])  # the nominal of the held car for the next frame
+    free = model._nominal_free.get(int(car.vid), model._nominal[int(car.vid)])
+    car.speed -= 2.0 * dt
+    est = model.update(ego, [car])
+    assert est.accel[0] == pytest.approx(-2.0)
+    if to_ego_evidence:
+        assert est.nominal[0] == pytest.approx(free) and est.nominal[0] > est.accel[0] + 1.0
+    else:
+        assert est.nominal[0] == pytest.approx(est.accel[0])  # inside the band: no evidence
+    env.close()

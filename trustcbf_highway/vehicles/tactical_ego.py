@@ -32,6 +32,7 @@ from trustcbf_highway.control.barriers import pairwise_barrier
 from trustcbf_highway.control.controller import ControllerConfig, Neighbours
 from trustcbf_highway.control.estimation import MotionEstimate
 from trustcbf_highway.control.tactical import (
+    EGO_FIRST,
     ConflictSet,
     TacticalConfig,
     footprint_axes,
@@ -52,12 +53,16 @@ __all__ = [
     "make_tactical_ego",
     "TACTICAL_DEFAULTS",
     "TACTICAL_CONTROLLERS",
+    "INTERSECTION_TACTICAL_DEFAULTS",
 ]
 
 #: The ego waits this far before the node where its lane branches into the junction [m]:
 #: turning cars sweep wider than their centre-lines (a car turning into the exit lane beside the
 #: approach clipped an ego that waited at the junction's mouth).
 STOP_LINE_M = 3.0
+
+#: A car slower than this whose lane leader is the ego waits for it (:meth:`_waits_behind_ego`)
+WAITS_BEHIND_SPEED_MPS = 2.0
 
 #: Env-level ``controller`` values served by this ego: trust-tuned α or fixed α on the rows.
 TACTICAL_CONTROLLERS = {"tactical": "trust", "tactical-fixed": "fixed"}
@@ -70,6 +75,15 @@ TACTICAL_DEFAULTS: dict[str, dict[str, Any]] = {
     "rates": {"alpha_min": 2.0, "alpha_max": 6.0, "k_alpha": 1.0},
     "road": dict(ROAD_TRUST_DEFAULTS["intersection"]["road"]),
 }
+
+
+#: Defaults of the intersection's layer under the user's ``controller_config["tactical"]``
+#: (tuned on seeds 0-11, docs/results/tactical-intersection/README.md): the ego clears a conflict
+#: it takes first at its full 4 m/s² (``KinematicBicycle.a_max``; the reference follows it,
+#: :meth:`TacticalEgoVehicle.reference_input`), so the gap it needs is that much shorter; the
+#: footprint backstop's high-order barrier uses κ = 4 1/s (2 braked the ego to a crawl past every
+#: car standing at its zone's edge: tuning successes 25 -> 29 of 48, no ego-at-fault crash).
+INTERSECTION_TACTICAL_DEFAULTS: dict[str, Any] = {"ego_accel_mps2": 4.0, "backstop_kappa": 4.0}
 
 
 def tactical_settings(
@@ -133,6 +147,10 @@ class TacticalEgoVehicle(TrustCBFVehicle):
                          scenario=scenario, controller_config=ctrl.replace(trust_model="road"),
                          ego_config=ego_config, dt=dt)  # fmt: skip
         self._target_locked = True  # from here on RegulatedRoad cannot change it
+        model = getattr(self, "nominal_model", None)
+        if model is not None and hasattr(model, "yield_to_ego_is_evidence"):
+            # a car the priority rule holds for this ego gives way to it: cooperative evidence
+            model.yield_to_ego_is_evidence = True
         self.tactical_config = tactical_config or TacticalConfig()
         self.controller = TacticalController(self.dynamics, ctrl, self.tactical_config)
         self.full_route = tuple(tuple(li) for li in (route or ()))
@@ -212,6 +230,8 @@ class TacticalEgoVehicle(TrustCBFVehicle):
             except Exception:  # noqa: BLE001 - a bad lane never stops the control loop
                 degenerate[k] = True
                 continue
+            if decision == 0 and self._waits_behind_ego(v):
+                decision = EGO_FIRST
             if len(c):
                 key = int(getattr(v, "vid", k)) * 4096 + np.clip(c.route_s, 0, 4095).astype(int)
                 parts.append((np.full(len(c), k), c, key, np.full(len(c), decision)))
@@ -242,6 +262,20 @@ class TacticalEgoVehicle(TrustCBFVehicle):
                              degenerate=degenerate, queue_leader=q_leader,
                              queue_gap=q_gap, stop_line_m=stop_line, speed_limit=limit,
                              forced=forced if forced.any() else None), speed  # fmt: skip
+
+    def _waits_behind_ego(self, v) -> bool:
+        """A slow car whose leader on its own lane is this ego (highway-env's lane logic on the
+        observed positions) waits for the ego: it cannot reach a conflict before the ego has
+        left its lane, so the ego goes first through its conflicts (otherwise both wait — on
+        tuning seed 11, all-indifferent, the ego stood between two conflicts with a car that
+        crept up behind it for the last 5 s)."""
+        if float(v.speed) >= WAITS_BEHIND_SPEED_MPS or getattr(v, "crashed", False):
+            return False
+        try:
+            front, _ = self.road.neighbour_vehicles(v, v.lane_index)
+        except Exception:  # noqa: BLE001 - a car on no lane: not behind the ego
+            return False
+        return front is self
 
     def _peer_conflicts(self, v, path: tuple, ego_s: float, offset: float):
         """Conflicts with another ego of this layer, on *its* route, and the peer rule's order.
@@ -318,11 +352,24 @@ class TacticalEgoVehicle(TrustCBFVehicle):
             return super().reference_input()
         self.follow_road()
         delta = self.steering_control(self.target_lane_index)
-        a = _idm(self.speed, self.target_speed, *self._path_leader)
+        if self._clearing():  # going first: accelerate as the order's t_clear assumes
+            a = _idm(self.speed, self.target_speed, *self._path_leader,
+                     a_max=self.tactical_config.ego_accel_mps2, delta=CLEARING_IDM_DELTA)  # fmt: skip
+        else:
+            a = _idm(self.speed, self.target_speed, *self._path_leader)
         a = float(np.clip(a, self.dynamics.a_min, self.dynamics.a_max))
         from trustcbf_highway.control.dynamics import omega_from_steering
 
         return np.array([a, float(omega_from_steering(delta, self.speed, self.LENGTH))])
+
+    def _clearing(self) -> bool:
+        """The last decision took every conflict first (some, none second): the ego is clearing."""
+        dec = self.last_decision
+        order = getattr(dec, "car_order", None)
+        if order is None or not len(order):
+            return False
+        order = np.asarray(order)
+        return bool((order > 0).any() and not (order < 0).any())
 
     # -- one simulation step ------------------------------------------------------------------
     def act(self, action: dict | str | None = None) -> None:
@@ -458,16 +505,26 @@ def make_tactical_ego(
         if getattr(config, key, None) is not None:
             overrides[key] = getattr(config, key)
     ctrl_map = dict(getattr(config, "controller_config", None) or {})
+    if scenario == "intersection":
+        layer = ctrl_map.get("tactical")
+        ctrl_map["tactical"] = {**INTERSECTION_TACTICAL_DEFAULTS, **dict(layer or {})}
     ctrl, ego_cfg, tac = tactical_settings(scenario, ctrl_map, overrides)
     return TacticalEgoVehicle(road, position, heading, speed, lane_index, None, route,
                               scenario=scenario, controller_config=ctrl, ego_config=ego_cfg,
                               tactical_config=tac, dt=dt)  # fmt: skip
 
 
-def _idm(v: float, v0: float, gap: float, v_lead: float) -> float:
+#: IDM's acceleration exponent while clearing: nearly the full ``ego_accel_mps2`` up to the
+#: desired speed (δ = 4 gives 2.5 of 4 m/s² at 7 of 9 m/s), as the order's t_clear assumes
+CLEARING_IDM_DELTA = 16.0
+
+
+def _idm(
+    v: float, v0: float, gap: float, v_lead: float, a_max: float = 3.0, delta: float = 4.0
+) -> float:
     """IDM acceleration [m/s²] (Treiber et al. 2000) with highway-env's ego reference
     parameters (a 3 m/s², b 5 m/s², s0 10 m, T 1.5 s, δ 4), leader at bumper gap ``gap``."""
-    a_max, b, s0, tau, delta = 3.0, 5.0, 10.0, 1.5, 4.0
+    b, s0, tau = 5.0, 10.0, 1.5
     v0 = max(float(v0), 1e-3)
     acc = a_max * (1.0 - (max(v, 0.0) / v0) ** delta)
     if np.isfinite(gap):
