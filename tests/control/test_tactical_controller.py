@@ -15,6 +15,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import tactical_oracle as oracle_mod
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from tactical_oracle import OracleCrossingOrder, OracleRoadTrust, as_oracle
 
 import trustcbf_highway  # noqa: F401  (registers the envs)
@@ -24,7 +26,7 @@ from trustcbf_highway.control.barriers import StaticEval
 from trustcbf_highway.control.controller import Neighbours
 from trustcbf_highway.control.dynamics import KinematicBicycle
 from trustcbf_highway.control.road_trust import RoadTrust
-from trustcbf_highway.control.tactical import ConflictSet, CrossingOrder
+from trustcbf_highway.control.tactical import ConflictSet, CrossingOrder, TacticalConfig
 from trustcbf_highway.control.tactical_controller import TacticalController, TacticalScene
 
 TOL = 1e-9
@@ -44,7 +46,8 @@ def _same(a, b, name: str, tol: float = 0.0) -> None:
         a, b = a.astype(float), b.astype(float)
         both_nan = np.isnan(a) & np.isnan(b)
         same_inf = np.isinf(a) & (a == b)
-        ok = both_nan | same_inf | (np.abs(a - b) <= tol)
+        with np.errstate(invalid="ignore"):  # inf - inf: judged by same_inf
+            ok = both_nan | same_inf | (np.abs(a - b) <= tol)
         assert ok.all(), f"{name}: {a[~ok]} vs {b[~ok]}"
     else:
         assert (a == b).all(), f"{name}: {a} vs {b}"
@@ -238,3 +241,49 @@ def test_recorded_episodes_decide_as_the_old_code(env_id, controller, mix, monke
             done = term or trunc
     env.close()
     assert len(checked) > 50 and max(checked) > 0
+
+
+# -- the order alone, on edge values (hypothesis) ---------------------------------------------
+_EDGE = st.sampled_from([0.0, -0.0, 1e-300, 0.3, 0.5, 1.0, 2.0, 9.0, 15.0, 40.0, -1.0, -2.5])
+
+
+@settings(max_examples=150)
+@given(
+    n_cars=st.integers(1, 4),
+    data=st.data(),
+    other_accel_cfg=st.sampled_from([0.0, 4.0]),
+    yield_evidence=st.sampled_from([0.0, 0.2]),
+)
+def test_the_order_decides_as_the_old_code_on_edge_values(
+    n_cars, data, other_accel_cfg, yield_evidence
+):
+    cfg = TacticalConfig(other_accel_mps2=other_accel_cfg, yield_evidence_mps2=yield_evidence)
+    n = data.draw(st.integers(1, 6))
+    car = data.draw(st.lists(st.integers(0, n_cars - 1), min_size=n, max_size=n))
+    ego_in = np.array(data.draw(st.lists(_EDGE, min_size=n, max_size=n)))
+    oth_in = np.array(data.draw(st.lists(_EDGE, min_size=n, max_size=n)))
+    lengths = np.array(data.draw(st.lists(st.sampled_from([0.0, 1.0, 8.0]), min_size=n,
+                                          max_size=n)))  # fmt: skip
+    cs = ConflictSet.build(car, ego_in, ego_in + lengths, oth_in, oth_in + lengths[::-1],
+                           data.draw(st.lists(st.integers(-1, 1), min_size=n, max_size=n)),
+                           np.arange(n))  # fmt: skip
+    special = st.sampled_from([0.0, -0.0, 0.3, 0.5, 8.0, 16.0, np.nan, np.inf, -np.inf, -1.0])
+    speed = np.array(data.draw(st.lists(special, min_size=n_cars, max_size=n_cars)))
+    speed = np.where(np.isfinite(speed), speed, 3.0)  # speeds are finite (ConflictSet alike)
+    rho = np.array(data.draw(st.lists(st.sampled_from([-1.0, -0.3, 0.0, 0.3, 1.0, np.nan]),
+                                      min_size=n_cars, max_size=n_cars)))  # fmt: skip
+    limit = np.array(data.draw(st.lists(special, min_size=n_cars, max_size=n_cars)))
+    accel = np.array(data.draw(st.lists(special, min_size=n_cars, max_size=n_cars)))
+    ego_v = data.draw(st.sampled_from([0.0, 0.4, 3.0, 9.0, 12.0]))
+    new, old = CrossingOrder(cfg), OracleCrossingOrder(cfg)
+    for step in range(3):  # hysteresis
+        kwargs = dict(speed_limit=limit if step != 1 else None, other_accel=accel,
+                      released=np.array([k % 2 == 0 for k in range(n_cars)]),
+                      queue_leader=np.array([k - 1 for k in range(n_cars)]),
+                      queue_gap=np.full(n_cars, 6.0))  # fmt: skip
+        with np.errstate(all="ignore"):
+            r_new = new.decide(cs, ego_v, speed, rho, **kwargs)
+            r_old = old.decide(cs, ego_v, speed, rho, **kwargs)
+        for name in ("order", "reason", "committed", "t_clear", "t_arrive"):
+            _same(getattr(r_new, name), getattr(r_old, name), name)
+        assert new._last == old._last
