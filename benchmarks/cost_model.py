@@ -68,6 +68,9 @@ CONTROLLERS: dict[str, dict[str, Any]] = {
     "trust": {"controller": "trust"},
     "trust-road": {"controller": "trust", "trust_model": "road"},
     "trust-road (runner)": {"controller": "trust", "trust_model": "road", "off": True},
+    "tactical": {"controller": "tactical"},  # the tactical layer (docs/tactical.md)
+    # the same with the layer's step as before the speed-up of issue 14 (its test oracle)
+    "tactical (old)": {"controller": "tactical", "oracle": True},
 }
 PARTS = ("observe", "traffic", "road_step", "ego_act", "info", "rest", "records")
 MIX = {"cooperative": 1 / 3, "aggressive": 1 / 3, "indifferent": 1 / 3}
@@ -115,7 +118,7 @@ class Timers:
 
 
 def _make(env_id: str, variant: dict[str, Any], extra: dict[str, Any]) -> gym.Env:
-    cfg = {k: v for k, v in variant.items() if k not in ("plain", "off")}
+    cfg = {k: v for k, v in variant.items() if k not in ("plain", "off", "oracle")}
     cfg.update(extra)
     cfg["compute_observation"] = not variant.get("off", False)
     return gym.make(env_id, config=cfg)
@@ -126,6 +129,13 @@ def _reset(env: gym.Env, variant: dict[str, Any], seed: int) -> None:
     if variant.get("plain"):
         for ego in env.unwrapped.controlled_vehicles:
             ego.act = plain_idm_act(ego)
+    if variant.get("oracle"):  # tests/control/tactical_oracle.py: the old tactical step
+        sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests",
+                                        "control"))  # fmt: skip
+        from tactical_oracle import as_oracle
+
+        for ego in env.unwrapped.controlled_vehicles:
+            as_oracle(ego.controller)
 
 
 def measure(
@@ -298,8 +308,11 @@ def plot(
     print(f"wrote {path}")
 
 
-def profile_ego(env_id: str, controller: str, cars: int, seeds: Sequence[int], top: int) -> str:
-    """cProfile of the egos' ``act`` only (enabled inside it), over whole episodes."""
+def profile_ego(
+    env_id: str, controller: str, cars: int, seeds: Sequence[int], top: int, sort: str = "cum"
+) -> str:
+    """cProfile of the egos' ``act`` only (enabled inside it), over whole episodes; rows by
+    cumulative (``sort="cum"``) or own (``"own"``) time."""
     import cProfile
     import pstats
 
@@ -332,20 +345,21 @@ def profile_ego(env_id: str, controller: str, cars: int, seeds: Sequence[int], t
     env.close()
     stats = pstats.Stats(profiler)
     total = max(sum(v[3] for f, v in stats.stats.items() if f[2] == "act"), 1e-12)  # type: ignore[attr-defined]
-    rows = sorted(stats.stats.items(), key=lambda kv: kv[1][3], reverse=True)  # type: ignore[attr-defined]
+    col = 3 if sort == "cum" else 2
+    rows = sorted(stats.stats.items(), key=lambda kv: kv[1][col], reverse=True)  # type: ignore[attr-defined]
     lines = [
         f"cProfile of the ego's act: {env_id} {controller}, vehicles_count {cars} ({placed} "
         f"placed), seeds {list(seeds)}: {acts} acts, {cpu / max(acts, 1) * 1e3:.2f} ms CPU per act "
         "(profiled, thread CPU time; cProfile inflates small calls)",
         "",
-        "| function | calls/act | cum ms/act | % of act |",
-        "|---|--:|--:|--:|",
+        "| function | calls/act | cum ms/act | % of act | own ms/act |",
+        "|---|--:|--:|--:|--:|",
     ]
-    for (path, line, name), (_cc, nc, _tt, ct, _callers) in rows[: top + 1]:
+    for (path, line, name), (_cc, nc, tt, ct, _callers) in rows[: top + 1]:
         where = path.split("site-packages/")[-1].split("trustcbf_highway/")[-1]
         lines.append(
             f"| {where}:{line}:{name} | {nc / acts:.1f} | {ct / acts * 1e3:.2f} | "
-            f"{ct / total:.0%} |"
+            f"{ct / total:.0%} | {tt / acts * 1e3:.3f} |"
         )
     return "\n".join(lines)
 
@@ -368,13 +382,16 @@ def main(argv: list[str] | None = None) -> None:
         "--profile", default=None, help="comma list of vehicles_count: profile the ego's act only"
     )
     parser.add_argument("--profile-controller", default="trust-road", choices=tuple(CONTROLLERS))
+    parser.add_argument("--profile-top", type=int, default=15, help="rows of the profile")
+    parser.add_argument("--profile-sort", choices=("cum", "own"), default="cum")
     args = parser.parse_args(argv)
     global _clock
     _clock = _CLOCKS[args.clock]
     if args.profile:
         for cars in (int(x) for x in args.profile.split(",")):
             env_id = args.envs.split(",")[0]
-            print(profile_ego(env_id, args.profile_controller, cars, range(args.seeds), 15))
+            print(profile_ego(env_id, args.profile_controller, cars, range(args.seeds),
+                              args.profile_top, args.profile_sort))  # fmt: skip
             print()
         return
     only = set(args.only or ("split", "cars", "egos"))
@@ -399,7 +416,10 @@ def main(argv: list[str] | None = None) -> None:
         print(split_table(results))
         print()
         for n, target in TARGETS.items():
-            worst = max(res[n]["ratio"] for res in results.values() if n in res)
+            ratios = [res[n]["ratio"] for res in results.values() if n in res]
+            if not ratios:  # the variant was not run
+                continue
+            worst = max(ratios)
             print(f"{n}: worst ratio to the floor {worst:.2f} (target <= {target}): "
                   f"{'met' if worst <= target else 'NOT met'}")  # fmt: skip
         print()

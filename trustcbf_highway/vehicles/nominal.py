@@ -43,11 +43,13 @@ behaviours or internal controller state.
 
 from __future__ import annotations
 
+import inspect
 import math
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
+from highway_env import utils
 from highway_env.road.lane import StraightLane
 from highway_env.road.regulation import RegulatedRoad
 
@@ -61,6 +63,7 @@ __all__ = [
     "idm_desired_speed",
     "IndifferentDriverModel",
     "NominalEstimate",
+    "conflict_possible",
 ]
 
 ACC_MAX = 6.0  # [m/s²] highway-env's acceleration clip
@@ -124,6 +127,42 @@ def idm_desired_speed(
     return float(speed / rest**0.25)
 
 
+_CONFLICT_DEFAULTS = inspect.signature(RegulatedRoad.is_conflict_possible).parameters
+_CONFLICT_HORIZON_S = _CONFLICT_DEFAULTS["horizon"].default  # highway-env's 3 s ...
+_CONFLICT_STEP_S = _CONFLICT_DEFAULTS["step"].default  # ... in 0.25 s steps
+
+
+def conflict_possible(v1, v2, path_1, path_2) -> bool:
+    """``RegulatedRoad.is_conflict_possible(v1, v2)`` (highway-env 1.12, default horizon and
+    step) on the cars' predicted trajectories ``path_k = v_k.predict_trajectory_constant_speed(
+    times)``, given: at each time in order, the spherical pre-check and the rectangle test.
+
+    The pre-check ``np.linalg.norm(p_2 - p_1) > L`` is evaluated for all times at once; where a
+    distance is within 1e-9 (relative) of L, where the two roundings could disagree, it is
+    evaluated as highway-env does."""
+    positions_1, headings_1 = path_1
+    positions_2, headings_2 = path_2
+    P1 = np.asarray(positions_1, dtype=float)
+    P2 = np.asarray(positions_2, dtype=float)
+    n = min(len(P1), len(P2))
+    if not n:
+        return False
+    P1, P2 = P1[:n], P2[:n]
+    d = P2 - P1
+    dist = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
+    length = v1.LENGTH
+    near = np.abs(dist - length) <= 1e-9 * length
+    for k in np.flatnonzero(~(dist > length) | near).tolist():
+        if near[k] and np.linalg.norm(P2[k] - P1[k]) > length:  # the exact pre-check
+            continue
+        if utils.rotated_rectangles_intersect(
+            (P1[k], 1.5 * v1.LENGTH, 0.9 * v1.WIDTH, headings_1[k]),
+            (P2[k], 1.5 * v2.LENGTH, 0.9 * v2.WIDTH, headings_2[k]),
+        ):
+            return True
+    return False
+
+
 @dataclass(frozen=True)
 class NominalEstimate:
     """Per observed car (arrays of shape (m,)): measured and nominal longitudinal acceleration
@@ -172,15 +211,25 @@ class IndifferentDriverModel:
         self.time = 0.0
 
     def _update_yielders(self, ego, cars: list) -> None:
-        """RegulatedRoad.enforce_road_rules on observed states: who must yield to whom."""
+        """RegulatedRoad.enforce_road_rules on observed states: who must yield to whom.
+
+        Every pair is tested as ``RegulatedRoad.is_conflict_possible`` does
+        (:func:`conflict_possible`), on each car's constant-speed trajectory predicted once for
+        the frame rather than once per pair — along the routes the road will use this frame
+        (:func:`_routes_after_act`)."""
         vehicles = [ego, *cars]
+        times = np.arange(_CONFLICT_STEP_S, _CONFLICT_HORIZON_S, _CONFLICT_STEP_S)
+        paths: list = []
         yielders: set[int] = set()
         to_ego: set[int] = set()
         with _routes_after_act(cars):
+            for v in vehicles:
+                positions, headings = v.predict_trajectory_constant_speed(times)
+                paths.append((np.asarray(positions, dtype=float), headings))
             for a in range(len(vehicles)):
                 for b in range(a + 1, len(vehicles)):
                     va, vb = vehicles[a], vehicles[b]
-                    if RegulatedRoad.is_conflict_possible(va, vb):
+                    if conflict_possible(va, vb, paths[a], paths[b]):
                         y = RegulatedRoad.respect_priorities(va, vb)
                         if y is not ego and y is not None:
                             yielders.add(int(getattr(y, "vid", -1)))
@@ -208,6 +257,7 @@ class IndifferentDriverModel:
         parallel = np.zeros(m, dtype=bool)
         pacing = np.zeros(m)
         conflict = _conflict_roles(ego) if self.lane_changes else None
+        geo = _FrameGeometry(ego)  # lane coordinates of this frame, each computed once
         road = ego.road
         self._frame += 1
         for k, v in enumerate(cars):
@@ -224,8 +274,8 @@ class IndifferentDriverModel:
             lo = self._nominal.get(vid, a_meas)  # first frame: no evidence
             nominal[k] = min(max(a_meas, lo), self._nominal_free.get(vid, lo))
             front, _ = road.neighbour_vehicles(v, v.lane_index)
-            gap = v.lane_distance_to(front) if front is not None else np.inf
-            v_lead = _closing(v, front)
+            gap = geo.lane_distance(v, front) if front is not None else np.inf
+            v_lead = geo.closing(v, front)
             limit = getattr(v.lane, "speed_limit", None)
             first, v0 = self._v0.get(vid, (self.time, None))
             learning = self.time - first <= DESIRED_SPEED_WINDOW_S
@@ -241,12 +291,12 @@ class IndifferentDriverModel:
             if limit is not None:
                 v0 = min(v0, float(limit))
             a_nom = idm_acceleration(speed, v0, gap, v_lead, self.idm)
-            target = _heading_to(v)  # the lane its route turns into next (turn signal)
+            target = _heading_to(v, geo)  # the lane its route turns into next (turn signal)
             if target is not None and target != v.lane_index:
                 front_t, _ = road.neighbour_vehicles(v, target)
                 if front_t is not None:
-                    gap_t = v.lane_distance_to(front_t)
-                    a_t = idm_acceleration(speed, v0, gap_t, _closing(v, front_t), self.idm)
+                    gap_t = geo.lane_distance(v, front_t)
+                    a_t = idm_acceleration(speed, v0, gap_t, geo.closing(v, front_t), self.idm)
                     a_nom = min(a_nom, a_t)
             a_hi = a_nom = no_reverse(a_nom, speed, self.dt)  # road traffic does not reverse
             if self.yield_to_ego_is_evidence and vid in self._yield_to_ego:
@@ -267,12 +317,13 @@ class IndifferentDriverModel:
                 self._nominal_free.pop(vid, None)
             self._speed[vid] = speed
             if self.lane_changes and not learning:
-                lateral[k] = self._lane_change_evidence(ego, v)
+                lateral[k] = self._lane_change_evidence(ego, v, geo)
             if conflict:
                 role = merge_lane_role(v.lane_index)
                 if role is not None and role not in conflict:
                     parallel[k] = True
-                    towards = np.clip((float(ego.speed) - speed) / PACING_SPEED_BAND_MPS, -1.0, 1.0)
+                    towards = (float(ego.speed) - speed) / PACING_SPEED_BAND_MPS
+                    towards = min(max(towards, -1.0), 1.0)  # np.clip's value, without its overhead
                     pacing[k] = -max(towards * (accel[k] - nominal[k]), 0.0)
         if self._regulation_due(road):
             self._update_yielders(ego, cars)
@@ -282,18 +333,19 @@ class IndifferentDriverModel:
         )
 
     @staticmethod
-    def _lane_change_evidence(ego, v) -> float:
+    def _lane_change_evidence(ego, v, geo: _FrameGeometry | None = None) -> float:
         """Braking beyond MOBIL's safety limit that v's lane change into the ego's lane imposes on
-        the ego (≤ 0 m/s²; 0 when v is not cutting in ahead of it)."""
-        network = ego.road.network
-        lane = network.get_lane(_aimed_lane(ego) or ego.lane_index)
-        if not isinstance(lane, StraightLane) or v.lane is lane:
+        the ego (≤ 0 m/s²; 0 when v is not cutting in ahead of it). ``geo``: the frame's
+        :class:`_FrameGeometry` (built here if not given)."""
+        geo = geo or _FrameGeometry(ego)
+        lane = geo.aimed_lane()
+        if not geo.aimed_straight or v.lane is lane:
             return 0.0
-        s_own, lat_own = v.lane.local_coordinates(v.position)
+        s_own, lat_own = geo.local(v.lane, v)
         if abs(lat_own) < LANE_KEEP_M:  # on its lane's centre: a heading lag, not a lane change
             return 0.0
-        s_e, _ = lane.local_coordinates(ego.position)
-        s_v, offset = lane.local_coordinates(v.position)  # offset from the lane the ego aims for
+        s_e = geo.local(lane, ego)[0]
+        s_v, offset = geo.local(lane, v)  # offset from the lane the ego aims for
         ahead = s_v - s_e
         if ahead <= 0.0 or abs(offset) < 0.5 or abs(offset) > 5.0:
             return 0.0
@@ -301,9 +353,61 @@ class IndifferentDriverModel:
         if lat_speed * offset >= -0.3:  # not moving towards the ego's lane
             return 0.0
         imposed = idm_acceleration(
-            float(ego.speed), max(float(ego.speed), 1.0), ahead, _closing(ego, v)
+            float(ego.speed), max(float(ego.speed), 1.0), ahead, geo.closing(ego, v)
         )
         return float(min(imposed + MOBIL_SAFE_BRAKING, 0.0))
+
+
+class _FrameGeometry:
+    """Lane coordinates of one frame, each computed once: no vehicle moves while the vehicles
+    act, so ``lane.local_coordinates(obj.position)`` is memoised per (lane, object) for the
+    duration of one :meth:`IndifferentDriverModel.update` (the same call on the same inputs, so
+    the same values); and the lane the ego aims for, looked up when first needed."""
+
+    __slots__ = ("_ego", "_local", "_motion", "_aimed", "aimed_straight")
+
+    def __init__(self, ego) -> None:
+        self._ego = ego
+        self._local: dict[tuple[int, int], tuple[float, float]] = {}
+        self._motion: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._aimed = None
+        self.aimed_straight = False
+
+    def local(self, lane, obj) -> tuple[float, float]:
+        """``lane.local_coordinates(obj.position)``: (s, lateral) [m]."""
+        key = (id(lane), id(obj))
+        hit = self._local.get(key)
+        if hit is None:
+            hit = self._local[key] = lane.local_coordinates(obj.position)
+        return hit
+
+    def motion(self, obj) -> tuple[np.ndarray, np.ndarray]:
+        """highway-env's ``obj.velocity`` and ``obj.direction`` [m/s, -]."""
+        key = id(obj)
+        hit = self._motion.get(key)
+        if hit is None:
+            hit = self._motion[key] = (obj.velocity, obj.direction)
+        return hit
+
+    def closing(self, v, front) -> float:
+        """(v − v_front)·direction of v [m/s] (0 without a leader), on the frame's velocities."""
+        if front is None:
+            return 0.0
+        vel, direction = self.motion(v)
+        return float(np.dot(vel - self.motion(front)[0], direction))
+
+    def lane_distance(self, v, other) -> float:
+        """highway-env's ``v.lane_distance_to(other)``: s of ``other`` minus s of ``v`` on v's lane."""
+        lane = v.lane
+        return self.local(lane, other)[0] - self.local(lane, v)[0]
+
+    def aimed_lane(self):
+        """The lane the ego aims for (:func:`_aimed_lane`, else its own lane)."""
+        if self._aimed is None:
+            ego = self._ego
+            self._aimed = ego.road.network.get_lane(_aimed_lane(ego) or ego.lane_index)
+            self.aimed_straight = isinstance(self._aimed, StraightLane)
+        return self._aimed
 
 
 def _aimed_lane(ego):
@@ -350,21 +454,16 @@ def _routes_after_act(cars: list):
             v.route = route
 
 
-def _closing(v, front) -> float:
-    """(v − v_front)·direction of v [m/s] (0 without a leader)."""
-    if front is None:
-        return 0.0
-    return float(np.dot(v.velocity - front.velocity, v.direction))
-
-
-def _heading_to(v):
+def _heading_to(v, geo: _FrameGeometry | None = None):
     """The lane v will follow next, as highway-env's ``follow_road`` decides at this frame: its
     target lane, or — once past that lane's end — the next lane of its planned route."""
     target = getattr(v, "target_lane_index", None)
     if target is None:
         return None
     network = v.road.network
-    if not network.get_lane(target).after_end(v.position):
+    lane = network.get_lane(target)
+    s_v = geo.local(lane, v)[0] if geo is not None else None
+    if not lane.after_end(v.position, longitudinal=s_v):
         return target
     for step in getattr(v, "route", None) or ():
         if step[0] == target[1]:
