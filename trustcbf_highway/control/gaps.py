@@ -45,6 +45,7 @@ a **speed reference** that tracks the gap (:func:`gap_reference`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -181,9 +182,10 @@ class GapSet:
         for name, a in (("v", v), ("rho", rho), ("ids", ids)):
             if a.shape != (m,):
                 raise ConfigError(f"GapSet.{name} needs {m} entries, got {a.shape[0]}")
-        if not (np.all(np.isfinite(s)) and np.all(np.isfinite(v))):
+        if not (np.isfinite(s).all() and np.isfinite(v).all()):
             raise ConfigError("GapSet.s and GapSet.v must be finite")
-        return cls(s, v, np.clip(np.where(np.isnan(rho), 0.0, rho), -1.0, 1.0), ids)
+        # NaN: 0, then clipped to [-1, 1] (minimum/maximum: np.clip's values, fewer calls)
+        return cls(s, v, np.minimum(np.maximum(np.where(np.isnan(rho), 0.0, rho), -1.0), 1.0), ids)
 
     def __len__(self) -> int:
         return len(self.s)
@@ -296,7 +298,7 @@ class GapChooser:
         """
         c = self.config
         z0, z1 = float(zone[0]), float(zone[1])
-        if not (np.isfinite(z0) and np.isfinite(z1)) or z1 < z0:
+        if not (math.isfinite(z0) and math.isfinite(z1)) or z1 < z0:
             raise ConfigError(f"GapChooser.choose: zone needs start <= end, got {zone!r}")
         v = max(float(ego_v), 0.0)
         m = len(cars)
@@ -341,17 +343,17 @@ class GapChooser:
         size = np.where(np.isfinite(size), size, c.size_cap_m)
         rho_lag = np.ones(m + 1)
         rho_lag[:m] = rho
-        gap_ids = [
-            (int(ids[g - 1]) if g > 0 else -1, int(ids[g]) if g < m else -1) for g in range(m + 1)
-        ]
+        id_list = ids.tolist()
+        gap_ids = list(zip([-1, *id_list], [*id_list, -1]))  # (lead id, lag id), front to back
         cost = (c.time_weight * T - c.size_weight * np.minimum(size, c.size_cap_m)
                 - c.trust_weight * rho_lag)  # fmt: skip
-        if self._last is not None:
+        if self._last is not None and self._last in gap_ids:
             for g, key in enumerate(gap_ids):
                 if key == self._last:
                     cost[g] -= c.hysteresis
-        if feasible.any():
-            g = int(np.argmin(np.where(feasible, cost, np.inf)))
+        cost_feasible = np.where(feasible, cost, np.inf)
+        if np.count_nonzero(feasible):
+            g = int(np.argmin(cost_feasible))
         else:  # the least infeasible: the widest best interval
             best_w = width.max(axis=1)
             g = int(np.argmax(best_w))
@@ -367,7 +369,7 @@ class GapChooser:
             lead=lead, lag=lag, lead_id=gap_ids[g][0], lag_id=gap_ids[g][1],
             feasible=bool(feasible[g]), merge_time_s=float(T[g]), size_m=float(size[g]),
             lower_m=lower0, upper_m=upper0, open_now=bool(lower0 <= ego_s <= upper0),
-            order=order, switched=bool(switched), cost=np.where(feasible, cost, np.inf),
+            order=order, switched=bool(switched), cost=cost_feasible,
         )  # fmt: skip
 
 
