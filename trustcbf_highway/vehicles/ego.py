@@ -183,11 +183,11 @@ class TrustCBFVehicle(EgoBase, ControlledVehicle):
         The nominal model observes *every* car: the road's priority rule involves cars the ego
         ignores too."""
         est = seen.est
-        nom = self.nominal_model.update(self, seen.cars)
+        nom = self.nominal_model.update(self, seen.cars, seen.motion)
         if not seen.relevant:
             return est.accel, None, None, est.radius
         keep = seen.keep
-        D = np.array([v.direction for v in seen.relevant])
+        D = np.array([seen.motion[id(v)][1] for v in seen.relevant])
         extras = {
             "h0": self._position_barrier(seen.relevant, shape),
             "lateral_mps2": nom.lateral[keep],

@@ -30,7 +30,8 @@ class Perception:
 
     ``cars`` are every observed car (by vid), ``keep`` the indices of those in the QP
     (``relevant``, :meth:`EgoBase._relevant`), ``ids`` and ``est`` their ids and motion
-    estimate, ``P`` the positions of every observed car."""
+    estimate, ``P`` the positions of every observed car, ``motion`` each observed car's
+    ``(velocity, direction)`` by ``id`` (read once per frame)."""
 
     cars: list
     keep: list[int]
@@ -38,6 +39,7 @@ class Perception:
     ids: np.ndarray
     P: np.ndarray
     est: MotionEstimate
+    motion: dict
 
 
 def _take(est: MotionEstimate, keep: list[int]) -> MotionEstimate:
@@ -154,14 +156,16 @@ class EgoBase(EgoDiagnostics):
         cars = self._observed()
         keep = self._relevant_index(cars)
         ids_all = np.array([getattr(v, "vid", k) for k, v in enumerate(cars)], dtype=int)
+        motion = {id(v): (v.velocity, v.direction) for v in cars}
         if cars:
             P_all = np.array([v.position for v in cars])
-            V_all = np.array([v.velocity for v in cars])
+            V_all = np.array([motion[id(v)][0] for v in cars])
         else:
             P_all, V_all = np.zeros((0, 2)), np.zeros((0, 2))
         est_all = self.tracker.update(ids_all, P_all, V_all, self.sim_dt)
         return Perception(cars=cars, keep=keep, relevant=[cars[k] for k in keep],
-                          ids=ids_all[keep], P=P_all, est=_take(est_all, keep))  # fmt: skip
+                          ids=ids_all[keep], P=P_all, est=_take(est_all, keep),
+                          motion=motion)  # fmt: skip
 
     def state_vector(self) -> np.ndarray:
         return np.array([self.position[0], self.position[1], self.heading, self.speed], float)

@@ -248,8 +248,9 @@ class IndifferentDriverModel:
         period = int(1 / self.dt / RegulatedRoad.REGULATION_FREQUENCY)
         return (road.steps + 1) % period == 0
 
-    def update(self, ego, cars: list) -> NominalEstimate:
-        """Observe ``cars`` at this frame; return their last-frame evidence inputs."""
+    def update(self, ego, cars: list, motion: dict | None = None) -> NominalEstimate:
+        """Observe ``cars`` at this frame; return their last-frame evidence inputs. ``motion``:
+        ``id(car) → (car.velocity, car.direction)`` of this frame, if the caller has them."""
         m = len(cars)
         accel = np.zeros(m)
         nominal = np.zeros(m)
@@ -257,7 +258,7 @@ class IndifferentDriverModel:
         parallel = np.zeros(m, dtype=bool)
         pacing = np.zeros(m)
         conflict = _conflict_roles(ego) if self.lane_changes else None
-        geo = _FrameGeometry(ego)  # lane coordinates of this frame, each computed once
+        geo = _FrameGeometry(ego, motion)  # lane coordinates of this frame, each computed once
         road = ego.road
         self._frame += 1
         for k, v in enumerate(cars):
@@ -366,10 +367,10 @@ class _FrameGeometry:
 
     __slots__ = ("_ego", "_local", "_motion", "_aimed", "aimed_straight")
 
-    def __init__(self, ego) -> None:
+    def __init__(self, ego, motion: dict | None = None) -> None:
         self._ego = ego
         self._local: dict[tuple[int, int], tuple[float, float]] = {}
-        self._motion: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._motion: dict[int, tuple[np.ndarray, np.ndarray]] = dict(motion or {})
         self._aimed = None
         self.aimed_straight = False
 
