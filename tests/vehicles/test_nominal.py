@@ -48,8 +48,8 @@ def _deviations(env_id, seed, steps):
     original = model.update
     out = []
 
-    def spy(e, cars):
-        est = original(e, cars)
+    def spy(e, cars, *motion):
+        est = original(e, cars, *motion)
         out.extend(abs(est.accel - est.nominal).tolist())
         return est
 
@@ -197,8 +197,8 @@ def test_a_car_stopping_behind_an_obstacle_gives_no_evidence():
     original = model.update
     frames = []
 
-    def spy(e, cars):
-        est = original(e, cars)
+    def spy(e, cars, *motion):
+        est = original(e, cars, *motion)
         for k, v in enumerate(cars):
             if v is car:
                 frames.append((v.speed, est.accel[k], est.nominal[k]))
