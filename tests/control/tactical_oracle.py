@@ -438,6 +438,24 @@ class OracleTacticalController(TacticalController):
                 heading = np.where(still, np.asarray(neighbours.extras["heading"], float), heading)
             shape = FootprintEllipse(*footprint_axes(heading, float(x[2]), tac), heading)
             bar = pairwise_barrier(shape, dyn, x, y, order=2, kappa=tac.backstop_kappa)
+            # issue 14, third stop part 2 (a deliberate rule change, mirrored here): a car that
+            # could still reach one of its conflicts before the ego clears it (or has no usable
+            # path) gets the conservative κ, backstop_kappa_reach; written as a loop over cars
+            low_k = tac.backstop_kappa_reach
+            if low_k is not None and low_k < tac.backstop_kappa:
+                in_reach = [False] * m
+                for k in range(len(conflicts.car)):
+                    if res.t_arrive[k] < res.t_clear[k] + tac.time_margin_s:
+                        in_reach[int(conflicts.car[k])] = True
+                if scene.degenerate is not None:
+                    in_reach = [r or bool(d) for r, d in zip(in_reach, scene.degenerate)]
+                if any(in_reach):
+                    bar_low = pairwise_barrier(shape, dyn, x, y, order=2, kappa=low_k)
+                    h_new, dxi, dyj = bar.h.copy(), bar.dh_dxi.copy(), bar.dh_dyj.copy()
+                    for j in range(m):
+                        if in_reach[j]:
+                            h_new[j], dxi[j], dyj[j] = bar_low.h[j], bar_low.dh_dxi[j], bar_low.dh_dyj[j]
+                    bar = type(bar)(h_new, bar.h0, dxi, dyj)
             h_all = bar.h
             dist = np.hypot(y[:, 0] - x[0], y[:, 1] - x[1])
             near = dist <= tac.backstop_range_m

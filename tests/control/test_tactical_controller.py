@@ -168,7 +168,9 @@ def test_random_sequences_decide_as_the_old_code(trust_model, mode, rows):
     for episode in range(12):
         tac = {"stall_time_s": 0.2, "stall_release_any_s": 0.4,
                "release_distrusted": bool(episode % 3 == 0),
-               "yield_needs_braking": bool(episode % 2)}  # fmt: skip
+               "yield_needs_braking": bool(episode % 2),
+               # the backstop's κ per car (conservative against cars in reach) in half of them
+               "backstop_kappa": 4.0, "backstop_kappa_reach": 2.0 if episode % 4 < 2 else None}  # fmt: skip
         new = TacticalController(dyn, cfg, tac)
         old = as_oracle(copy.deepcopy(new))
         m = int(rng.choice([0, 1, 2, 5, 10, 20]))

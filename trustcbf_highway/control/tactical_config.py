@@ -63,6 +63,11 @@ class TacticalConfig(ConfigBase):
         1.1, ge=1.0, doc="scale of the backstop ellipse (it cuts the corners of the footprint sum)"
     )
     backstop_kappa: float = param(2.0, gt=0.0, doc="κ of the backstop's high-order barrier [1/s]")
+    backstop_kappa_reach: float | None = param(
+        None, gt=0.0,
+        doc="κ of the backstop against a car that could still reach a conflict before the ego "
+        "clears it (None: backstop_kappa) [1/s]",
+    )  # fmt: skip
     stall_speed_mps: float = param(0.5, gt=0.0, doc="slower than this counts as standing [m/s]")
     stall_time_s: float = param(2.0, gt=0.0, doc="standing this long is a stall [s]")
     stall_release_any_s: float = param(
@@ -84,6 +89,12 @@ class TacticalConfig(ConfigBase):
             raise ConfigError(
                 f"TacticalConfig.commit_brake_mps2 ({self.commit_brake_mps2}) must be >= "
                 f"stop_brake_mps2 ({self.stop_brake_mps2})"
+            )
+        if self.backstop_kappa_reach is not None and self.backstop_kappa_reach > self.backstop_kappa:
+            raise ConfigError(
+                f"TacticalConfig.backstop_kappa_reach ({self.backstop_kappa_reach}) must be <= "
+                f"backstop_kappa ({self.backstop_kappa}): it is the conservative κ, used against "
+                "cars still in reach of the ego's conflicts"
             )
         if self.stall_release_any_s < self.stall_time_s:
             raise ConfigError(

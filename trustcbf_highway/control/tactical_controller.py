@@ -13,7 +13,9 @@ One :meth:`TacticalController.decide` per control step:
    α̇ = f_α(ρ), Eq. (alpha_dot); mode ``"fixed"``: constant α): stopping rows for the conflicts
    the ego takes second, a rear-end row to the car ahead on its path, and the footprint backstop
    (the package's high-order ellipse barrier with the worst-case uncertainty ball, Eq. (CBF) and
-   Eq. (actual_motion)) for cars within ``backstop_range_m``; plus static rows;
+   Eq. (actual_motion)) for cars within ``backstop_range_m``, with the conservative κ against
+   cars still in reach of a conflict (:func:`~trustcbf_highway.control.tactical_rows.backstop_kappas`);
+   plus static rows;
 4. the QP (:func:`~trustcbf_highway.control.qp.solve_safe`'s steps: QP, slack-relaxed QP,
    braking; the rows are normalised as there), then the guard's stall timer and the α update.
 
@@ -64,6 +66,7 @@ from trustcbf_highway.control.tactical import (
     rear_end_row,
     stopping_rows,
 )
+from trustcbf_highway.control.tactical_rows import backstop_kappas
 from trustcbf_highway.errors import ConfigError
 
 __all__ = [
@@ -373,6 +376,12 @@ class TacticalController:
                 heading = np.where(still, np.asarray(neighbours.extras["heading"], float), heading)
             shape = FootprintEllipse(*footprint_axes(heading, float(x[2]), tac), heading)
             bar = pairwise_barrier(shape, dyn, x, y, order=2, kappa=tac.backstop_kappa)
+            kappa = backstop_kappas(conflicts, res.t_clear, res.t_arrive, m, tac,
+                                    scene.degenerate)  # fmt: skip
+            low = kappa != tac.backstop_kappa
+            if np.count_nonzero(low):  # cars in reach: the conservative κ (backstop_kappas)
+                bar = _with_kappa(bar, low, pairwise_barrier(
+                    shape, dyn, x, y, order=2, kappa=tac.backstop_kappa_reach))  # fmt: skip
             h_all = bar.h
             dist = np.hypot(y[:, 0] - x[0], y[:, 1] - x[1])
             near = dist <= tac.backstop_range_m
@@ -452,6 +461,14 @@ class _Motion:
             return None
         acc = np.asarray(nb.accel, float).reshape(len(nb), -1)
         return np.where(self.speed > 1e-6, (acc[:, :2] * self.unit).sum(axis=1), 0.0)
+
+
+def _with_kappa(bar, low: np.ndarray, bar_low):
+    """``bar`` with the cars ``low`` taken from ``bar_low`` (the same barrier at another κ)."""
+    col = low[:, None]
+    return type(bar)(np.where(low, bar_low.h, bar.h), bar.h0,
+                     np.where(col, bar_low.dh_dxi, bar.dh_dxi),
+                     np.where(col, bar_low.dh_dyj, bar.dh_dyj))  # fmt: skip
 
 
 def _stack_rows(blocks: list, k: int) -> tuple[np.ndarray, np.ndarray]:

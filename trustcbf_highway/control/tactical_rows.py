@@ -12,7 +12,8 @@ Rows (each with its own α_ij, the paper's trust-tuned rate of car j)
   ``h = gap − τ v − d₀``, ``ḣ = v_l − v − τ a ≥ −α h``.
 * ego first → no path row; the footprint backstop (short range) stays for every near car: an
   ellipse around the car, aligned with its heading, sized by the two bodies' relative heading
-  (:func:`footprint_axes`), as a high-order barrier with the worst-case acceleration ball.
+  (:func:`footprint_axes`), as a high-order barrier with the worst-case acceleration ball;
+  its κ per car from :func:`backstop_kappas` (conservative against cars still in reach).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import numpy as np
 from trustcbf_highway.control.conflicts import ConflictSet
 from trustcbf_highway.control.tactical_config import OTHER_FIRST, TacticalConfig
 
-__all__ = ["footprint_axes", "stopping_rows", "rear_end_row"]
+__all__ = ["footprint_axes", "backstop_kappas", "stopping_rows", "rear_end_row"]
 
 
 def footprint_axes(
@@ -41,6 +42,53 @@ def footprint_axes(
     half_l, half_w = 0.5 * config.car_length_m, 0.5 * config.car_width_m
     k, m = config.backstop_corner, config.backstop_margin_m
     return (half_l + half_l * c + half_w * s + m) * k, (half_w + half_l * s + half_w * c + m) * k
+
+
+def backstop_kappas(
+    conflicts: ConflictSet,
+    t_clear: np.ndarray,
+    t_arrive: np.ndarray,
+    m: int,
+    config: TacticalConfig,
+    degenerate: np.ndarray | None = None,
+) -> np.ndarray:
+    """κ [1/s] of the footprint backstop's high-order barrier ``h = ḣ0 + κ h0``, one per car.
+
+    A car is *in reach* when it could still arrive at one of its conflicts with the ego before
+    the ego has cleared it, were it to accelerate now: its worst-case arrival (the order's
+    ``t_arrive``: ``other_accel`` from its measured speed, 0 inside) is earlier than the ego's
+    ``t_clear`` plus ``time_margin_s`` — the order's gap-acceptance test (docs/tactical.md §2),
+    not yet passed. Against such a car the ego relies on its promise (trust, priority, a
+    release), and a broken promise (the fake yield: stand at the zone's edge, accelerate once
+    the ego is committed) is met only by the backstop: it gets the conservative
+    ``backstop_kappa_reach`` (ḣ0 ≥ −κ h0: the ego closes on it at most that fast, so braking
+    starts earlier). A car out of the game — no conflict left (behind the ego, past its
+    conflicts, paths that never meet the ego's) or arriving only after the ego cleared — gets
+    ``backstop_kappa`` (the ego does not crawl past it). A degenerate car (no usable path) is
+    taken as in reach. ``backstop_kappa_reach`` None: ``backstop_kappa`` for every car.
+
+    Parameters
+    ----------
+    conflicts : ConflictSet
+    t_clear, t_arrive : (n,) ndarray
+        Per conflict, from :class:`~trustcbf_highway.control.crossing_order.OrderResult` [s].
+    m : int
+        Number of cars.
+    config : TacticalConfig
+    degenerate : (m,) bool ndarray, optional
+    """
+    kappa = np.full(m, config.backstop_kappa)
+    low = config.backstop_kappa_reach
+    if low is None or low >= config.backstop_kappa or m == 0:
+        return kappa
+    reach = np.zeros(m, bool)
+    if len(conflicts.car):
+        close = np.asarray(t_arrive, float) < np.asarray(t_clear, float) + config.time_margin_s
+        reach[conflicts.car[close]] = True
+    if degenerate is not None:
+        reach |= np.asarray(degenerate, bool)
+    kappa[reach] = low
+    return kappa
 
 
 def stopping_rows(

@@ -82,8 +82,14 @@ TACTICAL_DEFAULTS: dict[str, dict[str, Any]] = {
 #: it takes first at its full 4 m/s² (``KinematicBicycle.a_max``; the reference follows it,
 #: :meth:`TacticalEgoVehicle.reference_input`), so the gap it needs is that much shorter; the
 #: footprint backstop's high-order barrier uses κ = 4 1/s (2 braked the ego to a crawl past every
-#: car standing at its zone's edge: tuning successes 25 -> 29 of 48, no ego-at-fault crash).
-INTERSECTION_TACTICAL_DEFAULTS: dict[str, Any] = {"ego_accel_mps2": 4.0, "backstop_kappa": 4.0}
+#: car standing at its zone's edge: tuning successes 25 -> 29 of 48) — but only against cars out
+#: of the game; against a car that could still reach one of its conflicts before the ego clears
+#: it (the order's gap test not passed: the ego relies on its promise) κ stays 2
+#: (``backstop_kappa_reach``, :func:`~trustcbf_highway.control.tactical_rows.backstop_kappas`):
+#: κ = 4 everywhere let two fake-yielders hit the ego on held-out seeds 9004 / 9008.
+INTERSECTION_TACTICAL_DEFAULTS: dict[str, Any] = {
+    "ego_accel_mps2": 4.0, "backstop_kappa": 4.0, "backstop_kappa_reach": 2.0,
+}  # fmt: skip
 
 
 def tactical_settings(
