@@ -439,13 +439,17 @@ class OracleTacticalController(TacticalController):
             shape = FootprintEllipse(*footprint_axes(heading, float(x[2]), tac), heading)
             bar = pairwise_barrier(shape, dyn, x, y, order=2, kappa=tac.backstop_kappa)
             # issue 14, third stop part 2 (a deliberate rule change, mirrored here): a car that
-            # could still reach one of its conflicts before the ego clears it (or has no usable
-            # path) gets the conservative κ, backstop_kappa_reach; written as a loop over cars
+            # could still reach one of its conflicts before the ego clears it, where only the
+            # backstop guards it (ego first or committed; not queued / peer), or has no usable
+            # path, gets the conservative κ, backstop_kappa_reach; written as a loop over cars
             low_k = tac.backstop_kappa_reach
             if low_k is not None and low_k < tac.backstop_kappa:
                 in_reach = [False] * m
                 for k in range(len(conflicts.car)):
-                    if res.t_arrive[k] < res.t_clear[k] + tac.time_margin_s:
+                    close = res.t_arrive[k] < res.t_clear[k] + tac.time_margin_s
+                    guard = res.order[k] == EGO_FIRST or bool(res.committed[k])
+                    held = REASONS[int(res.reason[k])] in ("queued", "peer")
+                    if close and guard and not held:
                         in_reach[int(conflicts.car[k])] = True
                 if scene.degenerate is not None:
                     in_reach = [r or bool(d) for r, d in zip(in_reach, scene.degenerate)]

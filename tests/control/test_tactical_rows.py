@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 
 from trustcbf_highway.control.controller import ControllerConfig, Neighbours
-from trustcbf_highway.control.crossing_order import CrossingOrder
+from trustcbf_highway.control.crossing_order import CrossingOrder, OrderResult
 from trustcbf_highway.control.dynamics import KinematicBicycle
 from trustcbf_highway.control.tactical import ConflictSet, TacticalConfig
+from trustcbf_highway.control.tactical_config import EGO_FIRST, OTHER_FIRST, REASONS
 from trustcbf_highway.control.tactical_controller import TacticalController, TacticalScene
 from trustcbf_highway.control.tactical_rows import backstop_kappas
 from trustcbf_highway.errors import ConfigError
@@ -22,27 +23,48 @@ def test_a_car_standing_at_its_zone_edge_is_in_reach_a_far_one_and_a_passed_one_
                           priority=[-1, -1])  # fmt: skip
     res = CrossingOrder(CFG).decide(c, 3.0, np.zeros(2), np.ones(2))
     assert res.t_arrive[0] < res.t_clear[0] < res.t_arrive[1]
-    kappa = backstop_kappas(c, res.t_clear, res.t_arrive, 3, CFG)
+    assert res.order.tolist() == [EGO_FIRST, EGO_FIRST]  # trusted, standing: both yield
+    kappa = backstop_kappas(c, res, 3, CFG)
     assert kappa.tolist() == [2.0, 4.0, 4.0]
     # a car without a usable path is taken as in reach
-    deg = backstop_kappas(c, res.t_clear, res.t_arrive, 3, CFG, np.array([False, False, True]))
+    deg = backstop_kappas(c, res, 3, CFG, np.array([False, False, True]))
     assert deg.tolist() == [2.0, 4.0, 2.0]
+
+
+def _result(order, reason, t_arrive, committed=False):
+    n = len(order)
+    return OrderResult(np.array(order), np.array([REASONS.index(r) for r in reason]),
+                       np.full(n, committed), np.full(n, 2.0), np.array(t_arrive, float))  # fmt: skip
 
 
 def test_the_reach_test_is_the_orders_gap_test_with_its_margin():
     c = ConflictSet.build([0], [0.0], [10.0], [5.0], [15.0])
-    t_clear = np.array([2.0])
-    margin = CFG.time_margin_s
-    at = backstop_kappas(c, t_clear, np.array([2.0 + margin]), 1, CFG)
-    inside = backstop_kappas(c, t_clear, np.array([2.0 + margin - 1e-6]), 1, CFG)
+    margin = CFG.time_margin_s  # t_clear 2 s
+    at = backstop_kappas(c, _result([EGO_FIRST], ["trusted-yield"], [2.0 + margin]), 1, CFG)
+    inside = backstop_kappas(c, _result([EGO_FIRST], ["trusted-yield"], [1.9 + margin]), 1, CFG)
     assert at.tolist() == [4.0] and inside.tolist() == [2.0]
+
+
+def test_only_where_the_backstop_is_the_guard_and_the_car_is_not_held_behind():
+    c = ConflictSet.build([0], [3.0], [10.0], [1.0], [11.0])
+    # the ego waits behind its stopping row: the row guards, not the backstop
+    wait = backstop_kappas(c, _result([OTHER_FIRST], ["wait"], [0.5]), 1, CFG)
+    # ... unless it is committed (no stopping row any more)
+    late = backstop_kappas(c, _result([OTHER_FIRST], ["other-inside"], [0.0], True), 1, CFG)
+    # a car queued behind a car the ego passes first, or held behind the ego (peer rule)
+    queued = backstop_kappas(c, _result([EGO_FIRST], ["queued"], [0.5]), 1, CFG)
+    peer = backstop_kappas(c, _result([EGO_FIRST], ["peer"], [0.5]), 1, CFG)
+    prio = backstop_kappas(c, _result([EGO_FIRST], ["priority"], [0.5]), 1, CFG)
+    assert [wait[0], late[0], queued[0], peer[0], prio[0]] == [4.0, 2.0, 4.0, 4.0, 2.0]
 
 
 def test_without_a_reach_kappa_every_car_gets_backstop_kappa():
     c = ConflictSet.build([0], [0.0], [10.0], [1.0], [11.0])
     cfg = TacticalConfig(backstop_kappa=4.0)
-    assert backstop_kappas(c, np.array([3.0]), np.array([0.1]), 2, cfg).tolist() == [4.0, 4.0]
-    assert backstop_kappas(ConflictSet.empty(), np.zeros(0), np.zeros(0), 0, CFG).shape == (0,)
+    res = _result([EGO_FIRST], ["trusted-yield"], [0.1])
+    assert backstop_kappas(c, res, 2, cfg).tolist() == [4.0, 4.0]
+    empty = _result([], [], [])
+    assert backstop_kappas(ConflictSet.empty(), empty, 0, CFG).shape == (0,)
 
 
 def test_the_reach_kappa_must_not_exceed_backstop_kappa():

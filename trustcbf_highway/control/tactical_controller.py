@@ -376,8 +376,7 @@ class TacticalController:
                 heading = np.where(still, np.asarray(neighbours.extras["heading"], float), heading)
             shape = FootprintEllipse(*footprint_axes(heading, float(x[2]), tac), heading)
             bar = pairwise_barrier(shape, dyn, x, y, order=2, kappa=tac.backstop_kappa)
-            kappa = backstop_kappas(conflicts, res.t_clear, res.t_arrive, m, tac,
-                                    scene.degenerate)  # fmt: skip
+            kappa = backstop_kappas(conflicts, res, m, tac, scene.degenerate)
             low = kappa != tac.backstop_kappa
             if np.count_nonzero(low):  # cars in reach: the conservative κ (backstop_kappas)
                 bar = _with_kappa(bar, low, pairwise_barrier(

@@ -21,7 +21,10 @@ from __future__ import annotations
 import numpy as np
 
 from trustcbf_highway.control.conflicts import ConflictSet
-from trustcbf_highway.control.tactical_config import OTHER_FIRST, TacticalConfig
+from trustcbf_highway.control.crossing_order import OrderResult
+from trustcbf_highway.control.tactical_config import EGO_FIRST, OTHER_FIRST, REASONS, TacticalConfig
+
+_QUEUED, _PEER = REASONS.index("queued"), REASONS.index("peer")
 
 __all__ = ["footprint_axes", "backstop_kappas", "stopping_rows", "rear_end_row"]
 
@@ -46,32 +49,39 @@ def footprint_axes(
 
 def backstop_kappas(
     conflicts: ConflictSet,
-    t_clear: np.ndarray,
-    t_arrive: np.ndarray,
+    result: OrderResult,
     m: int,
     config: TacticalConfig,
     degenerate: np.ndarray | None = None,
 ) -> np.ndarray:
     """κ [1/s] of the footprint backstop's high-order barrier ``h = ḣ0 + κ h0``, one per car.
 
-    A car is *in reach* when it could still arrive at one of its conflicts with the ego before
-    the ego has cleared it, were it to accelerate now: its worst-case arrival (the order's
-    ``t_arrive``: ``other_accel`` from its measured speed, 0 inside) is earlier than the ego's
-    ``t_clear`` plus ``time_margin_s`` — the order's gap-acceptance test (docs/tactical.md §2),
-    not yet passed. Against such a car the ego relies on its promise (trust, priority, a
-    release), and a broken promise (the fake yield: stand at the zone's edge, accelerate once
-    the ego is committed) is met only by the backstop: it gets the conservative
-    ``backstop_kappa_reach`` (ḣ0 ≥ −κ h0: the ego closes on it at most that fast, so braking
-    starts earlier). A car out of the game — no conflict left (behind the ego, past its
-    conflicts, paths that never meet the ego's) or arriving only after the ego cleared — gets
-    ``backstop_kappa`` (the ego does not crawl past it). A degenerate car (no usable path) is
-    taken as in reach. ``backstop_kappa_reach`` None: ``backstop_kappa`` for every car.
+    A car gets the conservative ``backstop_kappa_reach`` when one of its conflicts is
+
+    * **in reach**: the car could still arrive there before the ego has cleared it, were it to
+      accelerate now — its worst-case arrival (the order's ``t_arrive``: ``other_accel`` from its
+      measured speed, 0 inside) is earlier than the ego's ``t_clear`` plus ``time_margin_s``,
+      i.e. the order's gap-acceptance test (docs/tactical.md §2) is not passed; and
+    * **guarded by the backstop alone**: the ego goes first there (on a promise: trust,
+      priority, a release) or is committed (no stopping row any more), and the car is not held
+      behind another car or the ego by the order's own kinematic reasons (``"queued"``: it
+      cannot overtake its leader; ``"peer"``: another ego under the same rule, or a car whose
+      lane leader is the ego).
+
+    Such a car breaking its promise (the fake yield: stand or roll at the zone's edge,
+    accelerate once the ego is committed; held-out seeds 9004 / 9008) is met only by the
+    backstop; with κ small the ego may close on it only slowly (ḣ0 ≥ −κ h0), so it brakes
+    earlier. Every other car — out of the game (no conflict left: behind the ego, past its
+    conflicts, paths that never meet the ego's; or arriving only after the ego cleared), or
+    one the ego waits for behind its stopping row — gets ``backstop_kappa`` (the ego does not
+    crawl past it). A degenerate car (no usable path) is taken as in reach.
+    ``backstop_kappa_reach`` None: ``backstop_kappa`` for every car.
 
     Parameters
     ----------
     conflicts : ConflictSet
-    t_clear, t_arrive : (n,) ndarray
-        Per conflict, from :class:`~trustcbf_highway.control.crossing_order.OrderResult` [s].
+    result : OrderResult
+        The order of the same conflicts (order, reasons, committed, t_clear, t_arrive).
     m : int
         Number of cars.
     config : TacticalConfig
@@ -83,8 +93,10 @@ def backstop_kappas(
         return kappa
     reach = np.zeros(m, bool)
     if len(conflicts.car):
-        close = np.asarray(t_arrive, float) < np.asarray(t_clear, float) + config.time_margin_s
-        reach[conflicts.car[close]] = True
+        close = result.t_arrive < result.t_clear + config.time_margin_s
+        guard = (result.order == EGO_FIRST) | result.committed
+        held = (result.reason == _QUEUED) | (result.reason == _PEER)
+        reach[conflicts.car[close & guard & ~held]] = True
     if degenerate is not None:
         reach |= np.asarray(degenerate, bool)
     kappa[reach] = low
