@@ -14,7 +14,9 @@ Usage (from the repository root)::
 One grid takes about a minute on an idle core. ``--tactical`` adds the tactical layer's other
 controllers (:data:`TACTICAL_EXTRA`: its trust ablations, the oracle and constant α; on the merge
 scenarios each is the merge's gap-choice layer) and more seeds; pass it to both ``record`` and
-``compare``.
+``compare``. ``--long`` runs 20 s episodes of mixed and attack-heavy traffic on 4 seeds with the
+IDM ego too, so that merges, goals, the junction and the attacks are reached (the default 6 s
+grid ends before the merge lane and the junction); about 3 minutes on an idle core.
 """
 
 from __future__ import annotations
@@ -36,6 +38,11 @@ TACTICAL_EXTRA = ("tactical-optimistic", "tactical-pessimistic", "tactical-oracl
                   "tactical-fixed:2")  # fmt: skip
 TACTICAL_SEEDS = (0, 1, 2, 3)
 DURATION_S = 6.0
+#: with ``--long``: episodes that reach the merge, the junction, the goals and the attacks
+LONG_EXTRA = ("idm",)
+LONG_MIXES = ("mixed", "mostly_aggressive")
+LONG_SEEDS = (0, 1, 2, 3)
+LONG_DURATION_S = 20.0
 TABLES = ("episodes", "steps", "pairs")
 
 
@@ -43,17 +50,20 @@ def _drop_timing(frame: pd.DataFrame) -> pd.DataFrame:
     return frame[[c for c in frame.columns if not c.startswith("solve_time_us")]]
 
 
-def run_grid(out: Path, tactical: bool = False) -> dict[str, Path]:
+def run_grid(out: Path, tactical: bool = False, long: bool = False) -> dict[str, Path]:
     """Run the grid and write ``<table>.csv`` for each of :data:`TABLES` into ``out``
-    (``tactical``: with :data:`TACTICAL_EXTRA` and :data:`TACTICAL_SEEDS`)."""
+    (``tactical``: with :data:`TACTICAL_EXTRA` and :data:`TACTICAL_SEEDS`; ``long``: with
+    :data:`LONG_EXTRA`, :data:`LONG_MIXES`, :data:`LONG_SEEDS`, :data:`LONG_DURATION_S`)."""
     from trustcbf_highway.analysis.runner import run_benchmark
 
+    seeds = LONG_SEEDS if long else TACTICAL_SEEDS if tactical else SEEDS
     spec = {
         "scenarios": list(SCENARIOS),
-        "controllers": list(CONTROLLERS) + (list(TACTICAL_EXTRA) if tactical else []),
-        "mixes": ["mixed"],
-        "seeds": list(TACTICAL_SEEDS if tactical else SEEDS),
-        "duration_s": DURATION_S,
+        "controllers": list(CONTROLLERS) + (list(TACTICAL_EXTRA) if tactical else [])
+        + (list(LONG_EXTRA) if long else []),
+        "mixes": list(LONG_MIXES) if long else ["mixed"],
+        "seeds": list(seeds),
+        "duration_s": LONG_DURATION_S if long else DURATION_S,
         "record_steps": True,
     }
     result = run_benchmark(spec, backend="sequential", progress=False)
@@ -80,15 +90,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("reference", type=Path, help="folder of the reference tables")
     parser.add_argument("--tactical", action="store_true",
                         help="add the tactical layer's ablations, oracle and fixed α, 4 seeds")
+    parser.add_argument("--long", action="store_true",
+                        help="20 s episodes, mixed and attack-heavy traffic, the IDM ego, 4 seeds")
     args = parser.parse_args(argv)
     if args.mode == "record":
-        for name, path in run_grid(args.reference, args.tactical).items():
+        for name, path in run_grid(args.reference, args.tactical, args.long).items():
             rows = sum(1 for _ in path.open()) - 1
             print(f"{name}: {rows} rows, sha256 {_digest(path)}  -> {path}")
         return 0
     with tempfile.TemporaryDirectory() as tmp:
         same = True
-        for name, path in run_grid(Path(tmp), args.tactical).items():
+        for name, path in run_grid(Path(tmp), args.tactical, args.long).items():
             ref = args.reference / f"{name}.csv"
             if path.read_bytes() == ref.read_bytes():
                 print(f"{name}: identical (sha256 {_digest(path)})")

@@ -279,7 +279,7 @@ def test_highway_env_with_swapped_ego() -> None:
             old = u.vehicle
             ego = make_ego_vehicle(
                 u.road, old.lane_index, old.lane.local_coordinates(old.position)[0],
-                old.speed, route=None, scenario="merge-main",
+                old.speed, route=None, scenario="highway",
                 config=types.SimpleNamespace(controller="trust", alpha=1.0,
                                              simulation_frequency=u.config["simulation_frequency"]),
             )  # fmt: skip
@@ -302,6 +302,37 @@ def test_highway_env_with_swapped_ego() -> None:
     )
     assert sf["neighbours"] and all(n["alpha"] == 1.5 for n in sf["neighbours"])
     assert ego.time == pytest.approx(len(sf["frames"]) * ego.sim_dt)  # ego.act once per frame
+    env.close()
+    # the "highway" profile has no merge-road edges: an ego in the top lane keeps it under a
+    # zero action (the merge-main profile's y <= 6 edge pulled it two lanes down in 3 s)
+    env = gym.make("highway-v0", config={"action": {"type": "ContinuousAction"}, "duration": 5,
+                                         "initial_lane_id": 3, "vehicles_count": 5})  # fmt: skip
+    env = TrustCBFSafetyFilter(SwapEgo(env), controller="fixed", alpha=1.5)
+    env.reset(seed=0)
+    ego = env.unwrapped.vehicle
+    y0 = float(ego.position[1])
+    assert y0 > 10.0, "the ego must start in the top lane for this check"
+    for _ in range(3):
+        env.step(np.zeros(2, np.float32))
+    assert abs(float(env.unwrapped.vehicle.position[1]) - y0) < 1.0
+    env.close()
+
+
+def test_route_steering_follows_the_profile_not_the_scenario_name() -> None:
+    """A profile that lets the route steer gets the projection whatever its name."""
+    import dataclasses
+
+    from trustcbf_highway.vehicles.profiles import EGO_PROFILES
+
+    env = TrustCBFSafetyFilter(gym.make("trustcbf/intersection-v0", config={**SHORT}))
+    env.reset(seed=0)
+    ego = env.unwrapped.controlled_vehicles[0]
+    crossing = dataclasses.replace(EGO_PROFILES["intersection"], name="crossing")
+    for profile, steers in ((crossing, True), (EGO_PROFILES["merge"], False),
+                            (dataclasses.replace(crossing, route_steers=False), False)):  # fmt: skip
+        ego.profile = profile
+        env._install()
+        assert env._hook.route_steering is steers, profile.name
     env.close()
 
 

@@ -23,6 +23,7 @@ from trustcbf_highway.safety_filter.vocabulary import (
     DEFAULT_META_ACCELERATION_MPS2,
     FILTER_CONTROLLERS,
     META_ACTION_MAP,
+    SPEED_GOVERNOR_TIME_S,
 )
 
 __all__ = [
@@ -34,6 +35,7 @@ __all__ = [
     "DEFAULT_META_ACCELERATION_MPS2",
     "DEFAULT_FILTER_CONTROLLER",
     "FILTER_CONTROLLERS",
+    "SPEED_GOVERNOR_TIME_S",
 ]
 
 _LAZY = {

@@ -16,9 +16,6 @@ from trustcbf_highway.errors import ConfigError
 #: filtering ones; ``"fixed"`` with ``alpha=`` is the mode-name spelling of ``"fixed:<α>"``).
 FILTER_CONTROLLERS = ("trust-road", "trust", "fixed:<α>")
 DEFAULT_FILTER_CONTROLLER = "trust-road"
-#: Scenarios where the filter owns the steering (the policy's steering is replaced by the route
-#: follower's; see the class docstring, "Steering at the intersection").
-ROUTE_STEERING_SCENARIOS = ("intersection",)
 SPEED_GOVERNOR_TIME_S = 0.5  # [s] time constant of the speed-limit cap of route steering
 DEFAULT_META_ACCELERATION_MPS2 = 2.0
 

@@ -19,7 +19,6 @@ from trustcbf_highway.safety_filter.frames import (
 from trustcbf_highway.safety_filter.vocabulary import (
     DEFAULT_FILTER_CONTROLLER,
     DEFAULT_META_ACCELERATION_MPS2,
-    ROUTE_STEERING_SCENARIOS,
     _filter_controller,
 )
 
@@ -90,7 +89,8 @@ class TrustCBFSafetyFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     Steering at the intersection
     ----------------------------
-    With the filter on, at the intersection (:data:`ROUTE_STEERING_SCENARIOS`) the policy's
+    With the filter on, where the ego's profile lets the route steer (``EgoProfile.route_steers``:
+    the intersection) the policy's
     steering is **projected onto the ego's route**: on every frame the steering reference is
     the route follower's (highway-env's lane-following law toward the next lane of the ego's
     route, the same the autonomous CBF egos use), the policy's acceleration is kept but capped
@@ -157,7 +157,7 @@ class TrustCBFSafetyFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
                 old = u.vehicle
                 ego = make_ego_vehicle(
                     u.road, old.lane_index, old.lane.local_coordinates(old.position)[0],
-                    old.speed, route=None, scenario="merge-main",
+                    old.speed, route=None, scenario="highway",
                     config=SimpleNamespace(controller="trust", alpha=1.0,
                                            simulation_frequency=u.config["simulation_frequency"]))
                 u.road.vehicles[u.road.vehicles.index(old)] = ego
@@ -290,7 +290,8 @@ class TrustCBFSafetyFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
             ego.controller.config = cfg.replace(
                 mode=self.mode, alpha=alpha, trust_model=trust_model
             )
-        route = self.filter and getattr(ego, "scenario", None) in ROUTE_STEERING_SCENARIOS
+        profile = getattr(ego, "profile", None)
+        route = self.filter and bool(getattr(profile, "route_steers", False))
         hook = _FrameHook(ego, self._norm, self._kind == "meta", route)
         ego.act = hook
         self._ego, self._hook = ego, hook

@@ -133,3 +133,12 @@ MERGE_MAIN_PROFILE = EgoProfile(
     }),
     **_MERGE_ROAD,
 )  # fmt: skip
+
+#: highway-env's own multi-lane roads (``highway-v0`` …), for the safety filter's recipe that swaps
+#: their ego: the main road's settings with no static barriers — merge-v0's road edges (y ≥ −1,
+#: y ≤ 6 off the ramp) would pull an ego in lane 2 or 3 of a four-lane highway across the lanes.
+HIGHWAY_PROFILE = EgoProfile(
+    name="highway",
+    road_trust=MERGE_MAIN_PROFILE.road_trust,
+    **{**_MERGE_ROAD, "static_barriers": None},
+)  # fmt: skip

@@ -1,4 +1,5 @@
-"""The ego profile of each scenario, by the env's ``SCENARIO`` name (docs/design.md §2)."""
+"""The ego profile of each scenario, by the env's ``SCENARIO`` name (docs/design.md §2); ``"highway"``
+for highway-env's own roads (the safety filter's swapped ego)."""
 
 from __future__ import annotations
 
@@ -8,12 +9,19 @@ from types import MappingProxyType
 from trustcbf_highway.errors import ConfigError
 from trustcbf_highway.vehicles.ego_profile import EgoProfile
 from trustcbf_highway.vehicles.intersection_profile import INTERSECTION_PROFILE
-from trustcbf_highway.vehicles.merge_profile import MERGE_MAIN_PROFILE, MERGE_PROFILE
+from trustcbf_highway.vehicles.merge_profile import (
+    HIGHWAY_PROFILE,
+    MERGE_MAIN_PROFILE,
+    MERGE_PROFILE,
+)
 
 __all__ = ["EGO_PROFILES", "ego_profile"]
 
 EGO_PROFILES: Mapping[str, EgoProfile] = MappingProxyType(
-    {p.name: p for p in (MERGE_PROFILE, MERGE_MAIN_PROFILE, INTERSECTION_PROFILE)}
+    {
+        p.name: p
+        for p in (MERGE_PROFILE, MERGE_MAIN_PROFILE, INTERSECTION_PROFILE, HIGHWAY_PROFILE)
+    }
 )
 
 
