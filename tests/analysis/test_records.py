@@ -51,6 +51,25 @@ def test_typed_frames_equal_the_cast_of_the_inferred_frames() -> None:
     assert pairs["label"].tolist()[1] is None
 
 
+def test_typed_frame_equals_cast_frame_of_the_raw_columns() -> None:
+    """Against the old path itself: the raw columns inferred by pandas, then cast — with NaN
+    and NA in object columns (cast_frame gives None for both)."""
+    import math
+
+    from trustcbf_highway.analysis.records import _typed_frame
+
+    cols = {c: [] for c in EGO_STEP_DTYPES}
+    ego, _ = step_records([_info(0.1), _info(0.3, crashed=True)], "ep")
+    for c in cols:
+        cols[c] = list(ego[c])
+    n = len(ego)
+    cols["collision_label"] = [math.nan, pd.NA] + ["aggressive"] * (n - 2)
+    cols["failure"] = ["off_road"] + [None] * (n - 1)
+    typed = _typed_frame(cols, EGO_STEP_DTYPES)
+    pd.testing.assert_frame_equal(typed, cast_frame(pd.DataFrame(cols), EGO_STEP_DTYPES))
+    assert typed["collision_label"].tolist()[:2] == [None, None]
+
+
 def test_no_steps_gives_typed_empty_frames() -> None:
     ego, pairs = step_records([], "ep")
     assert len(ego) == 0 and len(pairs) == 0

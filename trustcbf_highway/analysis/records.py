@@ -213,7 +213,8 @@ def _typed_frame(columns: Mapping[str, list[Any]], dtypes: Mapping[str, str | No
         if t is None:
             data[c] = values
         elif t == "object":
-            data[c] = pd.Series(values, dtype=object)
+            col = pd.Series(values, dtype=object)
+            data[c] = col.where(col.notna(), None)  # as cast_frame: NaN / NA -> None
         elif t in ("float64", "int64", "bool"):
             data[c] = np.asarray(values, dtype=t) if values else np.empty(0, dtype=t)
         else:
