@@ -115,12 +115,25 @@ def test_merge_goal_is_settled_in_a_main_lane_not_a_lane_index(make_env):
 
 
 @given(
-    st.floats(230.0, 460.0), st.floats(-2.0, 10.0), st.floats(-np.pi / 2 + 0.01, np.pi / 2 - 0.01)
+    st.floats(150.0, 500.0), st.floats(-2.0, 10.0), st.floats(-np.pi / 2 + 0.01, np.pi / 2 - 0.01)
 )
 def test_merged_means_within_a_metre_of_a_main_lane_centre(x, y, heading):
+    """Within 1 m of lane 0's or lane 1's centre from the start of the merge lane (x = 230) to
+    the end of the road (x = 460); before it (a→b) or past it, not merged."""
     road = _merge_road()
     car = type("Car", (), {"position": np.array([x, y]), "heading": heading})()
-    assert merged(road, car) == (min(abs(y - 0.0), abs(y - 4.0)) <= MERGED_LATERAL_M)
+    in_lane = min(abs(y - 0.0), abs(y - 4.0)) <= MERGED_LATERAL_M
+    assert merged(road, car) == (in_lane and 230.0 <= x <= 460.0)
+
+
+def test_main_road_lanes_are_the_roads_main_lanes():
+    from trustcbf_highway.scenarios.goals import MAIN_ROAD_LANES
+
+    net = _merge_road().network
+    for index in MAIN_ROAD_LANES:
+        lane = net.get_lane(index)
+        assert lane.start[1] == lane.end[1] == 4.0 * index[2]  # straight, lane 0 at y = 0
+    assert {(a, b) for a, b, _ in MAIN_ROAD_LANES} == {("b", "c"), ("c", "d")}
 
 
 @functools.lru_cache(maxsize=1)
