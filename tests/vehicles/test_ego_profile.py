@@ -91,3 +91,55 @@ def test_a_profile_passed_directly_drives_the_ego():
     ctrl, _ = ego_settings(slow, {}, {"mode": "trust", "alpha": 1.0, "trust_model": "road"})
     assert ctrl.rates.alpha_min == 3.0  # merge-main's road-trust defaults, from the profile
     env.close()
+
+
+def test_profiles_are_deep_frozen_values_that_copy_and_pickle() -> None:
+    import copy
+    import json
+    import pickle
+
+    from trustcbf_highway.vehicles.ego_config import ROAD_TRUST_DEFAULTS
+    from trustcbf_highway.vehicles.profiles import EGO_PROFILES
+
+    merge = EGO_PROFILES["merge"]
+    with pytest.raises(TypeError):
+        merge.road_trust["rates"]["alpha_min"] = 1.0  # type: ignore[index]
+    ROAD_TRUST_DEFAULTS["merge"]["rates"]["alpha_min"] = 1.0  # a copy: the profile keeps 8
+    assert merge.road_trust["rates"]["alpha_min"] == 8.0
+    ROAD_TRUST_DEFAULTS["merge"]["rates"]["alpha_min"] = 8.0
+    json.dumps(ROAD_TRUST_DEFAULTS)
+    assert copy.deepcopy(merge) is merge
+    again = pickle.loads(pickle.dumps(merge))
+    assert again == merge and again.static_barriers is merge.static_barriers
+
+
+def test_an_env_with_our_ego_deep_copies_and_steps() -> None:
+    """highway-env planners copy the env (``copy.deepcopy(env)``); the copy must step alone."""
+    import copy
+
+    import gymnasium as gym
+
+
+    trustcbf_highway.register_envs()
+    env = gym.make("trustcbf/merge-v0", config={"duration": 2.0})
+    env.reset(seed=0)
+    twin = copy.deepcopy(env.unwrapped)
+    x0 = float(env.unwrapped.controlled_vehicles[0].position[0])
+    twin.step(None)
+    assert float(env.unwrapped.controlled_vehicles[0].position[0]) == x0  # the original stays
+    assert float(twin.controlled_vehicles[0].position[0]) > x0
+    env.close()
+
+
+def test_a_custom_profile_with_the_tactical_controller_is_refused() -> None:
+    from types import SimpleNamespace
+
+    env = gym.make("trustcbf/merge-v0")
+    env.reset(seed=0)
+    road = env.unwrapped.road
+    custom = dataclasses.replace(MERGE_PROFILE, target_speed_mps=15.0)  # still named "merge"
+    config = SimpleNamespace(controller="tactical", alpha=1.0, trust_model="road",
+                             controller_config={}, solver=None)  # fmt: skip
+    with pytest.raises(ConfigError, match="takes a registered scenario name.*not a custom"):
+        make_ego_vehicle(road, ("j", "k", 0), 30.0, 20.0, scenario=custom, config=config)
+    env.close()

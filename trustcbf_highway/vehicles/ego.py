@@ -53,6 +53,7 @@ from trustcbf_highway.control.dynamics import (
     omega_from_steering,
     steering_from_omega,
 )
+from trustcbf_highway.errors import ConfigError
 from trustcbf_highway.vehicles.ego_base import EgoBase, Perception, _or
 from trustcbf_highway.vehicles.ego_config import (
     ROAD_TRUST_DEFAULTS,
@@ -289,7 +290,15 @@ def make_ego_vehicle(
     ctrl_map = dict(getattr(config, "controller_config", None) or {})
     controller = getattr(config, "controller", "trust")
     if controller in ("tactical", "tactical-fixed"):  # the tactical layer (docs/tactical.md)
+        from trustcbf_highway.vehicles.profiles import EGO_PROFILES
         from trustcbf_highway.vehicles.tactical_ego import make_tactical_ego
+
+        if EGO_PROFILES.get(profile.name) is not profile:  # it would be replaced silently
+            raise ConfigError(
+                f"controller {controller!r} takes a registered scenario name "
+                f"({', '.join(map(repr, EGO_PROFILES))}), not a custom EgoProfile "
+                f"({profile.name!r}): the tactical layer knows the roads by name"
+            )
 
         return make_tactical_ego(road, position, heading, speed, lane_index, route,
                                  scenario=profile.name, config=config, dt=dt)  # fmt: skip

@@ -20,7 +20,10 @@ Scenario = str | EgoProfile
 
 #: Defaults of ``trust_model="road"`` per scenario: each profile's ``road_trust`` (the values and
 #: their reasons are in ``vehicles/merge_profile.py`` and ``vehicles/intersection_profile.py``).
-ROAD_TRUST_DEFAULTS: dict[str, Any] = {name: p.road_trust for name, p in EGO_PROFILES.items()}
+ROAD_TRUST_DEFAULTS: dict[str, Any] = {
+    name: {key: dict(value) for key, value in p.road_trust.items()}
+    for name, p in EGO_PROFILES.items()
+}  # plain-dict copies (JSON-serialisable; editing them changes no profile)
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,7 @@ A new scenario adds its profile there, or passes an :class:`EgoProfile` as ``sce
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -88,6 +89,13 @@ class EgoProfile:
     forced_lanes: Mapping[LaneIndex, LaneIndex] = field(default_factory=lambda: _EMPTY)
 
     def __post_init__(self) -> None:
+        # deep-frozen: a profile is shared by every ego of its scenario, so a caller that edits
+        # a copy of its defaults must not edit the profile (no global state)
+        object.__setattr__(self, "road_trust", MappingProxyType(
+            {k: MappingProxyType(dict(v)) for k, v in dict(self.road_trust).items()}
+        ))  # fmt: skip
+        for key in ("aimed_lanes", "forced_lanes"):
+            object.__setattr__(self, key, MappingProxyType(dict(getattr(self, key))))
         if self.barrier_frame not in BARRIER_FRAMES:
             raise ConfigError(
                 f"EgoProfile {self.name!r}: barrier_frame must be one of {BARRIER_FRAMES}, "
@@ -116,6 +124,19 @@ class EgoProfile:
                 f"{sorted(unknown)}"
             )
 
+    def __deepcopy__(self, memo: dict) -> EgoProfile:
+        """A profile is an immutable value: deep copies of an env or a vehicle share it
+        (its read-only mappings could not be copied)."""
+        return self
+
+    def __reduce__(self) -> tuple:
+        """Pickles with plain dicts in place of the read-only mappings (rebuilt on load)."""
+        fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        for key in ("road_trust", "aimed_lanes", "forced_lanes"):
+            fields[key] = {k: dict(v) if isinstance(v, Mapping) else v
+                           for k, v in fields[key].items()}  # fmt: skip
+        return (_profile_from_fields, (fields,))
+
     def aimed_lane(self, lane: LaneIndex, target: LaneIndex) -> LaneIndex:
         """The lane the ego aims for from ``lane`` (its target lane unless the profile says)."""
         return self.aimed_lanes.get(lane, target)
@@ -127,3 +148,8 @@ class EgoProfile:
     def static_rows(self, ego: Any, x: Any, kappa: float) -> list:
         """The static barriers at state ``x`` (none without ``static_barriers``)."""
         return [] if self.static_barriers is None else self.static_barriers(ego, x, kappa)
+
+
+def _profile_from_fields(fields: dict[str, Any]) -> EgoProfile:
+    """Inverse of :meth:`EgoProfile.__reduce__`."""
+    return EgoProfile(**fields)  # __post_init__ freezes the mappings again
