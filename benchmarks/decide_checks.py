@@ -38,6 +38,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from controller_speed import COUNTS, DT, make_controller, make_states  # noqa: E402
 
 from trustcbf_highway.control import controller as controller_module  # noqa: E402
+from trustcbf_highway.control import decision_inputs  # noqa: E402
 from trustcbf_highway.control import qp as qp_module  # noqa: E402
 
 _CHECKED = controller_module._checked_inputs
@@ -53,7 +54,7 @@ def _old_inputs(dyn, x, u_ref, nb, dt, lb, ub):
     ub = np.maximum(ub, lb)
     if u_ref.shape != (dyn.input_dim,):
         raise ValueError("u_ref shape")
-    if not controller_module._finite(x, u_ref):
+    if not decision_inputs.finite(x, u_ref):
         raise ValueError("not finite")
     u_ref = np.minimum(np.maximum(u_ref, lb), ub)  # keep the decisions comparable
     return x, u_ref, lb, ub, np.asarray(nb.ids, dtype=int), 0

@@ -47,3 +47,11 @@ def test_timed_is_decisive_only_while_rushing() -> None:
     assert not attack.decisive()
     attack.rushing = True
     assert attack.decisive()
+
+
+def test_compatible_attacks_names_an_unknown_scenario() -> None:
+    from trustcbf_highway.errors import ConfigError
+    from trustcbf_highway.vehicles.traffic_shared import compatible_attacks
+
+    with pytest.raises(ConfigError, match="scenario must be one of 'merge'.*got 'highway'"):
+        compatible_attacks("highway", None)

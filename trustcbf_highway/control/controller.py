@@ -58,7 +58,6 @@ from trustcbf_highway.config import ConfigBase, param
 from trustcbf_highway.control.barriers import QuadraticBarrier, StaticEval, pairwise_barrier
 from trustcbf_highway.control.cbf import _row_norm, static_rows, worst_case_rows
 from trustcbf_highway.control.decision_inputs import checked_inputs as _checked_inputs
-from trustcbf_highway.control.decision_inputs import finite as _finite  # noqa: F401 (benchmarks)
 from trustcbf_highway.control.decision_records import Decision, Neighbours, _build
 from trustcbf_highway.control.dynamics import Dynamics
 from trustcbf_highway.control.estimators import PaperTrust, TrustContext, TrustEstimator

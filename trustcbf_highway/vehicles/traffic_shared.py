@@ -11,6 +11,8 @@ import numpy as np
 from highway_env.road.road import LaneIndex, Road
 from highway_env.vehicle.kinematics import Vehicle
 
+from trustcbf_highway.errors import ConfigError
+
 SCENARIOS = ("merge", "merge-main", "intersection")
 TRAFFIC_LABELS = ("cooperative", "aggressive", "indifferent")
 MERGE_ATTACKS = ("gap_close", "block", "brake_check", "cut_in", "tailgate")
@@ -136,6 +138,11 @@ FITTING_ATTACKS: Mapping[str, Mapping[str | int, tuple[str, ...]]] = {
 def compatible_attacks(scenario: str, lane_index: LaneIndex | None) -> tuple[str, ...]:
     """Attacks that can play out from a spawn lane (used to sample a fitting attack;
     :data:`FITTING_ATTACKS`)."""
+    if scenario not in FITTING_ATTACKS:
+        raise ConfigError(
+            f"compatible_attacks: scenario must be one of {', '.join(map(repr, FITTING_ATTACKS))}, "
+            f"got {scenario!r}"
+        )
     by_role = FITTING_ATTACKS[scenario]
     return by_role.get(merge_lane_role(lane_index), by_role["other"])
 
