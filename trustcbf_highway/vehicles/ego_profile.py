@@ -124,6 +124,27 @@ class EgoProfile:
                 f"{sorted(unknown)}"
             )
 
+    def __hash__(self) -> int:
+        """Hash of the compared fields, each mapping as the frozenset of its items: equal profiles
+        (``==`` compares the read-only mappings by value) hash equal, so profiles can key a dict.
+
+        A :class:`TypeError` names the field when one holds a value with no hash (an array, say).
+        """
+        values = []
+        for f in dataclasses.fields(self):
+            if not f.compare:
+                continue
+            try:
+                value = _hashable(getattr(self, f.name))
+                hash(value)
+            except TypeError as err:
+                raise TypeError(
+                    f"EgoProfile {self.name!r} is unhashable: field {f.name!r} holds a value with "
+                    f"no hash ({err}); use numbers, strings, tuples and mappings of them"
+                ) from None
+            values.append(value)
+        return hash(tuple(values))
+
     def __deepcopy__(self, memo: dict) -> EgoProfile:
         """A profile is an immutable value: deep copies of an env or a vehicle share it
         (its read-only mappings could not be copied)."""
@@ -148,6 +169,18 @@ class EgoProfile:
     def static_rows(self, ego: Any, x: Any, kappa: float) -> list:
         """The static barriers at state ``x`` (none without ``static_barriers``)."""
         return [] if self.static_barriers is None else self.static_barriers(ego, x, kappa)
+
+
+def _hashable(value: Any) -> Any:
+    """``value`` with every mapping a frozenset of its items and every list/set a tuple/frozenset,
+    recursively; equal values map to equal (hence equally hashed) results."""
+    if isinstance(value, Mapping):
+        return frozenset((k, _hashable(v)) for k, v in value.items())
+    if isinstance(value, (list, tuple)):
+        return tuple(_hashable(v) for v in value)
+    if isinstance(value, (set, frozenset)):
+        return frozenset(_hashable(v) for v in value)
+    return value
 
 
 def _profile_from_fields(fields: dict[str, Any]) -> EgoProfile:
