@@ -59,9 +59,12 @@ def quick() -> dict[str, Any]:
 def standard() -> dict[str, Any]:
     """The standard benchmark: every scenario, controller family and mix, 10 seeds.
 
-    {merge-v0, merge-main-v0, intersection-v0} × {trust, trust-road, fixed:0.5, fixed:5, none,
-    idm} × {mostly_cooperative, mixed, mostly_aggressive} × seeds 0–9 = 540 episodes of at most
-    25 s with 8 traffic vehicles; per-step records kept.
+    {merge-v0, merge-main-v0, intersection-v0} × {tactical, trust, trust-road, fixed:0.5,
+    fixed:5, none, idm} × {mostly_cooperative, mixed, mostly_aggressive} × seeds 0–9 = 630
+    episodes of at most 25 s with 8 traffic vehicles; per-step records kept. ``tactical`` (the
+    tactical layer: path conflicts at the intersection, gap choice on the merges) is the CBF ego
+    this release recommends; the Euclidean rows stay beside it so that earlier tables can be
+    compared (the preset had 540 episodes without it until 2026-12-22).
 
     Why 25 s and 8 vehicles: an episode ends when the ego reaches its goal, so the duration only
     bounds the episodes that do not; 25 s is the merge-main default and covers the slowest
@@ -81,7 +84,7 @@ def standard() -> dict[str, Any]:
     """
     return {
         "scenarios": list(SCENARIO_ALIASES.values()),
-        "controllers": ["trust", "trust-road", "fixed:0.5", "fixed:5", "none", "idm"],
+        "controllers": ["tactical", "trust", "trust-road", "fixed:0.5", "fixed:5", "none", "idm"],
         "mixes": ["mostly_cooperative", "mixed", "mostly_aggressive"],
         "episodes": 10,
         "duration_s": 25.0,
