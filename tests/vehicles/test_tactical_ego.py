@@ -139,3 +139,39 @@ def test_a_slow_car_whose_lane_leader_is_the_ego_is_passed_first():
     ego.position = lane.position(s - 30.0, 0.0)  # behind it: not its leader
     assert not ego._waits_behind_ego(car)
     env.close()
+
+
+def _route_point(ego, ahead_m):
+    """Position and heading of the ego's route ``ahead_m`` metres ahead of it."""
+    path, s, offset = ego._ego_path()
+    xy, hd, rs = ego._samples()
+    k = int(np.searchsorted(rs, offset + s + ahead_m))
+    return xy[k], hd[k]
+
+
+def test_a_slow_car_whose_body_is_on_the_ego_route_is_an_obstacle_and_one_beside_it_is_not():
+    env, u, ego = _env(vehicles_count=2)
+    assert ego.tactical_config.obstacle_speed_mps == 1.0  # INTERSECTION_TACTICAL_DEFAULTS
+    car = next(v for v in u.road.vehicles if v is not ego)
+    p, psi = _route_point(ego, 12.0)
+    normal = np.array([-np.sin(psi), np.cos(psi)])
+    car.speed = 0.0
+    car.heading = psi + np.pi / 2  # across the route
+    car.position = p.copy()
+    scene, _ = ego._scene([car])
+    # the ego's front (+2.5 m, margin 0.3 m) meets the crossing car's side (1 m) ~3.8 m early
+    assert scene.obstacle_m[0] == pytest.approx(12.0 - 3.8, abs=0.6)
+    car.position = p + 4.0 * normal  # 4 m beside the route: 1.3 + 2.5 < 4
+    assert np.isinf(ego._scene([car])[0].obstacle_m[0])
+    car.position = p.copy()
+    car.speed = 3.0  # a moving car is the order's business
+    assert np.isinf(ego._scene([car])[0].obstacle_m[0])
+    env.close()
+
+
+def test_obstacles_are_off_unless_configured():
+    env, u, ego = _env(vehicles_count=2, controller_config={"tactical": {"obstacle_speed_mps": None}})
+    car = next(v for v in u.road.vehicles if v is not ego)
+    car.speed, car.position = 0.0, _route_point(ego, 12.0)[0].copy()
+    assert ego._scene([car])[0].obstacle_m is None
+    env.close()

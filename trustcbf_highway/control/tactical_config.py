@@ -68,6 +68,17 @@ class TacticalConfig(ConfigBase):
         doc="κ of the backstop against a car that could still reach a conflict before the ego "
         "clears it (None: backstop_kappa) [1/s]",
     )  # fmt: skip
+    obstacle_speed_mps: float | None = param(
+        None, gt=0.0,
+        doc="a car slower than this whose body meets the ego's swept path gets a stopping row "
+        "before it, whatever the order (path_obstacles; None: no obstacle rows) [m/s]",
+    )  # fmt: skip
+    obstacle_margin_m: float = param(
+        0.3, ge=0.0, doc="clearance of the ego's swept footprint in the obstacle test [m]"
+    )
+    obstacle_lookahead_m: float = param(
+        25.0, gt=0.0, doc="length of the ego's path searched for obstacles [m]"
+    )
     stall_speed_mps: float = param(0.5, gt=0.0, doc="slower than this counts as standing [m/s]")
     stall_time_s: float = param(2.0, gt=0.0, doc="standing this long is a stall [s]")
     stall_release_any_s: float = param(

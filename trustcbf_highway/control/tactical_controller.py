@@ -133,6 +133,11 @@ class TacticalScene:
     forced : (n,) int ndarray, optional
         Orders decided outside the layer, one per conflict (0: the layer decides), e.g. the
         peer rule between egos (:func:`~trustcbf_highway.control.tactical.peer_order`).
+    obstacle_m : (m,) ndarray, optional
+        Per car, the ego's remaining distance along its path to where its footprint first
+        meets the car's body (inf: not on the path;
+        :func:`~trustcbf_highway.control.path_obstacles.first_contact`): a stopping row before
+        it whatever the order (:func:`stopping_rows`).
     """
 
     conflicts: ConflictSet
@@ -146,6 +151,7 @@ class TacticalScene:
     stop_line_m: float = float("inf")
     speed_limit: np.ndarray | None = None
     forced: np.ndarray | None = None
+    obstacle_m: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -352,8 +358,12 @@ class TacticalController:
         if n:  # the ego passes behind a car that is inside and moving
             behind = ((conflicts.other_in <= 0.0) & (conflicts.other_out > 0.0)
                       & (other_speed[conflicts.car] >= tac.stall_speed_mps))  # fmt: skip
+        obstacle = scene.obstacle_m
+        if obstacle is not None and np.shape(obstacle) != (m,):
+            raise ConfigError(f"TacticalScene.obstacle_m needs {m} entries")
         cars, a_coef, b_stop, h_stop_rows = stopping_rows(
-            conflicts, res.order, v, alpha, tac, res.committed, scene.stop_line_m, behind
+            conflicts, res.order, v, alpha, tac, res.committed, scene.stop_line_m, behind,
+            obstacle,
         )
         nan = np.full(m, np.nan)
         h_stop = nan.copy()

@@ -8,6 +8,10 @@ Rows (each with its own α_ij, the paper's trust-tuned rate of car j)
   conflicts, ``h = ego_in − v²/(2 b_stop) − stop_margin`` (relative degree 1 in a):
   ``ḣ = −v − (v/b) a ≥ −α h``. At standstill ḣ does not depend on a; the row uses
   ``max(v, creep_speed)`` in its gradient so that a standing ego near its stop point may only creep.
+* a car's body on the ego's path (a slow car whose rectangle the ego's swept footprint meets,
+  :mod:`~trustcbf_highway.control.path_obstacles`) → the same stopping-distance barrier at that
+  point, whatever the order: unlike the backstop's ellipse it respects the braking limit
+  (``b_stop`` < the ego's hardest braking), so a car creeping into the path is stopped for.
 * same path, car ahead → rear-end barrier with time headway τ (Xiao & Cassandras' OCBF):
   ``h = gap − τ v − d₀``, ``ḣ = v_l − v − τ a ≥ −α h``.
 * ego first → no path row; the footprint backstop (short range) stays for every near car: an
@@ -112,8 +116,10 @@ def stopping_rows(
     committed: np.ndarray | None = None,
     stop_line_m: float = float("inf"),
     behind: np.ndarray | None = None,
+    obstacle: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Stopping-distance rows for the cars the ego takes second (one per car, nearest entry).
+    """Stopping-distance rows for the cars the ego takes second (one per car, nearest entry)
+    and for the cars whose body is on its path (``obstacle``).
 
     Row on the ego's acceleration a: ``−(max(v, v_c)/b) a ≥ −α_j h + v`` with
     ``h = ego_in − v²/(2 b) − margin`` (module docstring). Committed conflicts get no row.
@@ -135,6 +141,12 @@ def stopping_rows(
         Conflicts the ego passes *behind* a car that is inside and moving: their stopping point
         stays the conflict's entry (the car is leaving; stopping at the stop line would only
         cost speed).
+    obstacle : (m,) ndarray, optional
+        Per car, the ego's remaining distance along its path to the point where its footprint
+        first meets the car's body (:func:`~trustcbf_highway.control.path_obstacles.first_contact`;
+        inf: not on the path). A finite entry is a stopping point whatever the order, also when
+        the ego is committed (a body on the path is an obstacle, not a question of order); the
+        stop line does not move it.
 
     Returns
     -------
@@ -149,7 +161,13 @@ def stopping_rows(
     sel = np.asarray(order) == OTHER_FIRST
     if committed is not None:
         sel &= ~np.asarray(committed, bool)
-    if not np.count_nonzero(sel):
+    blocked = None
+    if obstacle is not None:
+        obstacle = np.asarray(obstacle, float)
+        blocked = np.flatnonzero(np.isfinite(obstacle))
+        if not len(blocked):
+            blocked = None
+    if not np.count_nonzero(sel) and blocked is None:
         z = np.zeros(0)
         return np.zeros(0, int), z, z, z
     cars = conflicts.car[sel]
@@ -159,6 +177,9 @@ def stopping_rows(
             entry = np.minimum(entry, stop_line_m)
         else:
             entry = np.where(np.asarray(behind, bool)[sel], entry, np.minimum(entry, stop_line_m))
+    if blocked is not None:
+        cars = np.concatenate((cars, blocked))
+        entry = np.concatenate((entry, obstacle[blocked]))
     if len(cars) > 1:  # nearest entry per car
         idx = np.lexsort((entry, cars))
         cars, entry = cars[idx], entry[idx]

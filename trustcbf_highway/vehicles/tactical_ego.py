@@ -38,6 +38,7 @@ from trustcbf_highway.control.tactical import (
     footprint_axes,
     peer_order,
 )
+from trustcbf_highway.control.path_obstacles import first_contact
 from trustcbf_highway.control.tactical_controller import (
     FootprintEllipse,
     TacticalController,
@@ -60,6 +61,10 @@ __all__ = [
 #: turning cars sweep wider than their centre-lines (a car turning into the exit lane beside the
 #: approach clipped an ego that waited at the junction's mouth).
 STOP_LINE_M = 3.0
+
+#: Spacing of the samples of the ego's route searched for bodies on its path [m]
+#: (:meth:`TacticalEgoVehicle._obstacles`; the obstacle test's margin covers half of it).
+PATH_SAMPLE_M = 0.25
 
 #: A car slower than this whose lane leader is the ego waits for it (:meth:`_waits_behind_ego`)
 WAITS_BEHIND_SPEED_MPS = 2.0
@@ -86,9 +91,14 @@ TACTICAL_DEFAULTS: dict[str, dict[str, Any]] = {
 #: of the game; against a car that could still reach one of its conflicts before the ego clears
 #: it (the order's gap test not passed: the ego relies on its promise) κ stays 2
 #: (``backstop_kappa_reach``, :func:`~trustcbf_highway.control.tactical_rows.backstop_kappas`):
-#: κ = 4 everywhere let two fake-yielders hit the ego on held-out seeds 9004 / 9008.
+#: κ = 4 everywhere let two fake-yielders hit the ego on held-out seeds 9004 / 9008. A slow car
+#: whose body reaches into the ego's swept path gets a stopping row before it whatever the order
+#: (``obstacle_speed_mps``, :meth:`TacticalEgoVehicle._obstacles`): the backstop's ellipse has no
+#: braking limit, and a trusted fake-yielder creeping with its nose in the ego's left-turn path
+#: was hit on held-out seed 9106.
 INTERSECTION_TACTICAL_DEFAULTS: dict[str, Any] = {
     "ego_accel_mps2": 4.0, "backstop_kappa": 4.0, "backstop_kappa_reach": 2.0,
+    "obstacle_speed_mps": 1.0,
 }  # fmt: skip
 
 
@@ -161,6 +171,7 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         self.controller = TacticalController(self.dynamics, ctrl, self.tactical_config)
         self.full_route = tuple(tuple(li) for li in (route or ()))
         self._route_offsets = None
+        self._route_samples: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self.table = ConflictTable.for_network(road.network)
         self.network_graph = road.network.graph
         self.path_fallbacks = 0
@@ -213,6 +224,7 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         parts, leader, gap = [], -1, np.inf
         lane_pos: dict[tuple, list] = {}
         limit = np.full(m, np.inf)
+        same_path = np.zeros(m, dtype=bool)
         for k, v in enumerate(cars):
             try:
                 li = tuple(v.lane_index)
@@ -222,6 +234,7 @@ class TacticalEgoVehicle(TrustCBFVehicle):
                 s_lane, _ = lane.local_coordinates(v.position)
                 lane_pos.setdefault(li, []).append((float(s_lane), k))
                 if li in on_path:  # same path: ahead → leader candidate; behind → ignored
+                    same_path[k] = True
                     d = path_off[on_path[li]] + float(s_lane) - ego_s
                     if d > 0 and d < gap:
                         leader, gap = k, d
@@ -264,10 +277,61 @@ class TacticalEgoVehicle(TrustCBFVehicle):
             if stop_line < 0:
                 stop_line = np.inf
         q_leader, q_gap = self._queues(lane_pos, m)
+        obstacle = None
+        if self.tactical_config.obstacle_speed_mps is not None and m:
+            obstacle = self._obstacles(cars, speed, ego_route_s, same_path)
         return TacticalScene(cs, speed, leader=leader, leader_gap_m=float(gap_m),
                              degenerate=degenerate, queue_leader=q_leader,
                              queue_gap=q_gap, stop_line_m=stop_line, speed_limit=limit,
-                             forced=forced if forced.any() else None), speed  # fmt: skip
+                             forced=forced if forced.any() else None,
+                             obstacle_m=obstacle), speed  # fmt: skip
+
+    def _samples(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The ego's whole route sampled every :data:`PATH_SAMPLE_M`: positions (N, 2),
+        headings (N,), route coordinates (N,) [m] (built once; the route does not change)."""
+        if self._route_samples is None:
+            xy, hd, rs = [], [], []
+            for li, off in zip(self.full_route, self._route_offsets):
+                lane = self.table.lane(li)
+                s = np.arange(0.0, float(lane.length), PATH_SAMPLE_M)
+                xy.extend(lane.position(float(si), 0.0) for si in s)
+                hd.extend(float(lane.heading_at(float(si))) for si in s)
+                rs.append(float(off) + s)
+            self._route_samples = (np.asarray(xy, float).reshape(-1, 2), np.asarray(hd, float),
+                                   np.concatenate(rs) if rs else np.zeros(0))  # fmt: skip
+        return self._route_samples
+
+    def _obstacles(self, cars: list, speed: np.ndarray, ego_route_s: float,
+                   same_path: np.ndarray) -> np.ndarray:  # fmt: skip
+        """Per car, the ego's remaining distance along its route to where its footprint (grown
+        by ``obstacle_margin_m``) first meets the car's body (inf: none within
+        ``obstacle_lookahead_m``), for the slow cars off the ego's own path
+        (``obstacle_speed_mps``; cars on its path have the rear-end row). A car the ego's
+        footprint already touches where it stands is beside or behind it, not ahead: inf."""
+        tac = self.tactical_config
+        out = np.full(len(cars), np.inf)
+        slow = (speed < tac.obstacle_speed_mps) & ~same_path
+        if not np.count_nonzero(slow):
+            return out
+        xy, hd, rs = self._samples()
+        win = (rs >= ego_route_s) & (rs <= ego_route_s + tac.obstacle_lookahead_m)
+        if not np.count_nonzero(win):
+            return out
+        pos = np.array([cars[k].position for k in np.flatnonzero(slow)], float)
+        reach = tac.obstacle_lookahead_m + tac.car_length_m
+        near = np.hypot(pos[:, 0] - self.position[0], pos[:, 1] - self.position[1]) <= reach
+        idx = np.flatnonzero(slow)[near]
+        if not len(idx):
+            return out
+        s_hit = first_contact(
+            xy[win], hd[win], rs[win], (self.LENGTH / 2.0, self.WIDTH / 2.0),
+            pos[near], np.array([float(cars[k].heading) for k in idx]),
+            (tac.car_length_m / 2.0, tac.car_width_m / 2.0), tac.obstacle_margin_m,
+        )  # fmt: skip
+        first_s = float(rs[win][0])
+        ahead = np.isfinite(s_hit) & (s_hit > first_s)
+        out[idx[ahead]] = s_hit[ahead] - ego_route_s
+        return out
 
     def _waits_behind_ego(self, v) -> bool:
         """A slow car whose leader on its own lane is this ego (highway-env's lane logic on the
