@@ -191,6 +191,23 @@ def test_paper_trust_vectorised_matches_single():
     assert r.d[2] == pytest.approx(-b[2])
 
 
+def test_paper_trust_scores_with_a_margin_that_overflows_warn_nothing_and_clamp():
+    """d·d overflowing (|b| ~ 1e200, e.g. from a diverging estimate) takes the clamped branch
+    silently: finite scores, ρ_d = −1 (the standard run's log showed the dot's RuntimeWarning)."""
+    import warnings
+
+    A = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
+    a_j = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
+    b = np.array([1e200, 0.5])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        d, rho_d, rho_theta, rho = paper_trust_scores(A, a_j, b, None, TrustConfig())
+    assert np.isfinite(rho).all() and np.isfinite(rho_theta).all()
+    assert rho_d[0] == pytest.approx(-1.0)
+    ref = paper_trust_scores(A[1:], a_j[1:], b[1:], None, TrustConfig())
+    assert rho[1] == pytest.approx(ref[3][0], rel=1e-12)
+
+
 def test_paper_trust_projection_mode():
     A, dh_dv = _merge_example()
     cfg = TrustConfig(direction="projection", direction_gain=2.0)

@@ -533,7 +533,8 @@ def paper_trust_scores(
     # trust_metric's clip changes nothing)
     np.divide(theta[0], theta[1], out=theta[1])
     beta = config.beta
-    dd = float(d.dot(d))
+    with np.errstate(over="ignore"):  # an overflow is the clamped branch's case, not a warning
+        dd = float(d.dot(d))
     if math.isfinite(dd) and dd * beta * beta < _N2_HI:  # β d cannot overflow
         np.multiply(beta, d, out=theta[0])
     else:
