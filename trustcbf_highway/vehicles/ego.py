@@ -188,7 +188,7 @@ class TrustCBFVehicle(EgoBase, ControlledVehicle):
         if not seen.relevant:
             return est.accel, None, None, est.radius
         keep = seen.keep
-        D = np.array([seen.motion[id(v)][1] for v in seen.relevant])
+        accel, nominal, radius = self._nominal_along(seen, nom)
         extras = {
             "h0": self._position_barrier(seen.relevant, shape),
             "lateral_mps2": nom.lateral[keep],
@@ -202,8 +202,17 @@ class TrustCBFVehicle(EgoBase, ControlledVehicle):
             ahead = np.sign(-(x[None, :2] - seen.P[keep]) @ e)  # +1: ahead along the road
             ahead[ahead == 0] = 1.0
             extras["direction"] = ahead[:, None] * e[None, :]
-        radius = est.radius + self.controller.estimator.extra_radius(seen.ids)
-        return nom.accel[keep, None] * D, nom.nominal[keep, None] * D, extras, radius
+        return accel, nominal, extras, radius
+
+    def _nominal_along(self, seen: Perception, nom) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The road-trust evidence of the relevant cars (docs/design.md §9), shared with the
+        tactical ego: the measured and the nominal acceleration (``nom``, the nominal model's
+        estimate of every observed car) along each car's direction of motion, and the motion
+        estimate's radius grown by the estimator's distrust."""
+        keep = seen.keep
+        D = np.array([seen.motion[id(v)][1] for v in seen.relevant])
+        radius = seen.est.radius + self.controller.estimator.extra_radius(seen.ids)
+        return nom.accel[keep, None] * D, nom.nominal[keep, None] * D, radius
 
     def _input_bounds(self, u_ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The model's bounds with a ≥ −v/dt (never command reversing); where the profile's
@@ -228,14 +237,21 @@ class TrustCBFVehicle(EgoBase, ControlledVehicle):
     def _record(self, dec: Decision, seen: Perception, t0: float) -> None:
         """``last_info`` for every observed car: the decision's per-neighbour values for the cars
         in the QP, the same barrier's h for the ignored ones."""
+        merged = self._kept_records(dec, seen)
+        h_all = self._diagnostic_h(seen.cars, seen.keep, dec.h)
+        elapsed = time.perf_counter() - t0
+        self.last_info = self._info_dict(dec, seen.cars, h_all, merged, elapsed)
+
+    @staticmethod
+    def _kept_records(dec: Decision, seen: Perception) -> dict[int, dict]:
+        """The decision's per-neighbour records by index in ``seen.cars`` (the cars in the QP),
+        without the ``id`` and ``h0`` the info's own records carry."""
         merged = {}
         for k, rec in zip(seen.keep, dec.neighbour_records()):
             rec.pop("id", None)
             rec.pop("h0", None)
             merged[k] = rec
-        h_all = self._diagnostic_h(seen.cars, seen.keep, dec.h)
-        elapsed = time.perf_counter() - t0
-        self.last_info = self._info_dict(dec, seen.cars, h_all, merged, elapsed)
+        return merged
 
     # keeps RegulatedRoad cheap (docs/design.md §6)
     def predict_trajectory_constant_speed(self, times):

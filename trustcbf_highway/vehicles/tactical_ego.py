@@ -17,6 +17,11 @@ decision at every simulation step is made by
 A car without a lane, or whose lane look-up fails, gets no conflicts and is guarded by the
 footprint backstop only; each such car and frame is counted (``path_fallbacks`` in the step
 info). Stalls broken by the liveness guard are reported as ``stalls`` (cumulative count).
+
+Like the base ego it never branches on a scenario's name: :meth:`TacticalEgoVehicle.act` is the
+base ego's perception (:meth:`~trustcbf_highway.vehicles.ego_base.EgoBase._perceive`), input
+bounds (the profile's ``route_steers``) and command, around the layer's scene, neighbours and
+records.
 """
 
 from __future__ import annotations
@@ -30,7 +35,6 @@ import numpy as np
 from trustcbf_highway.config import check_keys
 from trustcbf_highway.control.barriers import pairwise_barrier
 from trustcbf_highway.control.controller import ControllerConfig, Neighbours
-from trustcbf_highway.control.estimation import MotionEstimate
 from trustcbf_highway.control.tactical import (
     EGO_FIRST,
     ConflictSet,
@@ -45,6 +49,7 @@ from trustcbf_highway.control.tactical_controller import (
 )
 from trustcbf_highway.errors import ConfigError
 from trustcbf_highway.vehicles.ego import ROAD_TRUST_DEFAULTS, EgoConfig, TrustCBFVehicle
+from trustcbf_highway.vehicles.ego_base import Perception
 from trustcbf_highway.vehicles.paths import CarConflicts, ConflictTable
 
 __all__ = [
@@ -348,13 +353,15 @@ class TacticalEgoVehicle(TrustCBFVehicle):
 
     # -- reference ----------------------------------------------------------------------------
     def reference_input(self) -> np.ndarray:
-        """u_ref = (a, ω): route-following steering and IDM towards the desired speed with the
-        car ahead **on the ego's route** as leader (set by :meth:`act` from the path look-up).
+        """u_ref = (a, ω): where the profile's route follower steers (``route_steers``: crossing
+        traffic), route-following steering and IDM towards the desired speed with the car ahead
+        **on the ego's route** as leader (set by :meth:`_path_scene` from the path look-up);
+        elsewhere the base ego's reference.
 
         highway-env's own leader search (``neighbour_vehicles``) also returns crossing cars that
         stand on the ego's next lane; at a junction those are the layer's business (orders and
         rows), not the car-following reference's."""
-        if self.reference_action is not None or self.scenario != "intersection":
+        if self.reference_action is not None or not self.profile.route_steers:
             return super().reference_input()
         self.follow_road()
         delta = self.steering_control(self.target_lane_index)
@@ -379,95 +386,82 @@ class TacticalEgoVehicle(TrustCBFVehicle):
 
     # -- one simulation step ------------------------------------------------------------------
     def act(self, action: dict | str | None = None) -> None:
+        """One step of the layer: perceive (the base ego's :meth:`_perceive`) → scene (paths,
+        leader) → reference → neighbours → decide → apply → records (module docstring)."""
         if self.crashed:
-            self.action = {"steering": 0.0, "acceleration": 0.0}
-            self.last_info = self._info_dict(None, [], np.zeros(0), {}, 0.0)
+            self._idle()
             return
         t0 = time.perf_counter()
-        others_all = self._observed()
-        dt = self.sim_dt
+        seen = self._perceive()
         x = self.state_vector()
-        others = self._relevant(others_all)
-        scene, _ = self._scene(others)
+        scene = self._path_scene(seen)
+        u_ref = self.reference_input()  # follows the scene's path leader
+        nb = self._tactical_neighbours(seen, x)
+        scene = self._with_ground_truth(scene, seen)
+        lb, ub = self._input_bounds(u_ref)
+        static = self._static_barriers(x)
+        dec = self.controller.decide(x, u_ref, nb, scene, self.sim_dt, static=static, lb=lb, ub=ub)
+        self._command(dec)
+        self.held = self._held_by_traffic(dec, scene)
+        self._record(dec, seen, t0)  # always: the merge ego adds its counts to this frame's info
+        self.time += self.sim_dt
+
+    def _path_scene(self, seen: Perception) -> TacticalScene:
+        """The layer's scene of the relevant cars (:meth:`_scene`); the car ahead on the ego's
+        route becomes the leader of :meth:`reference_input`."""
+        scene, _ = self._scene(seen.relevant)
         lead = scene.leader
         self._path_leader = (
-            (scene.leader_gap_m, float(others[lead].speed)) if lead >= 0 else (np.inf, 0.0)
+            (scene.leader_gap_m, float(seen.relevant[lead].speed)) if lead >= 0 else (np.inf, 0.0)
         )
-        u_ref = self.reference_input()
-        keep = [k for k, v in enumerate(others_all) if any(v is o for o in others)]
-        ids_all = np.array([getattr(v, "vid", k) for k, v in enumerate(others_all)], dtype=int)
-        if others_all:
-            P_all = np.array([v.position for v in others_all])
-            V_all = np.array([v.velocity for v in others_all])
-        else:
-            P_all, V_all = np.zeros((0, 2)), np.zeros((0, 4))[:, :2]
-        est_all = self.tracker.update(ids_all, P_all, V_all, dt)
-        ids = ids_all[keep]
-        est = MotionEstimate(
-            y=est_all.y[keep], y_hat=est_all.y_hat[keep], radius=est_all.radius[keep],
-            uncertain=est_all.uncertain, accel=est_all.accel[keep],
-        )  # fmt: skip
-        accel, nominal, extras = est.accel, None, {}
-        radius = est.radius
-        ctrl: TacticalController = self.controller  # type: ignore[assignment]
-        if others:
-            extras["heading"] = np.array([v.heading for v in others])
-        nom = None
-        if ctrl.trust_model == "road":
+        return scene
+
+    def _tactical_neighbours(self, seen: Perception, x: np.ndarray) -> Neighbours:
+        """The controller's view of the relevant cars: their motion estimate and headings and,
+        for road trust, the nominal's evidence (:meth:`_nominal_along`) with the relevance
+        h0 = (d / semi_long)² − 1 of each car at distance d. A nominal that fails (e.g. a car
+        on no lane) gives no evidence this frame and is counted in ``path_fallbacks``."""
+        est = seen.est
+        accel, nominal, radius, extras = est.accel, None, est.radius, {}
+        if seen.relevant:
+            extras["heading"] = np.array([v.heading for v in seen.relevant])
+        if self.controller.trust_model == "road":
+            nom = None
             try:
-                nom = self.nominal_model.update(self, others_all)
+                nom = self.nominal_model.update(self, seen.cars, seen.motion)
             except Exception:  # noqa: BLE001 - e.g. a car on no lane: no evidence this frame
                 self.path_fallbacks += 1
-            if others and nom is not None:
-                D = np.array([v.direction for v in others])
-                accel = nom.accel[keep, None] * D
-                nominal = nom.nominal[keep, None] * D
-                dist = np.linalg.norm(P_all[keep] - x[None, :2], axis=1)
+            if seen.relevant and nom is not None:
+                accel, nominal, radius = self._nominal_along(seen, nom)
+                dist = np.linalg.norm(seen.P[seen.keep] - x[None, :2], axis=1)
                 extras["h0"] = (dist / self.semi_long) ** 2 - 1.0  # relevance (road trust)
-                extras["lateral_mps2"] = nom.lateral[keep]
-                radius = radius + ctrl.estimator.extra_radius(ids)
-        if ctrl.trust_model == "oracle":
-            from trustcbf_highway.vehicles.oracle import oracle_trust
-
-            scene = dataclasses.replace(scene, rho=oracle_trust(others))
-        nb = Neighbours(
-            ids=ids, y=est.y, y_hat=est.y_hat, radius=radius, uncertain=est.uncertain,
+                extras["lateral_mps2"] = nom.lateral[seen.keep]
+        return Neighbours(
+            ids=seen.ids, y=est.y, y_hat=est.y_hat, radius=radius, uncertain=est.uncertain,
             accel=accel, accel_nominal=nominal, extras=extras,
         )  # fmt: skip
-        lb = self.dynamics.u_min.copy()
-        ub = self.dynamics.u_max.copy()
-        lb[0] = max(lb[0], -self.speed / dt)  # never command reversing
-        if self.scenario == "intersection":
-            lb[1] = ub[1] = float(np.clip(u_ref[1], lb[1], ub[1]))  # route follower steers
-        dec = ctrl.decide(x, u_ref, nb, scene, dt, static=self._static_barriers(x), lb=lb, ub=ub)
-        self.last_decision = dec
-        self._apply(dec)
-        self.held = self._held_by_traffic(dec, scene)
-        recs = dec.neighbour_records()
-        for k, rec in enumerate(recs):
-            rec.pop("id", None)
-            rec.pop("h0", None)
-            rec["order"] = int(dec.car_order[k])
-        rel = {int(i): k for k, i in enumerate(ids)}
-        h_all = self._backstop_h(others_all)
-        merged = {}
-        for k, v in enumerate(others_all):
-            j = rel.get(int(getattr(v, "vid", -1)))
-            if j is not None:
-                merged[k] = recs[j]
-        info = self._info_dict(dec, others_all, h_all, merged, time.perf_counter() - t0)
+
+    def _with_ground_truth(self, scene: TacticalScene, seen: Perception) -> TacticalScene:
+        """The scene with the ground-truth trust of the relevant cars for ``trust_model="oracle"``
+        (:mod:`~trustcbf_highway.vehicles.oracle`, not deployable); else the scene unchanged."""
+        if self.controller.trust_model != "oracle":
+            return scene
+        from trustcbf_highway.vehicles.oracle import oracle_trust
+
+        return dataclasses.replace(scene, rho=oracle_trust(seen.relevant))
+
+    def _record(self, dec, seen: Perception, t0: float) -> None:
+        """``last_info`` for every observed car: the decision's records (with the car's
+        ``order``) for the relevant cars, the footprint backstop's h for all, the stalls and
+        path fallbacks so far."""
+        merged = self._kept_records(dec, seen)
+        for j, k in enumerate(seen.keep):
+            merged[k]["order"] = int(dec.car_order[j])
+        h_all = self._backstop_h(seen.cars)
+        info = self._info_dict(dec, seen.cars, h_all, merged, time.perf_counter() - t0)
         info["stalls"] = int(dec.stalls)
         info["path_fallbacks"] = int(self.path_fallbacks)
         self.last_info = info
-        self.time += dt
-
-    def _apply(self, dec) -> None:
-        from trustcbf_highway.control.dynamics import steering_from_omega
-
-        a, omega = float(dec.u[0]), float(dec.u[1])
-        delta = float(steering_from_omega(omega, self.speed, self.LENGTH))
-        delta = float(np.clip(delta, -self.MAX_STEERING_ANGLE, self.MAX_STEERING_ANGLE))
-        self.action = {"steering": delta, "acceleration": a}
 
     def _backstop_h(self, cars: list) -> np.ndarray:
         """The footprint backstop's h for every observed car (diagnostics, ``min_h``)."""
