@@ -35,6 +35,7 @@ import numpy as np
 from trustcbf_highway.config import check_keys
 from trustcbf_highway.control.barriers import pairwise_barrier
 from trustcbf_highway.control.controller import ControllerConfig, Neighbours
+from trustcbf_highway.control.path_obstacles import first_contact
 from trustcbf_highway.control.tactical import (
     EGO_FIRST,
     ConflictSet,
@@ -42,7 +43,6 @@ from trustcbf_highway.control.tactical import (
     footprint_axes,
     peer_order,
 )
-from trustcbf_highway.control.path_obstacles import first_contact
 from trustcbf_highway.control.tactical_controller import (
     FootprintEllipse,
     TacticalController,

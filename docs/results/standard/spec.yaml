@@ -3,6 +3,7 @@ scenarios:
 - trustcbf/merge-main-v0
 - trustcbf/intersection-v0
 controllers:
+- tactical
 - trust
 - trust-road
 - fixed:0.5
