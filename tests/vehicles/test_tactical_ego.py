@@ -144,9 +144,9 @@ def test_a_slow_car_whose_lane_leader_is_the_ego_is_passed_first():
 def _route_point(ego, ahead_m):
     """Position and heading of the ego's route ``ahead_m`` metres ahead of it."""
     path, s, offset = ego._ego_path()
-    xy, hd, rs = ego._samples()
-    k = int(np.searchsorted(rs, offset + s + ahead_m))
-    return xy[k], hd[k]
+    rs = ego._samples()
+    k = int(np.searchsorted(rs.s, offset + s + ahead_m))
+    return rs.xy[k], rs.heading[k]
 
 
 def test_a_slow_car_whose_body_is_on_the_ego_route_is_an_obstacle_and_one_beside_it_is_not():

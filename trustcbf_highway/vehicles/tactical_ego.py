@@ -35,7 +35,6 @@ import numpy as np
 from trustcbf_highway.config import check_keys
 from trustcbf_highway.control.barriers import pairwise_barrier
 from trustcbf_highway.control.controller import ControllerConfig, Neighbours
-from trustcbf_highway.control.path_obstacles import first_contact
 from trustcbf_highway.control.tactical import (
     EGO_FIRST,
     ConflictSet,
@@ -52,6 +51,7 @@ from trustcbf_highway.errors import ConfigError
 from trustcbf_highway.vehicles.ego import ROAD_TRUST_DEFAULTS, EgoConfig, TrustCBFVehicle
 from trustcbf_highway.vehicles.ego_base import Perception
 from trustcbf_highway.vehicles.paths import CarConflicts, ConflictTable
+from trustcbf_highway.vehicles.route_obstacles import RouteSamples, route_obstacles
 
 __all__ = [
     "TacticalEgoVehicle",
@@ -66,10 +66,6 @@ __all__ = [
 #: turning cars sweep wider than their centre-lines (a car turning into the exit lane beside the
 #: approach clipped an ego that waited at the junction's mouth).
 STOP_LINE_M = 3.0
-
-#: Spacing of the samples of the ego's route searched for bodies on its path [m]
-#: (:meth:`TacticalEgoVehicle._obstacles`; the obstacle test's margin covers half of it).
-PATH_SAMPLE_M = 0.25
 
 #: A car slower than this whose lane leader is the ego waits for it (:meth:`_waits_behind_ego`)
 WAITS_BEHIND_SPEED_MPS = 2.0
@@ -176,7 +172,7 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         self.controller = TacticalController(self.dynamics, ctrl, self.tactical_config)
         self.full_route = tuple(tuple(li) for li in (route or ()))
         self._route_offsets = None
-        self._route_samples: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._route_samples: RouteSamples | None = None
         self.table = ConflictTable.for_network(road.network)
         self.network_graph = road.network.graph
         self.path_fallbacks = 0
@@ -291,52 +287,20 @@ class TacticalEgoVehicle(TrustCBFVehicle):
                              forced=forced if forced.any() else None,
                              obstacle_m=obstacle), speed  # fmt: skip
 
-    def _samples(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The ego's whole route sampled every :data:`PATH_SAMPLE_M`: positions (N, 2),
-        headings (N,), route coordinates (N,) [m] (built once; the route does not change)."""
+    def _samples(self) -> RouteSamples:
+        """The ego's whole route sampled (built once; the route does not change)."""
         if self._route_samples is None:
-            xy, hd, rs = [], [], []
-            for li, off in zip(self.full_route, self._route_offsets):
-                lane = self.table.lane(li)
-                s = np.arange(0.0, float(lane.length), PATH_SAMPLE_M)
-                xy.extend(lane.position(float(si), 0.0) for si in s)
-                hd.extend(float(lane.heading_at(float(si))) for si in s)
-                rs.append(float(off) + s)
-            self._route_samples = (np.asarray(xy, float).reshape(-1, 2), np.asarray(hd, float),
-                                   np.concatenate(rs) if rs else np.zeros(0))  # fmt: skip
+            lanes = [self.table.lane(li) for li in self.full_route]
+            self._route_samples = RouteSamples.of(lanes, self._route_offsets)
         return self._route_samples
 
     def _obstacles(self, cars: list, speed: np.ndarray, ego_route_s: float,
                    same_path: np.ndarray) -> np.ndarray:  # fmt: skip
-        """Per car, the ego's remaining distance along its route to where its footprint (grown
-        by ``obstacle_margin_m``) first meets the car's body (inf: none within
-        ``obstacle_lookahead_m``), for the slow cars off the ego's own path
-        (``obstacle_speed_mps``; cars on its path have the rear-end row). A car the ego's
-        footprint already touches where it stands is beside or behind it, not ahead: inf."""
-        tac = self.tactical_config
-        out = np.full(len(cars), np.inf)
-        slow = (speed < tac.obstacle_speed_mps) & ~same_path
-        if not np.count_nonzero(slow):
-            return out
-        xy, hd, rs = self._samples()
-        win = (rs >= ego_route_s) & (rs <= ego_route_s + tac.obstacle_lookahead_m)
-        if not np.count_nonzero(win):
-            return out
-        pos = np.array([cars[k].position for k in np.flatnonzero(slow)], float)
-        reach = tac.obstacle_lookahead_m + tac.car_length_m
-        near = np.hypot(pos[:, 0] - self.position[0], pos[:, 1] - self.position[1]) <= reach
-        idx = np.flatnonzero(slow)[near]
-        if not len(idx):
-            return out
-        s_hit = first_contact(
-            xy[win], hd[win], rs[win], (self.LENGTH / 2.0, self.WIDTH / 2.0),
-            pos[near], np.array([float(cars[k].heading) for k in idx]),
-            (tac.car_length_m / 2.0, tac.car_width_m / 2.0), tac.obstacle_margin_m,
-        )  # fmt: skip
-        first_s = float(rs[win][0])
-        ahead = np.isfinite(s_hit) & (s_hit > first_s)
-        out[idx[ahead]] = s_hit[ahead] - ego_route_s
-        return out
+        """Per car, the distance the ego may still drive before its body meets the car's
+        (:func:`~trustcbf_highway.vehicles.route_obstacles.route_obstacles`)."""
+        return route_obstacles(self._samples(), self.position, ego_route_s,
+                               (self.LENGTH / 2.0, self.WIDTH / 2.0), cars, speed, same_path,
+                               self.tactical_config)  # fmt: skip
 
     def _waits_behind_ego(self, v) -> bool:
         """A slow car whose leader on its own lane is this ego (highway-env's lane logic on the
