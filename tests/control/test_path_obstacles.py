@@ -4,7 +4,7 @@ separating-axis test against highway-env's polygon intersection."""
 import numpy as np
 import pytest
 from highway_env import utils
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from trustcbf_highway.control.path_obstacles import first_contact
@@ -59,29 +59,42 @@ def _corners(c, heading, half):
     return utils.rect_corners(np.asarray(c, float), 2 * half[0], 2 * half[1], heading)
 
 
-@settings(max_examples=150, deadline=None)
-@given(
-    x=st.floats(-5.0, 30.0), y=st.floats(-8.0, 8.0), psi=st.floats(-np.pi, np.pi),
-    curv=st.floats(-0.08, 0.08), margin=st.floats(0.0, 0.5),
-)  # fmt: skip
-def test_first_contact_is_the_first_sample_whose_rectangles_intersect(x, y, psi, curv, margin):
-    s = np.arange(0.0, 25.0, 0.25)
-    hd = curv * s  # an arc (or a straight line) starting along +x
-    xy = np.c_[np.cumsum(np.cos(hd)) * 0.25, np.cumsum(np.sin(hd)) * 0.25]
-    hit = first_contact(xy, hd, s, EGO, np.array([[x, y]]), np.array([psi]), CAR, margin)[0]
-    car = _corners((x, y), psi, CAR)
-    grown = (EGO[0] + margin, EGO[1] + margin)
-    expect = np.inf
+def _first_intersecting(xy, hd, s, car, grown):
     for k in range(len(s)):
         ego = _corners(xy[k], hd[k], grown)
         inter, _, _ = utils.are_polygons_intersecting(  # closed polygons
             np.vstack([ego, ego[:1]]), np.vstack([car, car[:1]]), np.zeros(2), np.zeros(2)
         )
         if inter:
-            expect = s[k]
-            break
-    if np.isfinite(expect) or np.isfinite(hit):
-        # equal, or both at a sample where the two bodies merely touch (within 1e-6 m)
-        assert hit == expect or abs(hit - expect) <= 0.25 + 1e-9
-    else:
-        assert np.isinf(hit)
+            return s[k]
+    return np.inf
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    x=st.floats(-5.0, 30.0), y=st.floats(-8.0, 8.0), psi=st.floats(-np.pi, np.pi),
+    curv=st.floats(-0.08, 0.08), margin=st.floats(0.0, 0.5),
+)  # fmt: skip
+@example(x=10.0, y=2.0, psi=np.pi, curv=0.0, margin=0.0)  # bodies exactly touching
+def test_first_contact_is_the_first_sample_whose_rectangles_intersect(x, y, psi, curv, margin):
+    """Between the polygon test on the ego grown and shrunk by 1e-6 m (exact touching is a
+    measure-zero case on which the two tests may disagree)."""
+    s = np.arange(0.0, 25.0, 0.25)
+    hd = curv * s  # an arc (or a straight line) starting along +x
+    xy = np.c_[np.cumsum(np.cos(hd)) * 0.25, np.cumsum(np.sin(hd)) * 0.25]
+    hit = first_contact(xy, hd, s, EGO, np.array([[x, y]]), np.array([psi]), CAR, margin)[0]
+    car = _corners((x, y), psi, CAR)
+    early = _first_intersecting(xy, hd, s, car, (EGO[0] + margin + 1e-6, EGO[1] + margin + 1e-6))
+    late = _first_intersecting(xy, hd, s, car, (EGO[0] + margin - 1e-6, EGO[1] + margin - 1e-6))
+    assert early <= hit <= late
+
+
+def test_a_bad_reading_is_no_contact_and_no_warning():
+    import warnings
+
+    xy, hd, s = _straight()
+    cars = np.array([[np.nan, 0.0], [10.0, 0.0], [10.0, 0.0]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        hit = first_contact(xy, hd, s, EGO, cars, np.array([0.0, np.nan, np.inf]), CAR)
+    assert np.isinf(hit).all()

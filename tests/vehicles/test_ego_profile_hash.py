@@ -51,3 +51,16 @@ def test_a_profile_holding_an_array_names_the_field():
     odd = dataclasses.replace(MERGE_PROFILE, road_trust={"rates": {"w": np.array([1.0, 2.0])}})
     with pytest.raises(TypeError, match=r"EgoProfile 'merge' is unhashable: field 'road_trust'"):
         hash(odd)
+
+
+def test_profiles_that_differ_in_one_field_hash_differently():
+    """Not a constant hash: the registered profiles and one-field variants are told apart."""
+    variants = {
+        MERGE_PROFILE,
+        dataclasses.replace(MERGE_PROFILE, target_speed_mps=MERGE_PROFILE.target_speed_mps + 1),
+        dataclasses.replace(MERGE_PROFILE, road_trust={"rates": {"alpha_max": 9.0}}),
+        dataclasses.replace(MERGE_PROFILE, aimed_lanes={("a", "b", 0): ("b", "c", 1)}),
+        *EGO_PROFILES.values(),
+    }
+    hashes = {hash(p) for p in variants}
+    assert len(hashes) == len(variants) >= 6

@@ -175,3 +175,10 @@ def test_obstacles_are_off_unless_configured():
     car.speed, car.position = 0.0, _route_point(ego, 12.0)[0].copy()
     assert ego._scene([car])[0].obstacle_m is None
     env.close()
+
+
+def test_a_users_backstop_kappa_below_the_default_reach_kappa_is_accepted():
+    env, u, ego = _env(controller_config={"tactical": {"backstop_kappa": 1.5}})
+    assert ego.tactical_config.backstop_kappa == 1.5
+    assert ego.tactical_config.backstop_kappa_reach == 1.5
+    env.close()

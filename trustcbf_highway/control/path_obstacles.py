@@ -53,7 +53,8 @@ def first_contact(
     Returns
     -------
     (m,) ndarray
-        ``path_s`` of the first overlapping sample per car; ``inf`` where none overlaps.
+        ``path_s`` of the first overlapping sample per car; ``inf`` where none overlaps, and
+        for a car whose position or heading is not finite (no test is possible).
     """
     path_xy = np.asarray(path_xy, float).reshape(-1, 2)
     car_xy = np.asarray(car_xy, float).reshape(-1, 2)
@@ -65,6 +66,10 @@ def first_contact(
     b_l, b_w = float(car_half[0]), float(car_half[1])
     pa = np.asarray(path_heading, float).reshape(1, n)
     pb = np.asarray(car_heading, float).reshape(m, 1)
+    good = np.isfinite(car_xy).all(axis=1) & np.isfinite(pb[:, 0])
+    if not good.all():  # a bad reading: no test possible, no contact (no NaN warnings)
+        car_xy = np.where(good[:, None], car_xy, 0.0)
+        pb = np.where(good[:, None], pb, 0.0)
     ca, sa, cb, sb = np.cos(pa), np.sin(pa), np.cos(pb), np.sin(pb)
     dx = car_xy[:, :1] - path_xy[None, :, 0]  # (m, N): car centre − ego centre
     dy = car_xy[:, 1:] - path_xy[None, :, 1]
@@ -77,6 +82,7 @@ def first_contact(
     sep |= np.abs(dx * cb + dy * sb) > b_l + a_l * c_ll + a_w * c_lw  # car's long axis
     sep |= np.abs(-dx * sb + dy * cb) > b_w + a_l * c_lw + a_w * c_ll  # car's lateral axis
     hit = ~sep
+    hit &= good[:, None]
     any_hit = hit.any(axis=1)
     if np.any(any_hit):
         first = np.argmax(hit, axis=1)

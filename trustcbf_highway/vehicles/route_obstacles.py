@@ -48,14 +48,18 @@ def route_obstacles(
     ego_half: tuple[float, float],
     cars: list,
     speed: np.ndarray,
-    same_path: np.ndarray,
+    exclude: np.ndarray,
     config: TacticalConfig,
 ) -> np.ndarray:
     """Per car, the ego's remaining distance along its route to where its footprint (grown by
     ``obstacle_margin_m``) first meets the car's body (inf: none within
-    ``obstacle_lookahead_m``), for the cars slower than ``obstacle_speed_mps`` off the ego's own
-    path (``same_path``: they have the rear-end row). A car the ego's footprint already touches
-    where it stands is beside or behind it, not ahead: inf.
+    ``obstacle_lookahead_m``), for the cars slower than ``obstacle_speed_mps`` not in
+    ``exclude`` (the path leader: it has the rear-end row).
+
+    A car the grown footprint already touches where the ego stands is an obstacle at distance 0
+    if its centre lies ahead of the ego (along the path's heading there) — the ego must not
+    move on into it — and none if it is level with or behind the ego. A car with a non-finite
+    position or heading (a bad reading) gets none (the backstop still guards it).
 
     ``cars`` are highway-env vehicles (``position``, ``heading``); their rectangles are
     ``config.car_length_m`` × ``config.car_width_m``.
@@ -63,24 +67,34 @@ def route_obstacles(
     out = np.full(len(cars), np.inf)
     if config.obstacle_speed_mps is None or not len(cars):
         return out
-    slow = np.flatnonzero((np.asarray(speed) < config.obstacle_speed_mps) & ~same_path)
+    slow = np.flatnonzero((np.asarray(speed) < config.obstacle_speed_mps) & ~exclude)
     if not len(slow):
         return out
     rs = samples.s
     win = (rs >= ego_route_s) & (rs <= ego_route_s + config.obstacle_lookahead_m)
     if not np.count_nonzero(win):
         return out
-    pos = np.array([cars[k].position for k in slow], float)
-    reach = config.obstacle_lookahead_m + config.car_length_m
-    near = np.hypot(pos[:, 0] - ego_position[0], pos[:, 1] - ego_position[1]) <= reach
+    pos = np.array([np.asarray(cars[k].position, float).reshape(2) for k in slow])
+    psi = np.array([float(cars[k].heading) for k in slow])
+    # the largest centre distance at which the two bodies can touch: both half-diagonals
+    touch = 0.5 * np.hypot(config.car_length_m, config.car_width_m) + np.hypot(*ego_half)
+    reach = config.obstacle_lookahead_m + touch + config.obstacle_margin_m
+    dist = np.hypot(pos[:, 0] - ego_position[0], pos[:, 1] - ego_position[1])
+    near = np.isfinite(psi) & (dist <= reach)  # NaN distances compare False
     idx = slow[near]
     if not len(idx):
         return out
+    xy, hd = samples.xy[win], samples.heading[win]
     s_hit = first_contact(
-        samples.xy[win], samples.heading[win], rs[win], ego_half, pos[near],
-        np.array([float(cars[k].heading) for k in idx]),
+        xy, hd, rs[win], ego_half, pos[near], psi[near],
         (config.car_length_m / 2.0, config.car_width_m / 2.0), config.obstacle_margin_m,
     )  # fmt: skip
-    ahead = np.isfinite(s_hit) & (s_hit > float(rs[win][0]))
+    first_s = float(rs[win][0])
+    ahead = np.isfinite(s_hit) & (s_hit > first_s)
     out[idx[ahead]] = s_hit[ahead] - ego_route_s
+    at_ego = s_hit == first_s  # touching where the ego stands: in front of it, or beside/behind
+    if np.count_nonzero(at_ego):
+        rel = pos[near][at_ego] - np.asarray(ego_position, float)[None, :2]
+        front = rel[:, 0] * np.cos(hd[0]) + rel[:, 1] * np.sin(hd[0]) > 0.0
+        out[idx[at_ego][front]] = 0.0
     return out

@@ -225,7 +225,6 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         parts, leader, gap = [], -1, np.inf
         lane_pos: dict[tuple, list] = {}
         limit = np.full(m, np.inf)
-        same_path = np.zeros(m, dtype=bool)
         for k, v in enumerate(cars):
             try:
                 li = tuple(v.lane_index)
@@ -235,7 +234,6 @@ class TacticalEgoVehicle(TrustCBFVehicle):
                 s_lane, _ = lane.local_coordinates(v.position)
                 lane_pos.setdefault(li, []).append((float(s_lane), k))
                 if li in on_path:  # same path: ahead → leader candidate; behind → ignored
-                    same_path[k] = True
                     d = path_off[on_path[li]] + float(s_lane) - ego_s
                     if d > 0 and d < gap:
                         leader, gap = k, d
@@ -280,7 +278,13 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         q_leader, q_gap = self._queues(lane_pos, m)
         obstacle = None
         if self.tactical_config.obstacle_speed_mps is not None and m:
-            obstacle = self._obstacles(cars, speed, ego_route_s, same_path)
+            lead = np.zeros(m, dtype=bool)
+            if leader >= 0:
+                lead[leader] = True
+            try:
+                obstacle = self._obstacles(cars, speed, ego_route_s, lead)
+            except Exception:  # noqa: BLE001 - a bad reading never stops the control loop
+                self.path_fallbacks += 1
         return TacticalScene(cs, speed, leader=leader, leader_gap_m=float(gap_m),
                              degenerate=degenerate, queue_leader=q_leader,
                              queue_gap=q_gap, stop_line_m=stop_line, speed_limit=limit,
@@ -295,11 +299,12 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         return self._route_samples
 
     def _obstacles(self, cars: list, speed: np.ndarray, ego_route_s: float,
-                   same_path: np.ndarray) -> np.ndarray:  # fmt: skip
+                   leader: np.ndarray) -> np.ndarray:  # fmt: skip
         """Per car, the distance the ego may still drive before its body meets the car's
-        (:func:`~trustcbf_highway.vehicles.route_obstacles.route_obstacles`)."""
+        (:func:`~trustcbf_highway.vehicles.route_obstacles.route_obstacles`; the path leader
+        has the rear-end row instead)."""
         return route_obstacles(self._samples(), self.position, ego_route_s,
-                               (self.LENGTH / 2.0, self.WIDTH / 2.0), cars, speed, same_path,
+                               (self.LENGTH / 2.0, self.WIDTH / 2.0), cars, speed, leader,
                                self.tactical_config)  # fmt: skip
 
     def _waits_behind_ego(self, v) -> bool:
@@ -353,9 +358,12 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         return c, decision
 
     def _held_by_traffic(self, dec, scene: TacticalScene) -> bool:
-        """Slow and taking some car second that is not another ego (peer rule's ``held``)."""
+        """Slow and taking some car second that is not another ego, or stopping for a body on
+        its path (peer rule's ``held``)."""
         if float(self.speed) >= self.tactical_config.peer_floor_speed_mps or dec.order is None:
             return False
+        if _obstacle_rows(dec, scene):
+            return True
         second = np.asarray(dec.order.order) < 0
         if scene.forced is not None:
             second &= np.asarray(scene.forced) == 0
@@ -404,13 +412,17 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         return np.array([a, float(omega_from_steering(delta, self.speed, self.LENGTH))])
 
     def _clearing(self) -> bool:
-        """The last decision took every conflict first (some, none second): the ego is clearing."""
+        """The last decision took every conflict first (some, none second) and had no stopping
+        row (e.g. for a body on its path): the ego is clearing."""
         dec = self.last_decision
         order = getattr(dec, "car_order", None)
         if order is None or not len(order):
             return False
         order = np.asarray(order)
-        return bool((order > 0).any() and not (order < 0).any())
+        h_stop = getattr(dec, "h_stop", None)
+        if (order < 0).any() or (h_stop is not None and np.isfinite(h_stop).any()):
+            return False
+        return bool((order > 0).any())
 
     # -- one simulation step ------------------------------------------------------------------
     def act(self, action: dict | str | None = None) -> None:
@@ -534,12 +546,24 @@ def make_tactical_ego(
             overrides[key] = getattr(config, key)
     ctrl_map = dict(getattr(config, "controller_config", None) or {})
     if scenario == "intersection":
-        layer = ctrl_map.get("tactical")
-        ctrl_map["tactical"] = {**INTERSECTION_TACTICAL_DEFAULTS, **dict(layer or {})}
+        layer = dict(ctrl_map.get("tactical") or {})
+        merged = {**INTERSECTION_TACTICAL_DEFAULTS, **layer}
+        if "backstop_kappa_reach" not in layer and merged.get("backstop_kappa") is not None:
+            # a user's κ below the default reach κ: the reach κ follows it (never above κ)
+            merged["backstop_kappa_reach"] = min(merged["backstop_kappa_reach"],
+                                                 float(merged["backstop_kappa"]))  # fmt: skip
+        ctrl_map["tactical"] = merged
     ctrl, ego_cfg, tac = tactical_settings(scenario, ctrl_map, overrides)
     return TacticalEgoVehicle(road, position, heading, speed, lane_index, None, route,
                               scenario=scenario, controller_config=ctrl, ego_config=ego_cfg,
                               tactical_config=tac, dt=dt)  # fmt: skip
+
+
+def _obstacle_rows(dec, scene: TacticalScene) -> bool:
+    """The decision had an obstacle row (a stopping row for a car it does not take second)."""
+    if scene.obstacle_m is None or dec.h_stop is None:
+        return False
+    return bool((np.isfinite(scene.obstacle_m) & np.isfinite(np.asarray(dec.h_stop, float))).any())
 
 
 #: IDM's acceleration exponent while clearing: nearly the full ``ego_accel_mps2`` up to the
