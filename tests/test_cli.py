@@ -187,7 +187,8 @@ def test_quick_preset_spec():
 
 def test_standard_preset_spec():
     spec = spec_of(["--preset", "standard"])
-    assert len(spec) == 3 * 6 * 3 * 10
+    assert len(spec) == 3 * 7 * 3 * 10
+    assert spec.controllers[0] == "tactical"  # the recommended CBF ego beside the Euclidean ones
     assert set(spec.scenarios) == {
         "trustcbf/merge-v0",
         "trustcbf/merge-main-v0",

@@ -75,6 +75,10 @@ def standard() -> dict[str, Any]:
     shared with other jobs throughout (load average 4–8), so wall times are upper bounds; the
     episodes' CPU time is the load-independent figure:
 
+    * 630 episodes (2026-12-22, with ``tactical``): 38.6 min wall with ``--jobs 2`` while two
+      held-out runs shared the 2 cores (load 4–5: an upper bound, not a speed figure); episode
+      wall times per controller 3.9 s (none) to 10.4 s (trust-road), tactical 7.2 s, under that
+      load.
     * 540 episodes: 1160 s = 19.3 min wall, 0 failed, report 13.5 s; CPU 829 s in total,
       1.54 s per episode (merge-v0 1.20 s, merge-main-v0 1.58 s, intersection-v0 1.82 s;
       trust-road's decisions take ≈ 2–6 ms against ≈ 1.5 ms for trust), i.e. ≈ 6.9 min of work
