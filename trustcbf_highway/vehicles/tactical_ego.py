@@ -96,10 +96,13 @@ TACTICAL_DEFAULTS: dict[str, dict[str, Any]] = {
 #: whose body reaches into the ego's swept path gets a stopping row before it whatever the order
 #: (``obstacle_speed_mps``, :meth:`TacticalEgoVehicle._obstacles`): the backstop's ellipse has no
 #: braking limit, and a trusted fake-yielder creeping with its nose in the ego's left-turn path
-#: was hit on held-out seed 9106.
+#: was hit on held-out seed 9106. Trust threshold 0: a car without evidence against it (ρ ≥ 0;
+#: every car starts at 0) counts as trusted, so the order's kinematic yield test (braking now or
+#: standing, able to stop) applies at once; only distrust (ρ ≤ −0.3) withholds it (tuning seeds
+#: 0-11: 28 -> 29 of 48, all-cooperative median 15.0 -> 13.0 s, no ego-at-fault crash).
 INTERSECTION_TACTICAL_DEFAULTS: dict[str, Any] = {
     "ego_accel_mps2": 4.0, "backstop_kappa": 4.0, "backstop_kappa_reach": 2.0,
-    "obstacle_speed_mps": 1.0,
+    "obstacle_speed_mps": 1.0, "trust_threshold": 0.0,
 }  # fmt: skip
 
 
