@@ -40,6 +40,7 @@ def test_unknown_scenario_names_the_known_profiles():
         ({"c_abs_mps2": -0.1}, "c_abs_mps2 must be >= 0"),
         ({"input_weight": (1.0,)}, "input_weight must be two positive weights"),
         ({"road_trust": {"rate": {}}}, r"road_trust keys must be .*\['rate'\]"),
+        ({"tactical_role": "merge"}, r"tactical_role must be one of \('junction'.*got 'merge'"),
     ],
 )
 def test_a_bad_profile_is_rejected_by_name(change, match):
@@ -57,18 +58,53 @@ def test_merge_profile_lanes():
     assert main.aimed_lane(("b", "c", 2), ("c", "d", 1)) == ("c", "d", 1)
 
 
+EGO_MODULES = ("ego.py", "ego_base.py", "ego_config.py", "ego_diagnostics.py", "idm_ego.py",
+               "tactical_ego.py", "merge_gaps.py")  # fmt: skip
+#: the scenario names, as literals an ego could compare ``ego.scenario`` or a parameter with
+SCENARIO_NAMES = frozenset(EGO_PROFILES)
+
+
+def _scenario_compares(source: str) -> list[int]:
+    """Lines of ``source`` that compare a ``scenario`` name or attribute, or a scenario's name
+    as a string literal, with anything (``==``, ``in``, ``is``, …)."""
+    lines = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Compare):
+            names = {n.attr if isinstance(n, ast.Attribute) else getattr(n, "id", None)
+                     for n in ast.walk(node)}  # fmt: skip
+            literals = {n.value for n in ast.walk(node) if isinstance(n, ast.Constant)}
+            if "scenario" in names or literals & SCENARIO_NAMES:
+                lines.append(node.lineno)
+    return lines
+
+
+@pytest.mark.parametrize(
+    ("source", "hit"),
+    [
+        ("if self.scenario == 'merge': pass", True),
+        ("if scenario in ('merge', 'merge-main'): pass", True),
+        ("x = role == 'intersection'", True),
+        ("if self.chooses_gap and lane in RAMP_LANES: pass", False),
+        ("if role in ('ramp', 'main-road'): pass", False),
+    ],
+)
+def test_the_scenario_branch_check_finds_the_branches(source, hit):
+    assert bool(_scenario_compares(source)) is hit
+
+
 def test_the_ego_modules_never_compare_a_scenario_name():
     root = Path(ego_module.__file__).parent
     bad = []
-    for name in ("ego.py", "ego_base.py", "ego_config.py", "ego_diagnostics.py", "idm_ego.py"):
-        tree = ast.parse((root / name).read_text(encoding="utf-8"))
-        for node in ast.walk(tree):
-            if isinstance(node, ast.Compare):
-                names = {n.attr if isinstance(n, ast.Attribute) else getattr(n, "id", None)
-                         for n in ast.walk(node)}  # fmt: skip
-                if "scenario" in names:
-                    bad.append(f"{name}:{node.lineno}")
+    for name in EGO_MODULES:
+        for line in _scenario_compares((root / name).read_text(encoding="utf-8")):
+            bad.append(f"{name}:{line}")
     assert not bad, f"scenario-name branches in {bad}"
+
+
+def test_each_scenario_names_its_tactical_role():
+    roles = {name: p.tactical_role for name, p in EGO_PROFILES.items()}
+    assert roles == {"merge": "ramp", "merge-main": "main-road", "intersection": "junction",
+                     "highway": "lanes"}  # fmt: skip
 
 
 def test_a_profile_passed_directly_drives_the_ego():

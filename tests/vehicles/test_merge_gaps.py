@@ -113,3 +113,32 @@ def test_main_road_ego_lets_distrusted_mergers_go_first_and_trusted_ones_not():
         env.close()
     assert seen["pessimistic"][0] >= 1 and seen["pessimistic"][1]
     assert seen["optimistic"] == (0, False)
+
+
+@pytest.mark.parametrize(
+    ("role", "chooses_gap", "watches_mergers"),
+    [("ramp", True, False), ("main-road", False, True), ("junction", False, False)],
+)
+def test_the_profile_role_not_its_name_decides_what_the_merge_ego_does(
+    role, chooses_gap, watches_mergers
+):
+    import dataclasses
+
+    from trustcbf_highway.vehicles.merge_profile import MERGE_PROFILE
+
+    register_envs()
+    env = gym.make("trustcbf/merge-v0", config={"duration": 1.0})
+    env.reset(seed=0)
+    road = env.unwrapped.road
+    profile = dataclasses.replace(MERGE_PROFILE, name="another-ramp", tactical_role=role)
+    lane_index = ("j", "k", 0)
+    lane = road.network.get_lane(lane_index)
+    ego = MergeTacticalEgoVehicle(road, lane.position(30.0, 0.0), lane.heading_at(30.0), 20.0,
+                                  lane_index, scenario=profile)  # fmt: skip
+    assert ego.scenario == "another-ramp"
+    assert (ego.chooses_gap, ego.watches_mergers) == (chooses_gap, watches_mergers)
+    assert isinstance(ego.controller.order, GapOrder) is chooses_gap
+    ego.act(None)
+    assert ("gap" in ego.last_info) is chooses_gap
+    assert ("mergers_first" in ego.last_info) is watches_mergers
+    env.close()

@@ -182,3 +182,43 @@ def test_a_users_backstop_kappa_below_the_default_reach_kappa_is_accepted():
     assert ego.tactical_config.backstop_kappa == 1.5
     assert ego.tactical_config.backstop_kappa_reach == 1.5
     env.close()
+
+
+@pytest.mark.parametrize(
+    ("env_id", "scenario", "merge_ego", "junction_defaults"),
+    [
+        ("trustcbf/merge-v0", "merge", True, False),
+        ("trustcbf/merge-main-v0", "merge-main", True, False),
+        ("trustcbf/merge-main-v0", "highway", False, False),
+        ("trustcbf/intersection-v0", "intersection", False, True),
+    ],
+)
+def test_make_tactical_ego_follows_the_profiles_tactical_role(
+    env_id, scenario, merge_ego, junction_defaults
+):
+    """The profile's ``tactical_role`` picks the ego: the merge ego for ``"ramp"`` and
+    ``"main-road"``, this ego with the junction's layer defaults for ``"junction"`` and with the
+    layer's own for ``"lanes"``."""
+    from types import SimpleNamespace
+
+    from trustcbf_highway.control.tactical import TacticalConfig
+    from trustcbf_highway.vehicles.merge_gaps import MergeTacticalEgoVehicle
+    from trustcbf_highway.vehicles.tactical_ego import (
+        INTERSECTION_TACTICAL_DEFAULTS,
+        make_tactical_ego,
+    )
+
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    road, old = env.unwrapped.road, env.unwrapped.controlled_vehicles[0]
+    config = SimpleNamespace(controller="tactical", alpha=1.0, trust_model="road",
+                             controller_config={}, solver=None)  # fmt: skip
+    ego = make_tactical_ego(road, old.position, old.heading, old.speed, old.lane_index, None,
+                            scenario=scenario, config=config, dt=1 / 15)  # fmt: skip
+    assert ego.scenario == scenario
+    assert isinstance(ego, MergeTacticalEgoVehicle) is merge_ego
+    own = TacticalConfig().ego_accel_mps2
+    junction = INTERSECTION_TACTICAL_DEFAULTS["ego_accel_mps2"]
+    assert own != junction  # the check below tells the two apart
+    assert ego.tactical_config.ego_accel_mps2 == (junction if junction_defaults else own)
+    env.close()

@@ -29,6 +29,8 @@ LaneIndex = tuple[str, str, int]
 StaticBarriers = Callable[[Any, Any, float], list]
 
 BARRIER_FRAMES = ("road", "car")
+#: The ego's part in traffic for the tactical layer (``EgoProfile.tactical_role``).
+TACTICAL_ROLES = ("junction", "lanes", "ramp", "main-road")
 _EMPTY: Mapping[LaneIndex, LaneIndex] = MappingProxyType({})
 
 
@@ -70,6 +72,12 @@ class EgoProfile:
         Lane → the lane the ego aims for while in it (cut-ins into it are scored).
     forced_lanes : mapping
         Lane → the target lane the ego must change into while in it (a lane that ends).
+    tactical_role : {"junction", "lanes", "ramp", "main-road"}
+        The ego of the tactical controllers (``make_tactical_ego``): ``"junction"`` (default)
+        the layer's path-conflict ego with the junction's tuned layer defaults; ``"lanes"`` the
+        same ego with the layer's own defaults; ``"ramp"`` the merge ego that chooses a gap to
+        merge into; ``"main-road"`` the merge ego that lets distrusted mergers in
+        (``vehicles/merge_gaps.py``).
     """
 
     name: str
@@ -87,6 +95,7 @@ class EgoProfile:
     static_barriers: StaticBarriers | None = None
     aimed_lanes: Mapping[LaneIndex, LaneIndex] = field(default_factory=lambda: _EMPTY)
     forced_lanes: Mapping[LaneIndex, LaneIndex] = field(default_factory=lambda: _EMPTY)
+    tactical_role: Literal["junction", "lanes", "ramp", "main-road"] = "junction"
 
     def __post_init__(self) -> None:
         # deep-frozen: a profile is shared by every ego of its scenario, so a caller that edits
@@ -100,6 +109,11 @@ class EgoProfile:
             raise ConfigError(
                 f"EgoProfile {self.name!r}: barrier_frame must be one of {BARRIER_FRAMES}, "
                 f"got {self.barrier_frame!r}"
+            )
+        if self.tactical_role not in TACTICAL_ROLES:
+            raise ConfigError(
+                f"EgoProfile {self.name!r}: tactical_role must be one of {TACTICAL_ROLES}, "
+                f"got {self.tactical_role!r}"
             )
         for key in ("target_speed_mps", "semi_long_m", "semi_lat_m", "omega_max_radps"):
             value = getattr(self, key)

@@ -1,12 +1,18 @@
 """The tactical layer on highway-env's merge road: gap choice (merge-v0) and mergers in front of
 a main-road ego (merge-main-v0) (docs/tactical.md, "Merge: gap choice").
 
+Which of the two the ego does is data of its scenario, not its name: the profile's
+``tactical_role`` (:class:`~trustcbf_highway.vehicles.ego_profile.EgoProfile`) is ``"ramp"``
+(merge-v0's profile: :attr:`MergeTacticalEgoVehicle.chooses_gap`) or ``"main-road"``
+(merge-main-v0's: :attr:`MergeTacticalEgoVehicle.watches_mergers`); any other role does neither
+(the layer's own scene, with the merge's trust direction below).
+
 highway-env glue around :mod:`trustcbf_highway.control.gaps` and the tactical layer
 (:mod:`trustcbf_highway.control.tactical`). The main road runs along x (lanes ``a→b→c→d``,
 straight), so a car's position along the target lane is its x [m].
 
-merge-v0 (:class:`MergeTacticalEgoVehicle`, ego on the ramp)
--------------------------------------------------------------
+Ramp ego (merge-v0, ``tactical_role="ramp"``)
+---------------------------------------------
 * **Target-lane cars**: every observed car on lane 1 of the main road (``(·, ·, 1)``).
 * **Merge zone**: the merge lane ``("b", "c", 2)``, x ∈ [``MERGE_ZONE_START``, ``MERGE_ZONE_END``]
   (it ends at an obstacle at x = 310; the lane-end stopping barrier stays as a static row).
@@ -33,8 +39,8 @@ merge-v0 (:class:`MergeTacticalEgoVehicle`, ego on the ramp)
 * **Lane-end standstill**: slower than ``stall_speed`` for more than ``stall_time`` on the merge
   lane counts as one stall (added to the layer's ``stalls``).
 
-merge-main-v0 (ego on the main road, ramp cars merge in front of it)
---------------------------------------------------------------------
+Main-road ego (merge-main-v0, ``tactical_role="main-road"``; ramp cars merge in front of it)
+--------------------------------------------------------------------------------------------
 The main road has priority; the ego does not open gaps as a courtesy. Each ramp car (on the ramp
 or the merge lane) is decided by :func:`~trustcbf_highway.control.gaps.mergers_first` with the
 trust of the last step: a **distrusted** merger ahead of the ego, moving, with room for the ego
@@ -204,14 +210,15 @@ class MergeTacticalController(TacticalController):
 
 
 class MergeTacticalEgoVehicle(TacticalEgoVehicle):
-    """The tactical ego on merge-v0 (gap choice) and merge-main-v0 (mergers), module docstring."""
+    """The tactical ego on merge-v0 (gap choice) and merge-main-v0 (mergers), module docstring;
+    its profile's ``tactical_role`` says which (:attr:`chooses_gap`, :attr:`watches_mergers`)."""
 
     def __init__(self, *args, gap_config: GapConfig | None = None, **kwargs):
         super().__init__(*args, **kwargs)
         self.gap_config = gap_config or GapConfig()
         self.controller = MergeTacticalController(self.dynamics, self.controller.config,
                                                   self.tactical_config)  # fmt: skip
-        if self.scenario == "merge":
+        if self.chooses_gap:
             self.controller.order = GapOrder(self.tactical_config, self.gap_config)
         self.lane_end_stalls = 0
         self._slow_s = 0.0
@@ -221,13 +228,25 @@ class MergeTacticalEgoVehicle(TacticalEgoVehicle):
         self._mergers_first: set[int] = set()
         self._virtual_leader: tuple[float, float] | None = None  # (gap [m], speed [m/s])
 
-    # -- merge-v0: reference and steering follow the chosen gap --------------------------------
+    @property
+    def chooses_gap(self) -> bool:
+        """``tactical_role == "ramp"``: the ego merges from the ramp into a chosen gap
+        (:class:`GapOrder`, the gap reference and steering, the lane-end stalls)."""
+        return self.profile.tactical_role == "ramp"
+
+    @property
+    def watches_mergers(self) -> bool:
+        """``tactical_role == "main-road"``: the ramp cars are the merger rule's
+        (:func:`~trustcbf_highway.control.gaps.mergers_first`, the virtual leader)."""
+        return self.profile.tactical_role == "main-road"
+
+    # -- ramp ego: reference and steering follow the chosen gap --------------------------------
     def _gap_order(self) -> GapOrder | None:
         order = self.controller.order
         return order if isinstance(order, GapOrder) else None
 
     def _merging(self) -> bool:
-        return self.scenario == "merge" and tuple(self.lane_index) in RAMP_LANES
+        return self.chooses_gap and tuple(self.lane_index) in RAMP_LANES
 
     def _target_lane(self) -> tuple:
         if not self._merging():
@@ -249,7 +268,7 @@ class MergeTacticalEgoVehicle(TacticalEgoVehicle):
 
     def reference_input(self) -> np.ndarray:
         u = super().reference_input()
-        if self.scenario == "merge-main":
+        if self.watches_mergers:
             if self._virtual_leader is not None and self.reference_action is None:
                 # open a gap behind the merger that goes first (IDM with it as leader, the
                 # merging papers' virtual leader), gently: the rear-end row is the hard limit
@@ -283,11 +302,11 @@ class MergeTacticalEgoVehicle(TacticalEgoVehicle):
 
     # -- scene ------------------------------------------------------------------------------
     def _scene(self, cars: list) -> tuple[TacticalScene, np.ndarray]:
-        if self.scenario == "merge":
+        if self.chooses_gap:
             scene, speed = self._merge_scene(cars)
         else:
             scene, speed = super()._scene(cars)
-            if self.scenario == "merge-main":
+            if self.watches_mergers:
                 scene = self._add_mergers(scene, cars, speed)
         self._set_speed_up(cars)
         return scene, speed
@@ -390,9 +409,10 @@ class MergeTacticalEgoVehicle(TacticalEgoVehicle):
         return TacticalScene(cs, speed, leader=leader, leader_gap_m=float(gap_m)), speed
 
     def _add_mergers(self, scene: TacticalScene, cars: list, speed: np.ndarray) -> TacticalScene:
-        """merge-main-v0: the ramp cars are the merger rule's (:func:`mergers_first`); the
-        nearest one that goes first is the ego's virtual leader (rear-end row on the projected
-        gap ``x_j − x_e − L``), unless its own-lane leader is nearer."""
+        """The main-road ego (merge-main-v0): the ramp cars are the merger rule's
+        (:func:`mergers_first`); the nearest one that goes first is the ego's virtual leader
+        (rear-end row on the projected gap ``x_j − x_e − L``), unless its own-lane leader is
+        nearer."""
         self._virtual_leader = None
         ramp = [k for k, v in enumerate(cars)
                 if v.lane_index is not None and tuple(v.lane_index) in RAMP_LANES]  # fmt: skip
@@ -437,7 +457,7 @@ class MergeTacticalEgoVehicle(TacticalEgoVehicle):
         super().act(action)
         self._remember_trust()
         tac = self.tactical_config
-        on_merge_lane = self.scenario == "merge" and tuple(self.lane_index) == MERGE_LANE
+        on_merge_lane = self.chooses_gap and tuple(self.lane_index) == MERGE_LANE
         if on_merge_lane and self.speed < tac.stall_speed_mps and not self.crashed:
             self._slow_s += self.sim_dt
             if self._slow_s > tac.stall_time_s and not self._in_lane_end_stall:
@@ -449,7 +469,7 @@ class MergeTacticalEgoVehicle(TacticalEgoVehicle):
                 self._in_lane_end_stall = False
         info = self.last_info
         info["stalls"] = int(info.get("stalls", 0)) + self.lane_end_stalls
-        if self.scenario == "merge-main":
+        if self.watches_mergers:
             info["mergers_first"] = len(self._mergers_first)
         go = self._gap_order()
         if go is not None and go.last_choice is not None and self._merging():
@@ -463,7 +483,8 @@ def make_merge_tactical_ego(
     road, position, heading, speed, lane_index, route, *, scenario: str, config, dt: float,
     mode: str,
 ) -> MergeTacticalEgoVehicle:
-    """The tactical ego of the merge scenarios: ``controller_config`` may also hold ``"gaps"``
+    """The tactical ego of the merge scenarios (profiles with ``tactical_role`` ``"ramp"`` or
+    ``"main-road"``): ``controller_config`` may also hold ``"gaps"``
     (:class:`~trustcbf_highway.control.gaps.GapConfig`); :data:`MERGE_TACTICAL_DEFAULTS` sit
     under the user's settings. ``mode``: ``"trust"`` or ``"fixed"``."""
     from trustcbf_highway.vehicles.tactical_ego import tactical_settings

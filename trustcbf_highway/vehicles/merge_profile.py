@@ -106,7 +106,8 @@ _MERGE_ROAD = dict(
     scores_lane_changes=True, input_weight=(1.0, 100.0), static_barriers=merge_road_barriers,
 )  # fmt: skip
 
-#: ``trustcbf/merge-v0``: the ego merges from the ramp. Road-trust defaults (tuning seeds 0–39,
+#: ``trustcbf/merge-v0``: the ego merges from the ramp (its tactical ego chooses the gap,
+#: ``tactical_role="ramp"``). Road-trust defaults (tuning seeds 0–39,
 #: docs/findings.md "Trust that tells intent"): trust only *relaxes* α above a well-chosen fixed
 #: α = 8 (lowering α for identified aggressors froze the ego; once traffic no longer reversed
 #: into stopped egos no fixed α ≥ 1 had an ego-at-fault crash and success grew with α up to 8);
@@ -120,10 +121,12 @@ MERGE_PROFILE = EgoProfile(
     }),
     aimed_lanes=MappingProxyType(dict.fromkeys(RAMP_LANES, MAIN_TARGET)),
     forced_lanes=MappingProxyType({MERGE_LANE: MAIN_TARGET}),
+    tactical_role="ramp",
     **_MERGE_ROAD,
 )  # fmt: skip
 
-#: ``trustcbf/merge-main-v0``: the ego drives in main lane 1; α_min stays 3 (re-measured on seeds
+#: ``trustcbf/merge-main-v0``: the ego drives in main lane 1 (its tactical ego lets distrusted
+#: mergers in, ``tactical_role="main-road"``); α_min stays 3 (re-measured on seeds
 #: 0–39: trust-road = fixed α = 3 = fixed α = 8, 0.775 attack-heavy / 0.950 mixed).
 MERGE_MAIN_PROFILE = EgoProfile(
     name="merge-main",
@@ -131,14 +134,17 @@ MERGE_MAIN_PROFILE = EgoProfile(
         "rates": {"alpha_min": 3.0, "alpha_max": 15.0},
         "road": {"radius_gain_mps2": 0.0},
     }),
+    tactical_role="main-road",
     **_MERGE_ROAD,
 )  # fmt: skip
 
 #: highway-env's own multi-lane roads (``highway-v0`` …), for the safety filter's recipe that swaps
 #: their ego: the main road's settings with no static barriers — merge-v0's road edges (y ≥ −1,
-#: y ≤ 6 off the ramp) would pull an ego in lane 2 or 3 of a four-lane highway across the lanes.
+#: y ≤ 6 off the ramp) would pull an ego in lane 2 or 3 of a four-lane highway across the lanes;
+#: a tactical ego there has the layer's own defaults (``tactical_role="lanes"``).
 HIGHWAY_PROFILE = EgoProfile(
     name="highway",
     road_trust=MERGE_MAIN_PROFILE.road_trust,
+    tactical_role="lanes",
     **{**_MERGE_ROAD, "static_barriers": None},
 )  # fmt: skip

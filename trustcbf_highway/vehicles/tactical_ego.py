@@ -530,14 +530,23 @@ def make_tactical_ego(
 ) -> TacticalEgoVehicle:
     """The :class:`TacticalEgoVehicle` for an env whose ``controller`` is ``"tactical"`` (α_ij
     trust-tuned) or ``"tactical-fixed"`` (fixed α); reads ``alpha``, ``solver``,
-    ``trust_model`` and ``controller_config`` from the scenario config."""
+    ``trust_model`` and ``controller_config`` from the scenario config.
+
+    The scenario's profile picks the ego by its ``tactical_role``, never by its name:
+    ``"ramp"`` and ``"main-road"`` the merge ego
+    (:func:`~trustcbf_highway.vehicles.merge_gaps.make_merge_tactical_ego`), ``"junction"`` this
+    ego with :data:`INTERSECTION_TACTICAL_DEFAULTS` under the user's
+    ``controller_config["tactical"]``, ``"lanes"`` this ego with the layer's own defaults."""
+    from trustcbf_highway.vehicles.profiles import ego_profile
+
     controller = getattr(config, "controller", "tactical")
     if controller not in TACTICAL_CONTROLLERS:
         raise ConfigError(
             f"make_tactical_ego: controller must be one of {', '.join(TACTICAL_CONTROLLERS)}, "
             f"got {controller!r}"
         )
-    if scenario in ("merge", "merge-main"):  # gap choice and mergers (vehicles/merge_gaps.py)
+    role = ego_profile(scenario).tactical_role
+    if role in ("ramp", "main-road"):  # gap choice and mergers (vehicles/merge_gaps.py)
         from trustcbf_highway.vehicles.merge_gaps import make_merge_tactical_ego
 
         return make_merge_tactical_ego(road, position, heading, speed, lane_index, route,
@@ -548,7 +557,7 @@ def make_tactical_ego(
         if getattr(config, key, None) is not None:
             overrides[key] = getattr(config, key)
     ctrl_map = dict(getattr(config, "controller_config", None) or {})
-    if scenario == "intersection":
+    if role == "junction":
         layer = dict(ctrl_map.get("tactical") or {})
         merged = {**INTERSECTION_TACTICAL_DEFAULTS, **layer}
         if "backstop_kappa_reach" not in layer and merged.get("backstop_kappa") is not None:
