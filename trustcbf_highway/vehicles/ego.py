@@ -286,7 +286,8 @@ def make_ego_vehicle(
     scenario : str or EgoProfile
         A key of ``vehicles.profiles.EGO_PROFILES`` (``"merge"``, ``"merge-main"``,
         ``"intersection"``: the env's ``SCENARIO``) or a profile (not for the tactical
-        controllers, which know the three scenarios by name).
+        controllers: they pick their ego by the registered profile's ``tactical_role``, and the
+        merge roles hard-code the merge road's geometry).
     config : ScenarioConfig
         Reads ``controller``, ``alpha``, ``solver``, ``trust_model``, ``controller_config`` and,
         if present, ``simulation_frequency``.
