@@ -88,3 +88,14 @@ def test_obstacle_settings_are_checked():
         TacticalConfig.from_dict({"obstacle_speed_mps": 0.0})
     with pytest.raises(ConfigError, match="obstacle_lookahead_m"):
         TacticalConfig.from_dict({"obstacle_lookahead_m": -1.0})
+
+
+def test_degenerate_of_the_wrong_length_is_refused():
+    dyn = KinematicBicycle(a_min=-6.0, a_max=4.0, omega_max=1.5)
+    ctrl = TacticalController(dyn, ControllerConfig(mode="fixed", alpha=2.0,
+                                                    trust_model="optimistic"), TacticalConfig())  # fmt: skip
+    nb = Neighbours(ids=np.array([7]), y=np.zeros((1, 4)), y_hat=np.zeros((1, 4)),
+                    radius=np.full(1, 0.5), uncertain=np.array([False, False, True, True]))  # fmt: skip
+    scene = TacticalScene(ConflictSet.empty(), np.zeros(1), degenerate=np.zeros(2, bool))
+    with pytest.raises(ConfigError, match="degenerate needs 1 entries"):
+        ctrl.decide(np.array([0.0, -7.0, np.pi / 2, 6.0]), np.zeros(2), nb, scene, 1 / 15)

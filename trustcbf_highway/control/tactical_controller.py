@@ -334,6 +334,10 @@ class TacticalController:
         other_speed = np.asarray(scene.other_speed, float).reshape(-1)
         if other_speed.shape != (m,):
             raise ConfigError(f"TacticalScene.other_speed needs {m} entries")
+        for name in ("degenerate", "obstacle_m"):
+            value = getattr(scene, name)
+            if value is not None and np.shape(value) != (m,):
+                raise ConfigError(f"TacticalScene.{name} needs {m} entries")
         conflicts = scene.conflicts
         n = len(conflicts.car)
         if n:
@@ -359,8 +363,6 @@ class TacticalController:
             behind = ((conflicts.other_in <= 0.0) & (conflicts.other_out > 0.0)
                       & (other_speed[conflicts.car] >= tac.stall_speed_mps))  # fmt: skip
         obstacle = scene.obstacle_m
-        if obstacle is not None and np.shape(obstacle) != (m,):
-            raise ConfigError(f"TacticalScene.obstacle_m needs {m} entries")
         cars, a_coef, b_stop, h_stop_rows = stopping_rows(
             conflicts, res.order, v, alpha, tac, res.committed, scene.stop_line_m, behind,
             obstacle,
