@@ -145,7 +145,8 @@ def reach(v0: np.ndarray, accel: np.ndarray, v_limit: np.ndarray, t: np.ndarray)
     # a speed already beyond the limit in the direction of a is held (no jump)
     lim = np.where(a > 0, np.maximum(lim, v0), np.minimum(lim, v0))
     nz = a != 0
-    t_lim = np.where(nz, (lim - v0) / np.where(nz, a, 1.0), np.inf)
+    with np.errstate(over="ignore"):  # a tiny |a|: the limit is never reached, t_lim = inf
+        t_lim = np.where(nz, (lim - v0) / np.where(nz, a, 1.0), np.inf)
     tc = np.minimum(t, t_lim)
     return v0 * t + 0.5 * a * tc * tc + (lim - v0) * (t - tc)
 
