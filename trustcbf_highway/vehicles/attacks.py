@@ -177,10 +177,8 @@ class CutIn(Attack):
             car._merging = False
             car.attack_phase = "done"
             return False
-        if view.own_role == view.ego_lane_id and view.ego_role != "ramp":
-            return False  # already in the ego's lane (e.g. MOBIL did it): nothing to cut into
         if view.own_role == view.ego_lane_id:
-            return False
+            return False  # already in the ego's lane (e.g. MOBIL did it): nothing to cut into
         return car._get_in_front(view, a_idm, CUT_IN_MIN_DX_M, CUT_IN_MAX_DX_M, None)
 
     def decisive(self) -> bool:

@@ -29,7 +29,7 @@ class Perception:
     """What the ego perceived at one frame (:meth:`EgoBase._perceive`).
 
     ``cars`` are every observed car (by vid), ``keep`` the indices of those in the QP
-    (``relevant``, :meth:`EgoBase._relevant`), ``ids`` and ``est`` their ids and motion
+    (``relevant``, :meth:`EgoBase._relevant_index`), ``ids`` and ``est`` their ids and motion
     estimate, ``P`` the positions of every observed car, ``motion`` each observed car's
     ``(velocity, direction)`` by ``id`` (read once per frame)."""
 
@@ -144,10 +144,6 @@ class EgoBase(EgoDiagnostics):
             k for k, v in enumerate(others)
             if not (behind[k] and np.cos(v.heading - self.heading) > 0.7)
         ]  # fmt: skip
-
-    def _relevant(self, others: list) -> list:
-        """The cars of ``others`` the QP considers (:meth:`_relevant_index`)."""
-        return [others[k] for k in self._relevant_index(others)]
 
     def _perceive(self) -> Perception:
         """Observe and track: the tracker sees every observed car, so that a car ignored for a
