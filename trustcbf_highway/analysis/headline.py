@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 
 from trustcbf_highway.analysis.files import write_text
+from trustcbf_highway.analysis.markdown import markdown_table
 from trustcbf_highway.analysis.metrics import with_derived_metrics
 from trustcbf_highway.analysis.results import BenchmarkResult
 from trustcbf_highway.analysis.stats import wilson_interval
@@ -79,8 +80,6 @@ def headline_rows(episodes: pd.DataFrame, scenario: str) -> list[list[str]]:
 
 def headline_markdown(result: BenchmarkResult) -> list[str]:
     """The headline tables of every scenario of ``result`` as markdown lines."""
-    from trustcbf_highway.analysis.markdown import markdown_table
-
     episodes = result.episodes
     lines: list[str] = []
     for scenario in dict.fromkeys(episodes["scenario"]):

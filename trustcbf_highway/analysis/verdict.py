@@ -49,6 +49,7 @@ from trustcbf_highway.analysis.compare import (
     resolve_baseline,
 )
 from trustcbf_highway.analysis.files import atomic_write, write_text
+from trustcbf_highway.analysis.markdown import markdown_table
 from trustcbf_highway.analysis.stats import Interval, seeds_needed
 from trustcbf_highway.errors import BenchmarkError
 
@@ -286,8 +287,6 @@ def _fixed_lines(group: pd.DataFrame, against: str) -> list[str]:
             "–" if not math.isfinite(high) else f"{100 * high:+.2f}",
             "yes" if r["non_inferior"] else "no", role,
         ])  # fmt: skip
-    from trustcbf_highway.analysis.markdown import markdown_table
-
     return [
         "Fixed α of this road (rates pooled over mixes, equal weight; non-inferior = upper end of "
         f"the 95 % interval of Δ ego-at-fault rate against the safest ≤ +{100 * AT_FAULT_MARGIN:g} pp):",
@@ -309,8 +308,6 @@ def verdict_markdown(
 ) -> list[str]:
     """Markdown lines of a :func:`verdict_table`: per scenario, the baseline (and, with
     ``episodes``, the fixed-α table it was chosen from) and one row per controller and mix."""
-    from trustcbf_highway.analysis.markdown import markdown_table
-
     lines: list[str] = []
     if not len(table):
         return ["No controller other than a fixed α to compare in this run.", ""]
