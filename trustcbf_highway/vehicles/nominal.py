@@ -130,6 +130,9 @@ def idm_desired_speed(
 _CONFLICT_DEFAULTS = inspect.signature(RegulatedRoad.is_conflict_possible).parameters
 _CONFLICT_HORIZON_S = _CONFLICT_DEFAULTS["horizon"].default  # highway-env's 3 s ...
 _CONFLICT_STEP_S = _CONFLICT_DEFAULTS["step"].default  # ... in 0.25 s steps
+#: the prediction times of the priority check (once, not per regulation frame)
+_CONFLICT_TIMES = np.arange(_CONFLICT_STEP_S, _CONFLICT_HORIZON_S, _CONFLICT_STEP_S)
+_CONFLICT_TIMES.flags.writeable = False
 
 
 def conflict_possible(v1, v2, path_1, path_2) -> bool:
@@ -218,7 +221,7 @@ class IndifferentDriverModel:
         the frame rather than once per pair — along the routes the road will use this frame
         (:func:`_routes_after_act`)."""
         vehicles = [ego, *cars]
-        times = np.arange(_CONFLICT_STEP_S, _CONFLICT_HORIZON_S, _CONFLICT_STEP_S)
+        times = _CONFLICT_TIMES
         paths: list = []
         yielders: set[int] = set()
         to_ego: set[int] = set()
