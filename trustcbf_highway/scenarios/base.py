@@ -84,6 +84,7 @@ from trustcbf_highway.scenarios.contacts import (
     ego_at_fault,
 )
 from trustcbf_highway.scenarios.failures import FailureMonitor, road_status
+from trustcbf_highway.scenarios.lane_lookup import install_closest_lane
 from trustcbf_highway.scenarios.observation import SkippedObservation, zero_observation
 from trustcbf_highway.scenarios.step_info import CollisionInfo, EgoInfo, NeighbourInfo, StepInfo
 from trustcbf_highway.scenarios.wrecks import PathBlockMonitor, WreckClearer
@@ -302,6 +303,7 @@ class TrustCBFEnv:
         """Move highway-env's freshly built ``self.road`` onto a contact-recording road."""
         cls = ContactRecordingRegulatedRoad if regulated else ContactRecordingRoad
         self.road = _rehost_road(self.road, cls)
+        install_closest_lane(self.road.network)  # the same lanes, found faster (lane_lookup)
 
     @property
     def dt(self) -> float:
