@@ -251,8 +251,43 @@ class ContactRecordingRoad(Road):
             self.contact_callback(a, b)
 
 
+class _PredictionMemo:
+    """One vehicle's ``predict_trajectory_constant_speed``, computed once per set of times."""
+
+    __slots__ = ("_predict", "_cache")
+
+    def __init__(self, predict: Callable[[np.ndarray], Any]):
+        self._predict = predict
+        self._cache: dict[bytes, Any] = {}
+
+    def __call__(self, times: np.ndarray) -> Any:
+        key = np.asarray(times, float).tobytes()
+        got = self._cache.get(key)
+        if got is None:
+            got = self._cache[key] = self._predict(times)
+        return got
+
+
 class ContactRecordingRegulatedRoad(RegulatedRoad, ContactRecordingRoad):
     """highway-env's :class:`RegulatedRoad` (priority yielding) on a :class:`ContactRecordingRoad`."""
+
+    def enforce_road_rules(self) -> None:
+        """highway-env's rule unchanged, with each vehicle's constant-speed prediction made once
+        per pass: ``is_conflict_possible`` predicts both vehicles of every pair, i.e. each
+        vehicle n − 1 times, and nothing a prediction reads (position, speed, lane, route)
+        changes within the pass (the pass only sets yielding vehicles' target speeds)."""
+        shadowed = []
+        for v in self.vehicles:
+            if "predict_trajectory_constant_speed" not in v.__dict__:
+                v.__dict__["predict_trajectory_constant_speed"] = _PredictionMemo(
+                    v.predict_trajectory_constant_speed
+                )
+                shadowed.append(v)
+        try:
+            super().enforce_road_rules()
+        finally:
+            for v in shadowed:
+                v.__dict__.pop("predict_trajectory_constant_speed", None)
 
 
 def _rehost_road(road: Road, cls: type[ContactRecordingRoad]) -> ContactRecordingRoad:

@@ -31,7 +31,8 @@ class ClosestLane:
     found: every lane that could equal the minimum has been evaluated with highway-env's own
     method, and ties go to the first lane in the network's order, as in ``np.argmin``.
 
-    The boxes are built on the first call and rebuilt if the network's lanes change. A
+    The boxes are built on the first call and rebuilt when the network gains nodes, edges or
+    lanes (:meth:`_graph_key`; a lane *replaced* in place is not detected). A
     non-finite position falls back to highway-env's loop (its ``argmin`` handles NaN).
     """
 
@@ -41,11 +42,13 @@ class ClosestLane:
         self._lanes: list[Any] = []
         self._indexes: list[LaneIndex] = []
         self._lo = self._hi = np.zeros((0, 2))
+        self._lists: list[list] = []
 
     def _build(self) -> None:
-        lanes, indexes, lo, hi = [], [], [], []
+        lanes, indexes, lo, hi, lists = [], [], [], [], []
         for _from, to_dict in self.network.graph.items():
             for _to, lane_list in to_dict.items():
+                lists.append(lane_list)
                 for _id, lane in enumerate(lane_list):
                     n = max(int(math.ceil(float(lane.length) / BOX_STEP_M)), 1) + 1
                     pts = np.array([lane.position(s, 0.0) for s in np.linspace(0.0, lane.length, n)])
@@ -53,16 +56,14 @@ class ClosestLane:
                     indexes.append((_from, _to, _id))
                     lo.append(pts.min(axis=0) - BOX_STEP_M)
                     hi.append(pts.max(axis=0) + BOX_STEP_M)
-        self._lanes, self._indexes = lanes, indexes
+        self._lanes, self._indexes, self._lists = lanes, indexes, lists
         self._lo, self._hi = np.array(lo, float).reshape(-1, 2), np.array(hi, float).reshape(-1, 2)
         self._key = self._graph_key()
 
     def _graph_key(self) -> tuple:
-        return tuple(
-            (f, t, id(lane_list), len(lane_list))
-            for f, to_dict in self.network.graph.items()
-            for t, lane_list in to_dict.items()
-        )
+        """Cheap fingerprint of the network's lanes: nodes, edges and lanes per edge list."""
+        graph = self.network.graph
+        return len(graph), sum(map(len, graph.values())), sum(map(len, self._lists))
 
     def __call__(self, position: np.ndarray, heading: float | None = None) -> LaneIndex:
         if self._key is None or self._key != self._graph_key():
