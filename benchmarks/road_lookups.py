@@ -1,20 +1,26 @@
-"""Episode time with the pruned closest-lane look-up against highway-env's loop, side by side.
+"""Episode time with the road's two look-up savings against highway-env's own code, side by side.
 
-The same episodes (seed, controller, mix) are stepped twice in one process, alternately: once
-with ``scenarios.lane_lookup`` installed (the package's default) and once with highway-env's
-``RoadNetwork.get_closest_lane_index`` restored; the trajectories are checked equal step by step
-and the ratio of wall times is printed (absolute times vary 4–5× between these machines).
+The savings (issue 21, both the package's default): the pruned closest-lane look-up
+(``scenarios.lane_lookup``) and, on the regulated intersection road, one trajectory prediction
+per vehicle per priority pass (``ContactRecordingRegulatedRoad.enforce_road_rules``). The same
+episodes (seed, controller, 8 cars, mixed traffic) are stepped twice in one process, alternately:
+once as the package runs them and once with highway-env's ``RoadNetwork.get_closest_lane_index``
+and ``RegulatedRoad.enforce_road_rules`` restored on that episode's road; every vehicle's
+position is checked equal at every step and the ratio of wall times is printed (absolute times
+vary 4–5× between these machines).
 
-    PYTHONPATH=$PWD python benchmarks/lane_lookup.py --seeds 2 --steps 60
+    PYTHONPATH=$PWD python benchmarks/road_lookups.py --seeds 2 --steps 60
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+import types
 
 import gymnasium as gym
 import numpy as np
+from highway_env.road.regulation import RegulatedRoad
 
 from trustcbf_highway import register_envs
 from trustcbf_highway.analysis.episode import _without_observation, zero_action
@@ -31,9 +37,11 @@ def _episode(env_id: str, controller: str, seed: int, steps: int, pruned: bool):
     (task,) = spec.tasks()
     env = gym.make(env_id, config=_without_observation(env_id, task.make_config()))
     env.reset(seed=seed)
-    net = env.unwrapped.road.network
-    if not pruned:
-        net.__dict__.pop("get_closest_lane_index", None)
+    road = env.unwrapped.road
+    if not pruned:  # highway-env's own code on this road
+        road.network.__dict__.pop("get_closest_lane_index", None)
+        if isinstance(road, RegulatedRoad):
+            road.enforce_road_rules = types.MethodType(RegulatedRoad.enforce_road_rules, road)
     act = zero_action(env.action_space)
     states = []
     t0 = time.perf_counter()
@@ -55,7 +63,7 @@ def main() -> None:
     ap.add_argument("--envs", default=",".join(ENVS))
     args = ap.parse_args()
     register_envs()
-    print("| env | controller | highway-env loop [s] | pruned [s] | speed-up |")
+    print("| env | controller | highway-env's look-ups [s] | the package's [s] | speed-up |")
     print("|---|---|--:|--:|--:|")
     for env_id in args.envs.split(","):
         for ctrl in args.controllers.split(","):
