@@ -35,6 +35,7 @@ import numpy as np
 from trustcbf_highway.config import check_keys
 from trustcbf_highway.control.barriers import pairwise_barrier
 from trustcbf_highway.control.controller import ControllerConfig, Neighbours
+from trustcbf_highway.control.peer_follow import merge_follow_gap
 from trustcbf_highway.control.tactical import (
     EGO_FIRST,
     ConflictSet,
@@ -243,7 +244,11 @@ class TacticalEgoVehicle(TrustCBFVehicle):
                     continue
                 peer = self._peer_conflicts(v, path, ego_s, ego_route_s - ego_s)
                 if peer is not None:
-                    c, decision = peer
+                    c, decision, follow = peer
+                    if np.isfinite(follow):  # a merge: follow the first ego (peer_follow.py)
+                        if follow < gap:
+                            leader, gap = k, follow
+                        continue
                 else:
                     lanes = self.table.possible_lanes(li, v.position, float(v.heading))
                     c = self.table.car_conflicts(path, ego_s, ego_route_s - ego_s, lanes)
@@ -325,7 +330,9 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         return front is self
 
     def _peer_conflicts(self, v, path: tuple, ego_s: float, offset: float):
-        """Conflicts with another ego of this layer, on *its* route, and the peer rule's order.
+        """Conflicts with another ego of this layer, on *its* route, the peer rule's order, and
+        the virtual gap at which this ego follows it through their merge (NaN: it does not;
+        :func:`~trustcbf_highway.control.peer_follow.merge_follow_gap`).
 
         Egos of this layer share their routes (as connected automated vehicles do); each
         computes :func:`~trustcbf_highway.control.tactical.peer_order` on the pair's first
@@ -346,7 +353,7 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         vid = int(getattr(v, "vid", -1))
         if not keep.any():
             self._peer_last.pop(vid, None)
-            return CarConflicts.empty(), 0
+            return CarConflicts.empty(), 0, np.nan
         e_in, e_out, o_in, o_out = e_in[keep], e_out[keep], o_in[keep], o_out[keep]
         raw_e, raw_o = e_in + t.widen_m, o_in + t.widen_other_m
         first = int(np.argmin(np.maximum(raw_e, 0.0) + np.maximum(raw_o, 0.0)))
@@ -358,7 +365,21 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         self._peer_last[vid] = decision
         pr = np.sign(pc.ego_priority[keep] - pc.other_priority[keep]).astype(int)
         c = CarConflicts(e_in, e_out, o_in, o_out, pr, pc.ego_in[keep] + offset)
-        return c, decision
+        follow = merge_follow_gap(e_out, o_in, o_out, *self._to_merge(v, path, ego_s + offset, theirs),
+                                  decision)  # fmt: skip
+        return c, decision, follow
+
+    def _to_merge(self, v, path: tuple, ego_route_s: float, theirs: tuple) -> tuple[float, float]:
+        """Remaining distance of this ego and of the other ego ``v`` (its :meth:`_ego_path`,
+        ``theirs``) to the start of the first lane both routes share [m]; inf if none."""
+        other_path, other_s, other_off = theirs
+        shared = set(other_path)
+        lane = next((li for li in path if li in shared), None)
+        if lane is None or v._route_offsets is None:
+            return np.inf, np.inf
+        mine = float(self._route_offsets[self.full_route.index(lane)]) - ego_route_s
+        their = float(v._route_offsets[v.full_route.index(lane)]) - (other_off + other_s)
+        return mine, their
 
     def _held_by_traffic(self, dec, scene: TacticalScene) -> bool:
         """Slow and taking some car second that is not another ego, or stopping for a body on
