@@ -295,6 +295,7 @@ def peer_order(
     previous: int = 0,
     held_ego: bool = False,
     held_other: bool = False,
+    turn: int = 0,
 ) -> int:
     """Who goes first between two egos that run this layer: a rule both compute the same.
 
@@ -309,6 +310,10 @@ def peer_order(
        first, unless the two are within ``peer_tie_s`` (plus the tie again to overturn the
        previous decision: hysteresis).
     4. *Ties*: the road's priority (``priority`` +1: the ego's lane), then the lower id.
+
+    ``turn`` (EGO_FIRST / OTHER_FIRST; 0 none) is the group liveness rule's order for the pair
+    (:func:`~trustcbf_highway.control.peer_liveness.stall_turn`): it replaces rules 3 and 4 when
+    given (commitment and held still come first).
 
     Parameters
     ----------
@@ -326,6 +331,8 @@ def peer_order(
         The last decision for this pair (EGO_FIRST / OTHER_FIRST, 0 none).
     held_ego, held_other : bool, optional
         Each ego stands waiting for traffic (shared by the egos, like their routes).
+    turn : int, optional
+        The group liveness rule's order (0: none).
 
     Returns
     -------
@@ -343,6 +350,8 @@ def peer_order(
         return EGO_FIRST if (entry_ego, id_ego) < (entry_other, id_other) else OTHER_FIRST
     if bool(held_ego) != bool(held_other):
         return OTHER_FIRST if held_ego else EGO_FIRST
+    if turn:
+        return EGO_FIRST if turn == EGO_FIRST else OTHER_FIRST
     t_e = max(float(entry_ego), 0.0) / max(v_e, cfg.peer_floor_speed_mps)
     t_o = max(float(entry_other), 0.0) / max(v_o, cfg.peer_floor_speed_mps)
     tie = cfg.peer_tie_s

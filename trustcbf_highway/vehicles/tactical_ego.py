@@ -36,6 +36,11 @@ from trustcbf_highway.config import check_keys
 from trustcbf_highway.control.barriers import pairwise_barrier
 from trustcbf_highway.control.controller import ControllerConfig, Neighbours
 from trustcbf_highway.control.peer_follow import merge_follow_gap
+from trustcbf_highway.control.peer_liveness import (
+    PeerLivenessConfig,
+    stall_turn,
+    standing_since,
+)
 from trustcbf_highway.control.tactical import (
     EGO_FIRST,
     ConflictSet,
@@ -70,6 +75,9 @@ STOP_LINE_M = 3.0
 
 #: A car slower than this whose lane leader is the ego waits for it (:meth:`_waits_behind_ego`)
 WAITS_BEHIND_SPEED_MPS = 2.0
+
+#: The group liveness rule between egos of this layer (control/peer_liveness.py)
+PEER_LIVENESS = PeerLivenessConfig()
 
 #: Env-level ``controller`` values served by this ego: trust-tuned α or fixed α on the rows.
 TACTICAL_CONTROLLERS = {"tactical": "trust", "tactical-fixed": "fixed"}
@@ -181,6 +189,9 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         self.network_graph = road.network.graph
         self.path_fallbacks = 0
         self._peer_last: dict[int, int] = {}
+        self._peer_turn: dict[int, int] = {}
+        #: when this ego began to stand (NaN: moving; shared with other egos' group rule)
+        self.standing_since = np.nan
         #: standing and waiting for traffic at the last step (shared with other egos' peer rule)
         self.held = False
         self._path_leader: tuple[float, float] = (np.inf, 0.0)
@@ -353,21 +364,42 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         vid = int(getattr(v, "vid", -1))
         if not keep.any():
             self._peer_last.pop(vid, None)
+            self._peer_turn.pop(vid, None)
             return CarConflicts.empty(), 0, np.nan
         e_in, e_out, o_in, o_out = e_in[keep], e_out[keep], o_in[keep], o_out[keep]
         raw_e, raw_o = e_in + t.widen_m, o_in + t.widen_other_m
         first = int(np.argmin(np.maximum(raw_e, 0.0) + np.maximum(raw_o, 0.0)))
         prio = int(np.sign(pc.ego_priority[keep][first] - pc.other_priority[keep][first]))
+        turn = self._stall_turn(v, vid)
         decision = peer_order(float(raw_e[first]), float(raw_o[first]), float(self.speed),
                               float(v.speed), prio, int(getattr(self, "vid", -1)), vid,
                               self.tactical_config, self._peer_last.get(vid, 0),
-                              self.held, bool(getattr(v, "held", False)))  # fmt: skip
+                              self.held, bool(getattr(v, "held", False)), turn)  # fmt: skip
         self._peer_last[vid] = decision
         pr = np.sign(pc.ego_priority[keep] - pc.other_priority[keep]).astype(int)
         c = CarConflicts(e_in, e_out, o_in, o_out, pr, pc.ego_in[keep] + offset)
         follow = merge_follow_gap(e_out, o_in, o_out, *self._to_merge(v, path, ego_s + offset, theirs),
                                   decision)  # fmt: skip
         return c, decision, follow
+
+    def _stall_turn(self, v, vid: int) -> int:
+        """The group liveness rule's order against the other ego ``v``
+        (:func:`~trustcbf_highway.control.peer_liveness.stall_turn`), kept once given until the
+        pair has no conflict left or one of the two is held by traffic: the ego that got the
+        turn starts to move, and without the memory the arrival rule could hand the turn back
+        before it is through."""
+        held_o = bool(getattr(v, "held", False))
+        if self.held or held_o:
+            self._peer_turn.pop(vid, None)
+            return 0
+        turn = self._peer_turn.get(vid, 0)
+        if not turn:
+            turn = stall_turn(self.standing_since, float(getattr(v, "standing_since", np.nan)),
+                              float(self.time), int(getattr(self, "vid", -1)), vid,
+                              PEER_LIVENESS)  # fmt: skip
+            if turn:
+                self._peer_turn[vid] = turn
+        return turn
 
     def _to_merge(self, v, path: tuple, ego_route_s: float, theirs: tuple) -> tuple[float, float]:
         """Remaining distance of this ego and of the other ego ``v`` (its :meth:`_ego_path`,
@@ -467,6 +499,8 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         dec = self.controller.decide(x, u_ref, nb, scene, self.sim_dt, static=static, lb=lb, ub=ub)
         self._command(dec)
         self.held = self._held_by_traffic(dec, scene)
+        self.standing_since = standing_since(self.standing_since, float(self.time),
+                                             float(self.speed), PEER_LIVENESS)  # fmt: skip
         self._record(dec, seen, t0)  # always: the merge ego adds its counts to this frame's info
         self.time += self.sim_dt
 
