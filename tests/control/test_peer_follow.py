@@ -38,7 +38,8 @@ def test_no_follow_where_the_routes_cross_before_they_merge():
                                        OTHER_FIRST))  # fmt: skip
     # routes that share no lane
     assert math.isnan(merge_follow_gap(other_in=np.array([-1.0]), decision=OTHER_FIRST,
-                                       ego_to_merge=math.inf, other_to_merge=6.0, **_OUT))
+                                       ego_to_merge=math.inf, other_to_merge=6.0,
+                                       **_OUT))  # fmt: skip
     # no conflict left
     assert math.isnan(merge_follow_gap(np.zeros(0), np.zeros(0), np.zeros(0), 14.0, 6.0,
                                        OTHER_FIRST))  # fmt: skip

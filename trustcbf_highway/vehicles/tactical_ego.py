@@ -14,6 +14,10 @@ decision at every simulation step is made by
 * **the ego owns its yielding**: writes by highway-env's ``RegulatedRoad`` to ``target_speed``
   are ignored (its desired speed stays the scenario's), so the only yield is the layer's.
 
+The rules against other egos of this layer (peer order, following through a merge, the group
+liveness rule, the shared ``held`` / ``standing_since``) are the mixin
+:class:`~trustcbf_highway.vehicles.peer_egos.PeerEgo`.
+
 A car without a lane, or whose lane look-up fails, gets no conflicts and is guarded by the
 footprint backstop only; each such car and frame is counted (``path_fallbacks`` in the step
 info). Stalls broken by the liveness guard are reported as ``stalls`` (cumulative count).
@@ -35,18 +39,11 @@ import numpy as np
 from trustcbf_highway.config import check_keys
 from trustcbf_highway.control.barriers import pairwise_barrier
 from trustcbf_highway.control.controller import ControllerConfig, Neighbours
-from trustcbf_highway.control.peer_follow import merge_follow_gap
-from trustcbf_highway.control.peer_liveness import (
-    PeerLivenessConfig,
-    stall_turn,
-    standing_since,
-)
 from trustcbf_highway.control.tactical import (
     EGO_FIRST,
     ConflictSet,
     TacticalConfig,
     footprint_axes,
-    peer_order,
 )
 from trustcbf_highway.control.tactical_controller import (
     FootprintEllipse,
@@ -56,7 +53,8 @@ from trustcbf_highway.control.tactical_controller import (
 from trustcbf_highway.errors import ConfigError
 from trustcbf_highway.vehicles.ego import ROAD_TRUST_DEFAULTS, EgoConfig, TrustCBFVehicle
 from trustcbf_highway.vehicles.ego_base import Perception
-from trustcbf_highway.vehicles.paths import CarConflicts, ConflictTable
+from trustcbf_highway.vehicles.paths import ConflictTable
+from trustcbf_highway.vehicles.peer_egos import PeerEgo
 from trustcbf_highway.vehicles.route_obstacles import RouteSamples, route_obstacles
 
 __all__ = [
@@ -75,9 +73,6 @@ STOP_LINE_M = 3.0
 
 #: A car slower than this whose lane leader is the ego waits for it (:meth:`_waits_behind_ego`)
 WAITS_BEHIND_SPEED_MPS = 2.0
-
-#: The group liveness rule between egos of this layer (control/peer_liveness.py)
-PEER_LIVENESS = PeerLivenessConfig()
 
 #: Env-level ``controller`` values served by this ego: trust-tuned α or fixed α on the rows.
 TACTICAL_CONTROLLERS = {"tactical": "trust", "tactical-fixed": "fixed"}
@@ -150,7 +145,7 @@ def tactical_settings(
     return ctrl, ego, tac
 
 
-class TacticalEgoVehicle(TrustCBFVehicle):
+class TacticalEgoVehicle(PeerEgo, TrustCBFVehicle):
     """highway-env ego whose CBF-QP is fronted by the tactical layer (module docstring)."""
 
     def __init__(
@@ -188,12 +183,7 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         self.table = ConflictTable.for_network(road.network)
         self.network_graph = road.network.graph
         self.path_fallbacks = 0
-        self._peer_last: dict[int, int] = {}
-        self._peer_turn: dict[int, int] = {}
-        #: when this ego began to stand (NaN: moving; shared with other egos' group rule)
-        self.standing_since = np.nan
-        #: standing and waiting for traffic at the last step (shared with other egos' peer rule)
-        self.held = False
+        self._init_peer_state()
         self._path_leader: tuple[float, float] = (np.inf, 0.0)
 
     # -- the ego owns its yielding ------------------------------------------------------------
@@ -340,91 +330,6 @@ class TacticalEgoVehicle(TrustCBFVehicle):
             return False
         return front is self
 
-    def _peer_conflicts(self, v, path: tuple, ego_s: float, offset: float):
-        """Conflicts with another ego of this layer, on *its* route, the peer rule's order, and
-        the virtual gap at which this ego follows it through their merge (NaN: it does not;
-        :func:`~trustcbf_highway.control.peer_follow.merge_follow_gap`).
-
-        Egos of this layer share their routes (as connected automated vehicles do); each
-        computes :func:`~trustcbf_highway.control.tactical.peer_order` on the pair's first
-        conflict (the one nearest to both, unwidened entries) from states both observe, so the
-        two egos reach opposite decisions and never wait for each other. Returns None for a car
-        that is not such an ego (its possible paths are used instead)."""
-        if not isinstance(v, TacticalEgoVehicle) or getattr(v, "crashed", False):
-            return None
-        theirs = v._ego_path()
-        if theirs is None:
-            return None
-        t = self.table
-        other_path, other_s, _ = theirs
-        pc = t.path_pair(path, other_path)
-        e_in, e_out = pc.ego_in - ego_s, pc.ego_out - ego_s
-        o_in, o_out = pc.other_in - other_s, pc.other_out - other_s
-        keep = (e_out > 0) & (o_out > 0)
-        vid = int(getattr(v, "vid", -1))
-        if not keep.any():
-            self._peer_last.pop(vid, None)
-            self._peer_turn.pop(vid, None)
-            return CarConflicts.empty(), 0, np.nan
-        e_in, e_out, o_in, o_out = e_in[keep], e_out[keep], o_in[keep], o_out[keep]
-        raw_e, raw_o = e_in + t.widen_m, o_in + t.widen_other_m
-        first = int(np.argmin(np.maximum(raw_e, 0.0) + np.maximum(raw_o, 0.0)))
-        prio = int(np.sign(pc.ego_priority[keep][first] - pc.other_priority[keep][first]))
-        turn = self._stall_turn(v, vid)
-        decision = peer_order(float(raw_e[first]), float(raw_o[first]), float(self.speed),
-                              float(v.speed), prio, int(getattr(self, "vid", -1)), vid,
-                              self.tactical_config, self._peer_last.get(vid, 0),
-                              self.held, bool(getattr(v, "held", False)), turn)  # fmt: skip
-        self._peer_last[vid] = decision
-        pr = np.sign(pc.ego_priority[keep] - pc.other_priority[keep]).astype(int)
-        c = CarConflicts(e_in, e_out, o_in, o_out, pr, pc.ego_in[keep] + offset)
-        follow = merge_follow_gap(e_out, o_in, o_out, *self._to_merge(v, path, ego_s + offset, theirs),
-                                  decision)  # fmt: skip
-        return c, decision, follow
-
-    def _stall_turn(self, v, vid: int) -> int:
-        """The group liveness rule's order against the other ego ``v``
-        (:func:`~trustcbf_highway.control.peer_liveness.stall_turn`), kept once given until the
-        pair has no conflict left or one of the two is held by traffic: the ego that got the
-        turn starts to move, and without the memory the arrival rule could hand the turn back
-        before it is through."""
-        held_o = bool(getattr(v, "held", False))
-        if self.held or held_o:
-            self._peer_turn.pop(vid, None)
-            return 0
-        turn = self._peer_turn.get(vid, 0)
-        if not turn:
-            turn = stall_turn(self.standing_since, float(getattr(v, "standing_since", np.nan)),
-                              float(self.time), int(getattr(self, "vid", -1)), vid,
-                              PEER_LIVENESS)  # fmt: skip
-            if turn:
-                self._peer_turn[vid] = turn
-        return turn
-
-    def _to_merge(self, v, path: tuple, ego_route_s: float, theirs: tuple) -> tuple[float, float]:
-        """Remaining distance of this ego and of the other ego ``v`` (its :meth:`_ego_path`,
-        ``theirs``) to the start of the first lane both routes share [m]; inf if none."""
-        other_path, other_s, other_off = theirs
-        shared = set(other_path)
-        lane = next((li for li in path if li in shared), None)
-        if lane is None or v._route_offsets is None:
-            return np.inf, np.inf
-        mine = float(self._route_offsets[self.full_route.index(lane)]) - ego_route_s
-        their = float(v._route_offsets[v.full_route.index(lane)]) - (other_off + other_s)
-        return mine, their
-
-    def _held_by_traffic(self, dec, scene: TacticalScene) -> bool:
-        """Slow and taking some car second that is not another ego, or stopping for a body on
-        its path (peer rule's ``held``)."""
-        if float(self.speed) >= self.tactical_config.peer_floor_speed_mps or dec.order is None:
-            return False
-        if _obstacle_rows(dec, scene):
-            return True
-        second = np.asarray(dec.order.order) < 0
-        if scene.forced is not None:
-            second &= np.asarray(scene.forced) == 0
-        return bool(second.any())
-
     def _queues(self, lane_pos: dict, m: int) -> tuple[np.ndarray, np.ndarray]:
         """The car directly ahead of each car on its lane or on a lane it leads onto, and the
         bumper-to-bumper distance to it [m] (cars cannot overtake at the intersection)."""
@@ -498,9 +403,7 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         static = self._static_barriers(x)
         dec = self.controller.decide(x, u_ref, nb, scene, self.sim_dt, static=static, lb=lb, ub=ub)
         self._command(dec)
-        self.held = self._held_by_traffic(dec, scene)
-        self.standing_since = standing_since(self.standing_since, float(self.time),
-                                             float(self.speed), PEER_LIVENESS)  # fmt: skip
+        self._update_peer_state(dec, scene)
         self._record(dec, seen, t0)  # always: the merge ego adds its counts to this frame's info
         self.time += self.sim_dt
 
@@ -624,13 +527,6 @@ def make_tactical_ego(
     return TacticalEgoVehicle(road, position, heading, speed, lane_index, None, route,
                               scenario=scenario, controller_config=ctrl, ego_config=ego_cfg,
                               tactical_config=tac, dt=dt)  # fmt: skip
-
-
-def _obstacle_rows(dec, scene: TacticalScene) -> bool:
-    """The decision had an obstacle row (a stopping row for a car it does not take second)."""
-    if scene.obstacle_m is None or dec.h_stop is None:
-        return False
-    return bool((np.isfinite(scene.obstacle_m) & np.isfinite(np.asarray(dec.h_stop, float))).any())
 
 
 #: IDM's acceleration exponent while clearing: nearly the full ``ego_accel_mps2`` up to the
