@@ -14,6 +14,10 @@ decision at every simulation step is made by
 * **the ego owns its yielding**: writes by highway-env's ``RegulatedRoad`` to ``target_speed``
   are ignored (its desired speed stays the scenario's), so the only yield is the layer's.
 
+The rules against other egos of this layer (peer order, following through a merge, the group
+liveness rule, the shared ``held`` / ``standing_since``) are the mixin
+:class:`~trustcbf_highway.vehicles.peer_egos.PeerEgo`.
+
 A car without a lane, or whose lane look-up fails, gets no conflicts and is guarded by the
 footprint backstop only; each such car and frame is counted (``path_fallbacks`` in the step
 info). Stalls broken by the liveness guard are reported as ``stalls`` (cumulative count).
@@ -40,7 +44,6 @@ from trustcbf_highway.control.tactical import (
     ConflictSet,
     TacticalConfig,
     footprint_axes,
-    peer_order,
 )
 from trustcbf_highway.control.tactical_controller import (
     FootprintEllipse,
@@ -50,7 +53,8 @@ from trustcbf_highway.control.tactical_controller import (
 from trustcbf_highway.errors import ConfigError
 from trustcbf_highway.vehicles.ego import ROAD_TRUST_DEFAULTS, EgoConfig, TrustCBFVehicle
 from trustcbf_highway.vehicles.ego_base import Perception
-from trustcbf_highway.vehicles.paths import CarConflicts, ConflictTable
+from trustcbf_highway.vehicles.paths import ConflictTable
+from trustcbf_highway.vehicles.peer_egos import PeerEgo
 from trustcbf_highway.vehicles.route_obstacles import RouteSamples, route_obstacles
 
 __all__ = [
@@ -141,7 +145,7 @@ def tactical_settings(
     return ctrl, ego, tac
 
 
-class TacticalEgoVehicle(TrustCBFVehicle):
+class TacticalEgoVehicle(PeerEgo, TrustCBFVehicle):
     """highway-env ego whose CBF-QP is fronted by the tactical layer (module docstring)."""
 
     def __init__(
@@ -179,9 +183,7 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         self.table = ConflictTable.for_network(road.network)
         self.network_graph = road.network.graph
         self.path_fallbacks = 0
-        self._peer_last: dict[int, int] = {}
-        #: standing and waiting for traffic at the last step (shared with other egos' peer rule)
-        self.held = False
+        self._init_peer_state()
         self._path_leader: tuple[float, float] = (np.inf, 0.0)
 
     # -- the ego owns its yielding ------------------------------------------------------------
@@ -243,7 +245,11 @@ class TacticalEgoVehicle(TrustCBFVehicle):
                     continue
                 peer = self._peer_conflicts(v, path, ego_s, ego_route_s - ego_s)
                 if peer is not None:
-                    c, decision = peer
+                    c, decision, follow = peer
+                    if np.isfinite(follow):  # a merge: follow the first ego (peer_follow.py)
+                        if follow < gap:
+                            leader, gap = k, follow
+                        continue
                 else:
                     lanes = self.table.possible_lanes(li, v.position, float(v.heading))
                     c = self.table.car_conflicts(path, ego_s, ego_route_s - ego_s, lanes)
@@ -324,54 +330,6 @@ class TacticalEgoVehicle(TrustCBFVehicle):
             return False
         return front is self
 
-    def _peer_conflicts(self, v, path: tuple, ego_s: float, offset: float):
-        """Conflicts with another ego of this layer, on *its* route, and the peer rule's order.
-
-        Egos of this layer share their routes (as connected automated vehicles do); each
-        computes :func:`~trustcbf_highway.control.tactical.peer_order` on the pair's first
-        conflict (the one nearest to both, unwidened entries) from states both observe, so the
-        two egos reach opposite decisions and never wait for each other. Returns None for a car
-        that is not such an ego (its possible paths are used instead)."""
-        if not isinstance(v, TacticalEgoVehicle) or getattr(v, "crashed", False):
-            return None
-        theirs = v._ego_path()
-        if theirs is None:
-            return None
-        t = self.table
-        other_path, other_s, _ = theirs
-        pc = t.path_pair(path, other_path)
-        e_in, e_out = pc.ego_in - ego_s, pc.ego_out - ego_s
-        o_in, o_out = pc.other_in - other_s, pc.other_out - other_s
-        keep = (e_out > 0) & (o_out > 0)
-        vid = int(getattr(v, "vid", -1))
-        if not keep.any():
-            self._peer_last.pop(vid, None)
-            return CarConflicts.empty(), 0
-        e_in, e_out, o_in, o_out = e_in[keep], e_out[keep], o_in[keep], o_out[keep]
-        raw_e, raw_o = e_in + t.widen_m, o_in + t.widen_other_m
-        first = int(np.argmin(np.maximum(raw_e, 0.0) + np.maximum(raw_o, 0.0)))
-        prio = int(np.sign(pc.ego_priority[keep][first] - pc.other_priority[keep][first]))
-        decision = peer_order(float(raw_e[first]), float(raw_o[first]), float(self.speed),
-                              float(v.speed), prio, int(getattr(self, "vid", -1)), vid,
-                              self.tactical_config, self._peer_last.get(vid, 0),
-                              self.held, bool(getattr(v, "held", False)))  # fmt: skip
-        self._peer_last[vid] = decision
-        pr = np.sign(pc.ego_priority[keep] - pc.other_priority[keep]).astype(int)
-        c = CarConflicts(e_in, e_out, o_in, o_out, pr, pc.ego_in[keep] + offset)
-        return c, decision
-
-    def _held_by_traffic(self, dec, scene: TacticalScene) -> bool:
-        """Slow and taking some car second that is not another ego, or stopping for a body on
-        its path (peer rule's ``held``)."""
-        if float(self.speed) >= self.tactical_config.peer_floor_speed_mps or dec.order is None:
-            return False
-        if _obstacle_rows(dec, scene):
-            return True
-        second = np.asarray(dec.order.order) < 0
-        if scene.forced is not None:
-            second &= np.asarray(scene.forced) == 0
-        return bool(second.any())
-
     def _queues(self, lane_pos: dict, m: int) -> tuple[np.ndarray, np.ndarray]:
         """The car directly ahead of each car on its lane or on a lane it leads onto, and the
         bumper-to-bumper distance to it [m] (cars cannot overtake at the intersection)."""
@@ -445,7 +403,7 @@ class TacticalEgoVehicle(TrustCBFVehicle):
         static = self._static_barriers(x)
         dec = self.controller.decide(x, u_ref, nb, scene, self.sim_dt, static=static, lb=lb, ub=ub)
         self._command(dec)
-        self.held = self._held_by_traffic(dec, scene)
+        self._update_peer_state(dec, scene)
         self._record(dec, seen, t0)  # always: the merge ego adds its counts to this frame's info
         self.time += self.sim_dt
 
@@ -569,13 +527,6 @@ def make_tactical_ego(
     return TacticalEgoVehicle(road, position, heading, speed, lane_index, None, route,
                               scenario=scenario, controller_config=ctrl, ego_config=ego_cfg,
                               tactical_config=tac, dt=dt)  # fmt: skip
-
-
-def _obstacle_rows(dec, scene: TacticalScene) -> bool:
-    """The decision had an obstacle row (a stopping row for a car it does not take second)."""
-    if scene.obstacle_m is None or dec.h_stop is None:
-        return False
-    return bool((np.isfinite(scene.obstacle_m) & np.isfinite(np.asarray(dec.h_stop, float))).any())
 
 
 #: IDM's acceleration exponent while clearing: nearly the full ``ego_accel_mps2`` up to the
