@@ -22,25 +22,6 @@ def _pair(a, b):
     return a._peer_conflicts(b, path, s, offset)
 
 
-def test_distance_to_the_merge_of_two_routes_into_one_exit():
-    env, egos = _egos()
-    e0, e1, e3 = egos[0], egos[1], egos[3]
-    assert e0.full_route[-1] == e3.full_route[-1]  # both end on the same exit lane
-    path, s, offset = e0._ego_path()
-    theirs = e3._ego_path()
-    mine, their = e0._to_merge(e3, path, offset + s, theirs)
-    exit_lane = e0.full_route[-1]
-    assert mine == pytest.approx(
-        e0._route_offsets[e0.full_route.index(exit_lane)] - (offset + s))  # fmt: skip
-    assert their == pytest.approx(
-        e3._route_offsets[e3.full_route.index(exit_lane)] - (theirs[2] + theirs[1]))  # fmt: skip
-    assert mine > 0 and their > 0
-    # a route that shares no lane with ego 0's
-    assert not set(e1.full_route) & set(e0.full_route)
-    assert e0._to_merge(e1, path, offset + s, e1._ego_path()) == (math.inf, math.inf)
-    env.close()
-
-
 def test_standing_since_is_set_on_the_first_standing_step_and_cleared_when_moving():
     env, egos = _egos()
     ego = egos[0]
@@ -70,7 +51,7 @@ def test_standing_egos_that_wait_only_for_each_other_follow_one_key():
         for b in egos:
             if a is b:
                 continue
-            _, decision, _ = _pair(a, b)
+            _, decision = _pair(a, b)
             if decision == 0:
                 continue  # no conflict between their routes
             met += 1
@@ -81,6 +62,6 @@ def test_standing_egos_that_wait_only_for_each_other_follow_one_key():
     # held by traffic: the pairwise rule decides again, and the kept turn is dropped
     a, b = egos[1], egos[0]
     a.held = True
-    _, decision, _ = _pair(a, b)
+    _, decision = _pair(a, b)
     assert decision == OTHER_FIRST and int(b.vid) not in a._peer_turn
     env.close()

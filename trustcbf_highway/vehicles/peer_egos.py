@@ -1,10 +1,9 @@
-"""Several egos of the tactical layer: peer order, merge following, group liveness, shared state."""
+"""Several egos of the tactical layer: peer order, group liveness, shared state."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from trustcbf_highway.control.peer_follow import merge_follow_gap
 from trustcbf_highway.control.peer_liveness import (
     PeerLivenessConfig,
     stall_turn,
@@ -45,9 +44,7 @@ class PeerEgo:
                                              float(self.speed), PEER_LIVENESS)  # fmt: skip
 
     def _peer_conflicts(self, v, path: tuple, ego_s: float, offset: float):
-        """Conflicts with another ego of this layer, on *its* route, the peer rule's order, and
-        the virtual gap at which this ego follows it through their merge (NaN: it does not;
-        :func:`~trustcbf_highway.control.peer_follow.merge_follow_gap`).
+        """Conflicts with another ego of this layer, on *its* route, and the peer rule's order.
 
         Egos of this layer share their routes (as connected automated vehicles do); each
         computes :func:`~trustcbf_highway.control.tactical.peer_order` on the pair's first
@@ -69,7 +66,7 @@ class PeerEgo:
         if not keep.any():
             self._peer_last.pop(vid, None)
             self._peer_turn.pop(vid, None)
-            return CarConflicts.empty(), 0, np.nan
+            return CarConflicts.empty(), 0
         e_in, e_out, o_in, o_out = e_in[keep], e_out[keep], o_in[keep], o_out[keep]
         raw_e, raw_o = e_in + t.widen_m, o_in + t.widen_other_m
         first = int(np.argmin(np.maximum(raw_e, 0.0) + np.maximum(raw_o, 0.0)))
@@ -82,9 +79,7 @@ class PeerEgo:
         self._peer_last[vid] = decision
         pr = np.sign(pc.ego_priority[keep] - pc.other_priority[keep]).astype(int)
         c = CarConflicts(e_in, e_out, o_in, o_out, pr, pc.ego_in[keep] + offset)
-        to_merge = self._to_merge(v, path, ego_s + offset, theirs)
-        follow = merge_follow_gap(e_out, o_in, o_out, *to_merge, decision)
-        return c, decision, follow
+        return c, decision
 
     def _stall_turn(self, v, vid: int) -> int:
         """The group liveness rule's order against the other ego ``v``
@@ -104,18 +99,6 @@ class PeerEgo:
             if turn:
                 self._peer_turn[vid] = turn
         return turn
-
-    def _to_merge(self, v, path: tuple, ego_route_s: float, theirs: tuple) -> tuple[float, float]:
-        """Remaining distance of this ego and of the other ego ``v`` (its :meth:`_ego_path`,
-        ``theirs``) to the start of the first lane both routes share [m]; inf if none."""
-        other_path, other_s, other_off = theirs
-        shared = set(other_path)
-        lane = next((li for li in path if li in shared), None)
-        if lane is None or v._route_offsets is None:
-            return np.inf, np.inf
-        mine = float(self._route_offsets[self.full_route.index(lane)]) - ego_route_s
-        their = float(v._route_offsets[v.full_route.index(lane)]) - (other_off + other_s)
-        return mine, their
 
     def _held_by_traffic(self, dec, scene: TacticalScene) -> bool:
         """Slow and taking some car second that is not another ego, or stopping for a body on

@@ -14,8 +14,8 @@ decision at every simulation step is made by
 * **the ego owns its yielding**: writes by highway-env's ``RegulatedRoad`` to ``target_speed``
   are ignored (its desired speed stays the scenario's), so the only yield is the layer's.
 
-The rules against other egos of this layer (peer order, following through a merge, the group
-liveness rule, the shared ``held`` / ``standing_since``) are the mixin
+The rules against other egos of this layer (peer order, the group liveness rule, the shared
+``held`` / ``standing_since``) are the mixin
 :class:`~trustcbf_highway.vehicles.peer_egos.PeerEgo`.
 
 A car without a lane, or whose lane look-up fails, gets no conflicts and is guarded by the
@@ -245,11 +245,7 @@ class TacticalEgoVehicle(PeerEgo, TrustCBFVehicle):
                     continue
                 peer = self._peer_conflicts(v, path, ego_s, ego_route_s - ego_s)
                 if peer is not None:
-                    c, decision, follow = peer
-                    if np.isfinite(follow):  # a merge: follow the first ego (peer_follow.py)
-                        if follow < gap:
-                            leader, gap = k, follow
-                        continue
+                    c, decision = peer
                 else:
                     lanes = self.table.possible_lanes(li, v.position, float(v.heading))
                     c = self.table.car_conflicts(path, ego_s, ego_route_s - ego_s, lanes)
