@@ -75,6 +75,8 @@ CONTROLLERS: dict[str, dict[str, Any]] = {
 PARTS = ("observe", "traffic", "road_step", "ego_act", "info", "rest", "records")
 MIX = {"cooperative": 1 / 3, "aggressive": 1 / 3, "indifferent": 1 / 3}
 TARGETS = {"trust-road": 1.4, "fixed:5": 1.3}
+#: the untimed warm-up episode's seed (below the held-out seeds, which start at 9000)
+WARM_UP_SEED = 1_000
 #: Thread CPU time by default: unlike wall time it does not grow when the other jobs of a shared
 #: machine take the cores (``--clock wall`` for wall time).
 _CLOCKS = {"cpu": time.thread_time, "wall": time.perf_counter}
@@ -150,7 +152,7 @@ def measure(
     sums: dict[str, dict[str, float]] = {n: defaultdict(float) for n in variants}
     counts = dict.fromkeys(variants, 0)
     for n in variants:  # warm-up: imports, solver set-up, caches
-        _reset(envs[n], CONTROLLERS[n], 10_000)
+        _reset(envs[n], CONTROLLERS[n], WARM_UP_SEED)
         for _ in range(3):
             envs[n].step(np.zeros(envs[n].action_space.shape))
     k = 0

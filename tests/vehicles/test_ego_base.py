@@ -8,7 +8,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from trustcbf_highway.vehicles.ego_base import EgoBase
+from trustcbf_highway.vehicles.ego_base import EgoBase, _in_range, _motion
 
 coord = st.floats(-150.0, 150.0, allow_nan=False)
 heading = st.floats(-math.pi, math.pi, allow_nan=False)
@@ -70,3 +70,39 @@ def test_relevance_matches_the_per_car_test(ego_xyh, cars):
     assert EgoBase._relevant_index(ego, others) == _relevant_per_car(ego, others)
     ego.ego_config.ignore_following = False
     assert EgoBase._relevant_index(ego, others) == list(range(len(others)))
+
+
+@settings(max_examples=200, deadline=None)
+@given(car, st.lists(car, max_size=12), st.floats(1.0, 120.0))
+def test_positions_in_range_are_the_observed_cars_positions(ego_xyh, cars, rng):
+    ego, others = _scene(ego_xyh, cars, rng)
+    seen, P = _in_range(ego)
+    assert seen == _observed_per_car(ego, others)
+    assert P.shape == (len(seen), 2)
+    assert all((P[k] == v.position).all() for k, v in enumerate(seen))
+
+
+class _Moving:
+    """highway-env's ``direction`` and ``velocity`` properties on a heading and a speed."""
+
+    def __init__(self, heading, speed):
+        self.heading, self.speed = heading, speed
+
+    @property
+    def direction(self):
+        return np.array([np.cos(self.heading), np.sin(self.heading)])
+
+    @property
+    def velocity(self):
+        return self.speed * self.direction
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.floats(-50.0, 50.0), st.floats(-40.0, 60.0)), max_size=12))
+def test_batched_motion_is_the_per_car_properties_bit_for_bit(cars):
+    moving = [_Moving(h, v) for h, v in cars]
+    V, D = _motion(moving)
+    assert V.shape == D.shape == (len(moving), 2)
+    for k, m in enumerate(moving):
+        assert V[k].tolist() == m.velocity.tolist()
+        assert D[k].tolist() == m.direction.tolist()

@@ -50,6 +50,43 @@ def _take(est: MotionEstimate, keep: list[int]) -> MotionEstimate:
     )  # fmt: skip
 
 
+def _in_range(ego) -> tuple[list, np.ndarray]:
+    """The other vehicles within ``sensing_range_m`` of ``ego``, by vid, and their positions (an
+    (n, 2) array, rows in the same order).
+
+    One distance per car as ``np.linalg.norm(v.position - ego.position) <= range``; the
+    distances are computed for all cars at once and the per-car norm is evaluated only for
+    the cars within 1e-9 (relative) of the range, where the two roundings could disagree."""
+    rng = ego.ego_config.sensing_range_m
+    others = [v for v in ego.road.vehicles if v is not ego]
+    if not others:
+        return [], np.zeros((0, 2))
+    P = np.array([v.position for v in others], dtype=float)
+    r = P - ego.position
+    d = np.sqrt(r[:, 0] * r[:, 0] + r[:, 1] * r[:, 1])
+    near = np.abs(d - rng) <= 1e-9 * rng
+    rows = [
+        k for k, (v, dk, nk) in enumerate(zip(others, d.tolist(), near.tolist()))
+        if (np.linalg.norm(v.position - ego.position) <= rng if nk else dk <= rng)
+    ]  # fmt: skip
+    rows.sort(key=lambda k: getattr(others[k], "vid", id(others[k])))  # stable, as before
+    return [others[k] for k in rows], P[rows]
+
+
+def _motion(cars: list) -> tuple[np.ndarray, np.ndarray]:
+    """Every car's highway-env ``velocity`` and ``direction`` as (n, 2) arrays, in one pass: the
+    properties' own arithmetic (d = (cos ψ, sin ψ), v = speed · d) on all headings at once — the
+    same ufuncs, element by element, so the same values (``tests/vehicles/test_ego_base.py``)."""
+    if not cars:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    heading = np.array([v.heading for v in cars], dtype=float)
+    direction = np.empty((len(cars), 2))
+    direction[:, 0] = np.cos(heading)
+    direction[:, 1] = np.sin(heading)
+    speed = np.array([v.speed for v in cars], dtype=float)
+    return speed[:, None] * direction, direction
+
+
 class EgoBase(EgoDiagnostics):
     """Observation and barrier geometry shared by the trust and IDM egos (diagnostics:
     :class:`~trustcbf_highway.vehicles.ego_diagnostics.EgoDiagnostics`)."""
@@ -84,24 +121,8 @@ class EgoBase(EgoDiagnostics):
 
     # -- observation ------------------------------------------------------------------------
     def _observed(self) -> list:
-        """The other vehicles within ``sensing_range_m`` of the ego, by vid.
-
-        One distance per car as ``np.linalg.norm(v.position - self.position) <= range``; the
-        distances are computed for all cars at once and the per-car norm is evaluated only for
-        the cars within 1e-9 (relative) of the range, where the two roundings could disagree."""
-        rng = self.ego_config.sensing_range_m
-        others = [v for v in self.road.vehicles if v is not self]
-        if not others:
-            return []
-        r = np.array([v.position for v in others], dtype=float) - self.position
-        d = np.sqrt(r[:, 0] * r[:, 0] + r[:, 1] * r[:, 1])
-        near = np.abs(d - rng) <= 1e-9 * rng
-        out = [
-            v for v, dk, nk in zip(others, d.tolist(), near.tolist())
-            if (np.linalg.norm(v.position - self.position) <= rng if nk else dk <= rng)
-        ]  # fmt: skip
-        out.sort(key=lambda v: getattr(v, "vid", id(v)))
-        return out
+        """The other vehicles within ``sensing_range_m`` of the ego, by vid (:func:`_in_range`)."""
+        return _in_range(self)[0]
 
     def _lane_frame(self) -> tuple[Any, float, float]:
         """The ego's lane, its arc length s on it and the lane's heading there, computed once per
@@ -128,15 +149,18 @@ class EgoBase(EgoDiagnostics):
             heading = self._frame_heading()
         return EllipseBarrier(self.semi_long, self.semi_lat, heading)
 
-    def _relevant_index(self, others: list) -> list[int]:
+    def _relevant_index(self, others: list, P: np.ndarray | None = None) -> list[int]:
         """Indices of ``others`` the QP considers: not directly behind in the same lane and
         direction (the ego cannot act on those), unless ``ignore_following`` is off. The
         along/across offsets of all cars in one pass (the same products and sums as per car);
-        the heading test only for the cars behind and in line."""
+        the heading test only for the cars behind and in line. ``P``: the cars' positions, if
+        the caller has them."""
         if not self.ego_config.ignore_following or not others:
             return list(range(len(others)))
         c, s = np.cos(self.heading), np.sin(self.heading)
-        r = np.array([v.position for v in others], dtype=float) - self.position
+        if P is None:
+            P = np.array([v.position for v in others], dtype=float)
+        r = P - self.position
         along = r[:, 0] * c + r[:, 1] * s
         across = -r[:, 0] * s + r[:, 1] * c
         behind = ((along < 0) & (np.abs(across) < 2.0)).tolist()
@@ -149,15 +173,11 @@ class EgoBase(EgoDiagnostics):
         """Observe and track: the tracker sees every observed car, so that a car ignored for a
         while (e.g. behind in the ego's lane) has a valid one-step finite difference when it
         becomes relevant; the estimate returned is that of the relevant cars."""
-        cars = self._observed()
-        keep = self._relevant_index(cars)
+        cars, P_all = _in_range(self)
+        keep = self._relevant_index(cars, P_all)
         ids_all = np.array([getattr(v, "vid", k) for k, v in enumerate(cars)], dtype=int)
-        motion = {id(v): (v.velocity, v.direction) for v in cars}
-        if cars:
-            P_all = np.array([v.position for v in cars])
-            V_all = np.array([motion[id(v)][0] for v in cars])
-        else:
-            P_all, V_all = np.zeros((0, 2)), np.zeros((0, 2))
+        V_all, D_all = _motion(cars)
+        motion = {id(v): (V_all[k], D_all[k]) for k, v in enumerate(cars)}
         est_all = self.tracker.update(ids_all, P_all, V_all, self.sim_dt)
         return Perception(cars=cars, keep=keep, relevant=[cars[k] for k in keep],
                           ids=ids_all[keep], P=P_all, est=_take(est_all, keep),

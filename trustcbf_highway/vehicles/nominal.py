@@ -254,12 +254,9 @@ class IndifferentDriverModel:
     def update(self, ego, cars: list, motion: dict | None = None) -> NominalEstimate:
         """Observe ``cars`` at this frame; return their last-frame evidence inputs. ``motion``:
         ``id(car) → (car.velocity, car.direction)`` of this frame, if the caller has them."""
-        m = len(cars)
-        accel = np.zeros(m)
-        nominal = np.zeros(m)
-        lateral = np.zeros(m)
-        parallel = np.zeros(m, dtype=bool)
-        pacing = np.zeros(m)
+        m = len(cars)  # per-car values in lists, one array each at the end
+        accel, nominal, lateral = [0.0] * m, [0.0] * m, [0.0] * m
+        parallel, pacing = [False] * m, [0.0] * m
         conflict = _conflict_roles(ego) if self.lane_changes else None
         geo = _FrameGeometry(ego, motion)  # lane coordinates of this frame, each computed once
         road = ego.road
@@ -278,7 +275,7 @@ class IndifferentDriverModel:
             lo = self._nominal.get(vid, a_meas)  # first frame: no evidence
             nominal[k] = min(max(a_meas, lo), self._nominal_free.get(vid, lo))
             front, _ = road.neighbour_vehicles(v, v.lane_index)
-            gap = geo.lane_distance(v, front) if front is not None else np.inf
+            gap = geo.lane_distance(v, front) if front is not None else math.inf
             v_lead = geo.closing(v, front)
             limit = getattr(v.lane, "speed_limit", None)
             first, v0 = self._v0.get(vid, (self.time, None))
@@ -323,7 +320,7 @@ class IndifferentDriverModel:
             if self.lane_changes and not learning:
                 lateral[k] = self._lane_change_evidence(ego, v, geo)
             if conflict:
-                role = merge_lane_role(v.lane_index)
+                role = _lane_role(v.lane_index)
                 if role is not None and role not in conflict:
                     parallel[k] = True
                     towards = (float(ego.speed) - speed) / PACING_SPEED_BAND_MPS
@@ -333,8 +330,10 @@ class IndifferentDriverModel:
             self._update_yielders(ego, cars)
         self.time += self.dt
         return NominalEstimate(
-            accel=accel, nominal=nominal, lateral=lateral, parallel=parallel, pacing=pacing
-        )
+            accel=np.array(accel, dtype=float), nominal=np.array(nominal, dtype=float),
+            lateral=np.array(lateral, dtype=float), parallel=np.array(parallel, dtype=bool),
+            pacing=np.array(pacing, dtype=float),
+        )  # fmt: skip
 
     @staticmethod
     def _lane_change_evidence(ego, v, geo: _FrameGeometry | None = None) -> float:
@@ -366,23 +365,64 @@ class _FrameGeometry:
     """Lane coordinates of one frame, each computed once: no vehicle moves while the vehicles
     act, so ``lane.local_coordinates(obj.position)`` is memoised per (lane, object) for the
     duration of one :meth:`IndifferentDriverModel.update` (the same call on the same inputs, so
-    the same values); and the lane the ego aims for, looked up when first needed."""
+    the same values); the frame's lanes by index; and the lane the ego aims for, looked up when
+    first needed.
 
-    __slots__ = ("_ego", "_local", "_motion", "_aimed", "aimed_straight")
+    On a ``StraightLane`` the coordinates are highway-env's arithmetic on plain floats:
+    δ = p − start, s = 0 + δ₀d₀ + δ₁d₁, r = 0 + δ₀d⊥₀ + δ₁d⊥₁ — what ``np.dot`` of two
+    2-vectors computes (its sum starts at +0, which fixes the sign of a zero), bit for bit
+    (``tests/vehicles/test_nominal_geometry.py``), without its per-call overhead. The closing
+    speed likewise: (v − v_front)·direction on floats."""
+
+    __slots__ = ("_ego", "_local", "_motion", "_floats", "_lanes", "_straight", "_aimed",
+                 "aimed_straight")  # fmt: skip
 
     def __init__(self, ego, motion: dict | None = None) -> None:
         self._ego = ego
         self._local: dict[tuple[int, int], tuple[float, float]] = {}
         self._motion: dict[int, tuple[np.ndarray, np.ndarray]] = dict(motion or {})
+        self._floats: dict[int, tuple[float, float, float, float]] = {}
+        self._lanes: dict = {}
+        self._straight: dict[int, tuple[float, ...] | None] = {}
         self._aimed = None
         self.aimed_straight = False
+
+    def lane(self, index):
+        """``road.network.get_lane(index)``, once per index and frame."""
+        hit = self._lanes.get(index)
+        if hit is None:
+            hit = self._lanes[index] = self._ego.road.network.get_lane(index)
+        return hit
+
+    def _straight_constants(self, lane) -> tuple[float, ...] | None:
+        """(start, direction, lateral direction) of a ``StraightLane`` as six floats, else None."""
+        key = id(lane)
+        try:
+            return self._straight[key]
+        except KeyError:
+            pass
+        if type(lane) is StraightLane:
+            (sx, sy), (d0, d1) = lane.start.tolist(), lane.direction.tolist()
+            l0, l1 = lane.direction_lateral.tolist()
+            hit = (float(sx), float(sy), float(d0), float(d1), float(l0), float(l1))
+        else:
+            hit = None
+        self._straight[key] = hit
+        return hit
 
     def local(self, lane, obj) -> tuple[float, float]:
         """``lane.local_coordinates(obj.position)``: (s, lateral) [m]."""
         key = (id(lane), id(obj))
         hit = self._local.get(key)
         if hit is None:
-            hit = self._local[key] = lane.local_coordinates(obj.position)
+            c = self._straight_constants(lane)
+            if c is None:
+                hit = lane.local_coordinates(obj.position)
+            else:
+                px, py = obj.position.tolist()
+                dx, dy = px - c[0], py - c[1]
+                hit = (0.0 + dx * c[2] + dy * c[3], 0.0 + dx * c[4] + dy * c[5])
+            self._local[key] = hit
         return hit
 
     def motion(self, obj) -> tuple[np.ndarray, np.ndarray]:
@@ -393,12 +433,22 @@ class _FrameGeometry:
             hit = self._motion[key] = (obj.velocity, obj.direction)
         return hit
 
+    def _motion_floats(self, obj) -> tuple[float, float, float, float]:
+        """(vx, vy, dx, dy): :meth:`motion` as plain floats."""
+        key = id(obj)
+        hit = self._floats.get(key)
+        if hit is None:
+            vel, direction = self.motion(obj)
+            hit = self._floats[key] = (*vel.tolist(), *direction.tolist())
+        return hit
+
     def closing(self, v, front) -> float:
         """(v − v_front)·direction of v [m/s] (0 without a leader), on the frame's velocities."""
         if front is None:
             return 0.0
-        vel, direction = self.motion(v)
-        return float(np.dot(vel - self.motion(front)[0], direction))
+        vx, vy, dx, dy = self._motion_floats(v)
+        fx, fy = self._motion_floats(front)[:2]
+        return 0.0 + (vx - fx) * dx + (vy - fy) * dy
 
     def lane_distance(self, v, other) -> float:
         """highway-env's ``v.lane_distance_to(other)``: s of ``other`` minus s of ``v`` on v's lane."""
@@ -409,7 +459,7 @@ class _FrameGeometry:
         """The lane the ego aims for (:func:`_aimed_lane`, else its own lane)."""
         if self._aimed is None:
             ego = self._ego
-            self._aimed = ego.road.network.get_lane(_aimed_lane(ego) or ego.lane_index)
+            self._aimed = self.lane(_aimed_lane(ego) or ego.lane_index)
             self.aimed_straight = isinstance(self._aimed, StraightLane)
         return self._aimed
 
@@ -417,6 +467,20 @@ class _FrameGeometry:
 def _aimed_lane(ego):
     """The lane the ego aims for (``aimed_lane_index``, else its target lane), or None."""
     return getattr(ego, "aimed_lane_index", None) or getattr(ego, "target_lane_index", None)
+
+
+_LANE_ROLES: dict = {}
+
+
+def _lane_role(lane_index):
+    """:func:`merge_lane_role`, memoised by lane index (a pure function of the index)."""
+    try:
+        return _LANE_ROLES[lane_index]
+    except KeyError:
+        role = _LANE_ROLES[lane_index] = merge_lane_role(lane_index)
+        return role
+    except TypeError:  # an unhashable index (a list): not memoised
+        return merge_lane_role(lane_index)
 
 
 def _conflict_roles(ego) -> set:
@@ -465,7 +529,7 @@ def _heading_to(v, geo: _FrameGeometry | None = None):
     if target is None:
         return None
     network = v.road.network
-    lane = network.get_lane(target)
+    lane = geo.lane(target) if geo is not None else network.get_lane(target)
     s_v = geo.local(lane, v)[0] if geo is not None else None
     if not lane.after_end(v.position, longitudinal=s_v):
         return target
