@@ -165,3 +165,14 @@ def test_ellipse_compact_matrix_follows_reassigned_axes_and_heading():
         assert c == 1.0
     e.heading[...] = 0.0  # in place, same array object
     np.testing.assert_allclose(e.compact(1)[0], e.matrices(1)[0][0], rtol=1e-15)
+
+
+def test_one_heading_for_all_gives_the_per_neighbour_matrices_bit_for_bit():
+    from trustcbf_highway.control.barriers import rotated_ellipse_matrices
+
+    for phi in (0.0, 0.3, -2.9, 1e-9):
+        M, c = rotated_ellipse_matrices(np.float64(phi), 6.0, 2.5, 4)
+        M_each, c_each = rotated_ellipse_matrices(np.full(4, phi), 6.0, 2.5, 4)
+        assert M.tolist() == M_each.tolist() and c.tolist() == c_each.tolist()
+        M_list, _ = rotated_ellipse_matrices(np.array([phi]), 6.0, 2.5, 4)  # broadcast (1,)
+        assert M_list.tolist() == M_each.tolist()

@@ -128,3 +128,25 @@ def test_parallel_extras_of_the_wrong_length_are_refused():
     bad = {"parallel": np.array([True, False]), "pacing_mps2": np.array([0.0, 0.0])}
     with pytest.raises(ConfigError, match=r"one entry per neighbour \(1\); got \(2,\) and \(2,\)"):
         RoadTrust().evaluate(_ctx([0.0, 0.0], [0.0, 0.0], extras=bad))
+
+
+def _deviation_numpy(s, accel, nominal):
+    """δ_j as before the column form: np.linalg.norm and np.einsum (its reference)."""
+    norm = np.linalg.norm(s, axis=1)
+    s_hat = np.where(norm[:, None] > 1e-12, s / np.maximum(norm, 1e-12)[:, None], 0.0)
+    delta = np.einsum("mi,mi->m", s_hat, accel - nominal)
+    return np.where(np.isfinite(delta), delta, 0.0)
+
+
+_entries = st.one_of(st.floats(-50.0, 50.0), st.sampled_from([0.0, -0.0, 1e-13, -1e-13]))
+
+
+@given(st.lists(st.tuples(*[_entries] * 6), min_size=1, max_size=8))
+def test_deviation_is_the_einsum_of_unit_directions_bit_for_bit(rows):
+    data = np.array(rows, float)
+    s, accel, nominal = data[:, 0:2], data[:, 2:4], data[:, 4:6]
+    ctx = _ctx(accel, nominal, ids=tuple(range(len(rows))), extras={"direction": s})
+    got = RoadTrust(RoadTrustConfig()).deviation(ctx)
+    want = _deviation_numpy(s, accel, nominal)
+    assert got.tolist() == want.tolist()
+    assert np.signbit(got).tolist() == np.signbit(want).tolist()

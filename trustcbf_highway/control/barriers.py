@@ -120,7 +120,9 @@ def rotated_ellipse_matrices(
 ) -> tuple[np.ndarray, np.ndarray]:
     """``(M, c)`` of the ellipse ``rᵀ M r − 1`` with semi-axes a, b [m] (scalars or (m,)) whose
     long axis points along φ [rad]: M = R(φ) diag(1/a², 1/b²) R(φ)ᵀ, shape (m, 2, 2); c = 1."""
-    phi = np.broadcast_to(heading, (m,))
+    phi = np.asarray(heading, dtype=float)
+    if phi.shape != (m,):  # one heading for all: a filled array (np.broadcast_to costs ~20 µs)
+        phi = np.full(m, phi) if phi.ndim == 0 else np.broadcast_to(phi, (m,))
     c, s = np.cos(phi), np.sin(phi)
     ia = 1.0 / np.asarray(semi_long, dtype=float) ** 2
     ib = 1.0 / np.asarray(semi_lat, dtype=float) ** 2

@@ -162,10 +162,17 @@ class RoadTrust(TrustEstimator):
         s = ctx.A[:, 2:4]
         if ctx.extras and ctx.extras.get("direction") is not None:
             s = np.asarray(ctx.extras["direction"], dtype=float)
-        norm = np.linalg.norm(s, axis=1)
-        s_hat = np.where(norm[:, None] > 1e-12, s / np.maximum(norm, 1e-12)[:, None], 0.0)
         dev = np.asarray(ctx.accel, float) - np.asarray(ctx.accel_nominal, float)
-        delta = np.einsum("mi,mi->m", s_hat, dev)
+        if s.shape[1] == 2 and dev.shape == s.shape:  # the 2-D case on columns, bit for bit:
+            s0, s1 = s[:, 0], s[:, 1]
+            norm = np.sqrt(s0 * s0 + s1 * s1)  # np.linalg.norm(s, axis=1)
+            s_hat = np.where(norm[:, None] > 1e-12, s / np.maximum(norm, 1e-12)[:, None], 0.0)
+            p = s_hat * dev
+            delta = 0.0 + p[:, 0] + p[:, 1]  # einsum("mi,mi->m"): its sum starts at +0
+        else:
+            norm = np.linalg.norm(s, axis=1)
+            s_hat = np.where(norm[:, None] > 1e-12, s / np.maximum(norm, 1e-12)[:, None], 0.0)
+            delta = np.einsum("mi,mi->m", s_hat, dev)
         return np.where(np.isfinite(delta), delta, 0.0)  # nan_to_num(nan=posinf=neginf=0), faster
 
     def evaluate(self, ctx: TrustContext) -> TrustOutput:

@@ -31,7 +31,8 @@ class Perception:
     ``cars`` are every observed car (by vid), ``keep`` the indices of those in the QP
     (``relevant``, :meth:`EgoBase._relevant_index`), ``ids`` and ``est`` their ids and motion
     estimate, ``P`` the positions of every observed car, ``motion`` each observed car's
-    ``(velocity, direction)`` by ``id`` (read once per frame)."""
+    ``(velocity, direction)`` by ``id`` (read once per frame), ``D`` the directions of every
+    observed car as an (n, 2) array (the rows of ``motion``; None if not given)."""
 
     cars: list
     keep: list[int]
@@ -40,6 +41,7 @@ class Perception:
     P: np.ndarray
     est: MotionEstimate
     motion: dict
+    D: np.ndarray | None = None
 
 
 def _take(est: MotionEstimate, keep: list[int]) -> MotionEstimate:
@@ -181,7 +183,7 @@ class EgoBase(EgoDiagnostics):
         est_all = self.tracker.update(ids_all, P_all, V_all, self.sim_dt)
         return Perception(cars=cars, keep=keep, relevant=[cars[k] for k in keep],
                           ids=ids_all[keep], P=P_all, est=_take(est_all, keep),
-                          motion=motion)  # fmt: skip
+                          motion=motion, D=D_all)  # fmt: skip
 
     def state_vector(self) -> np.ndarray:
         return np.array([self.position[0], self.position[1], self.heading, self.speed], float)
