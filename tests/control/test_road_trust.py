@@ -1,3 +1,4 @@
+import math
 import numpy as np
 import pytest
 from hypothesis import given
@@ -150,3 +151,82 @@ def test_deviation_is_the_einsum_of_unit_directions_bit_for_bit(rows):
     want = _deviation_numpy(s, accel, nominal)
     assert got.tolist() == want.tolist()
     assert np.signbit(got).tolist() == np.signbit(want).tolist()
+
+
+def _evaluate_numpy(cfg, evidence, ctx, delta):
+    """ρ, ρ_θ and the new evidence as the array form computed them (the float loop's oracle)."""
+    if cfg.parallel_lanes == "pacing" and ctx.extras and ctx.extras.get("parallel") is not None:
+        parallel = np.asarray(ctx.extras["parallel"], dtype=bool)
+        pacing = np.asarray(ctx.extras["pacing_mps2"], float)
+        adverse = np.minimum(np.minimum(delta, 0.0), pacing) + cfg.parallel_margin_mps2
+        delta = np.where(parallel, np.minimum(adverse, 0.0), delta)
+    if ctx.extras and "lateral_mps2" in ctx.extras:
+        delta = delta + np.asarray(ctx.extras["lateral_mps2"], dtype=float)
+    d0 = cfg.dead_zone_mps2
+    g = cfg.gain_positive * np.maximum(delta - d0, 0.0) - cfg.gain_negative * np.maximum(
+        -delta - d0, 0.0
+    )
+    h0 = ctx.extras.get("h0") if ctx.extras else None
+    weight = np.ones(len(ctx.ids)) if h0 is None else 1.0 / (
+        1.0 + np.maximum(np.asarray(h0, float), 0.0) / cfg.relevance_h0
+    )
+    decay = np.exp(-ctx.dt / cfg.tau_s)
+    e = np.array([evidence.get(int(i), 0.0) for i in ctx.ids], float) * decay + weight * g * ctx.dt
+    e = np.minimum(e, cfg.max_evidence)
+    rho = np.tanh(e / cfg.evidence_scale)
+    return rho, 0.5 * (1.0 + np.tanh(cfg.direction_gain * delta)), e
+
+
+_special = st.sampled_from([0.0, -0.0, 0.2, -0.2, 0.3, -0.3, 1e-300, float("nan")])
+_values = st.one_of(st.floats(-20.0, 20.0), _special)
+
+
+@given(
+    st.lists(st.tuples(*[_values] * 7, st.booleans(), st.floats(-5.0, 5.0)), min_size=1,
+             max_size=12),  # fmt: skip
+    st.sampled_from([float("inf"), 0.5]),
+    st.booleans(),
+)
+def test_evaluate_on_floats_is_the_array_form_bit_for_bit(rows, max_evidence, with_h0):
+    m = len(rows)
+    data = np.array([r[:7] for r in rows], float)
+    s, accel, nominal, lateral = data[:, 0:2], data[:, 2:4], data[:, 4:6], data[:, 6]
+    parallel = np.array([r[7] for r in rows])
+    extras = {"direction": s, "lateral_mps2": lateral, "parallel": parallel,
+              "pacing_mps2": np.minimum(data[:, 2], 0.0)}  # fmt: skip
+    if with_h0:
+        extras["h0"] = np.array([r[8] for r in rows])
+    cfg = RoadTrustConfig(max_evidence=max_evidence)
+    est = RoadTrust(cfg)
+    est._evidence.update({k: 0.1 * k - 0.3 for k in range(0, m, 2)})  # some memory
+    before = dict(est._evidence)
+    ctx = _ctx(accel, nominal, ids=tuple(range(m)), extras=extras)
+    want_rho, want_theta, want_e = _evaluate_numpy(cfg, before, ctx, _deviation_numpy(
+        s, accel, nominal))
+    out = est.evaluate(ctx)
+    for got, want in ((out.rho, want_rho), (out.rho_theta, want_theta),
+                      (np.array([est._evidence[k] for k in range(m)]), want_e)):  # fmt: skip
+        assert np.array_equal(got, want, equal_nan=True)
+        assert np.signbit(got).tolist() == np.signbit(want).tolist()
+
+
+def test_deviation_of_negative_zeros_keeps_einsums_positive_zero():
+    s = np.array([[1.0, 1.0]])
+    ctx = _ctx([-0.0, -0.0], [0.0, 0.0], extras={"direction": s})
+    got = RoadTrust(RoadTrustConfig()).deviation(ctx)
+    want = _deviation_numpy(s, ctx.accel, ctx.accel_nominal)
+    assert np.signbit(want).tolist() == [False]  # einsum's sum starts at +0
+    assert np.signbit(got).tolist() == np.signbit(want).tolist()
+
+
+def test_float_max_and_min_are_numpys_on_ties_of_zeros_and_nan():
+    from trustcbf_highway.control.road_trust import _np_max, _np_min
+
+    special = [float("nan"), -0.0, 0.0, 1.0, -1.0, float("inf")]
+    for a in special:
+        for b in special:
+            for ours, theirs in ((_np_max, np.maximum), (_np_min, np.minimum)):
+                got, want = ours(a, b), float(theirs(np.array([a] * 8), np.array([b] * 8))[0])
+                assert (got == want or (got != got and want != want)) and (
+                    math.copysign(1.0, got) == math.copysign(1.0, want) or got != got
+                ), (ours.__name__, a, b, got, want)

@@ -54,6 +54,7 @@ is the projection score ½(1 + tanh(k δ)) of docs/design.md §2 for comparison.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -156,66 +157,105 @@ class RoadTrust(TrustEstimator):
         on multi-lane roads the ego passes the along-lane direction away from itself (a car ahead
         that speeds up or a car behind that brakes opens the gap), because for a car in the next
         lane the ellipse's gradient is dominated by the lateral offset the ego intends to close."""
+        return np.array(self._deviation(ctx), dtype=float)
+
+    def _deviation(self, ctx: TrustContext) -> list[float]:
+        """:meth:`deviation` as a list. In the plane (two columns) per car on plain floats:
+        ‖s‖ = √(s₀² + s₁²) (``np.linalg.norm``), ŝ = s / max(‖s‖, 1e-12) where ‖s‖ > 1e-12 else 0,
+        δ = 0 + ŝ₀d₀ + ŝ₁d₁ (``np.einsum``'s sum, which starts at +0), non-finite δ → 0 — the
+        numpy expressions' values bit for bit (``tests/control/test_road_trust.py``)."""
         m = len(ctx.ids)
         if ctx.accel is None or ctx.accel_nominal is None or ctx.A.shape[1] < 4:
-            return np.zeros(m)
+            return [0.0] * m
         s = ctx.A[:, 2:4]
         if ctx.extras and ctx.extras.get("direction") is not None:
             s = np.asarray(ctx.extras["direction"], dtype=float)
         dev = np.asarray(ctx.accel, float) - np.asarray(ctx.accel_nominal, float)
-        if s.shape[1] == 2 and dev.shape == s.shape:  # the 2-D case on columns, bit for bit:
-            s0, s1 = s[:, 0], s[:, 1]
-            norm = np.sqrt(s0 * s0 + s1 * s1)  # np.linalg.norm(s, axis=1)
-            s_hat = np.where(norm[:, None] > 1e-12, s / np.maximum(norm, 1e-12)[:, None], 0.0)
-            p = s_hat * dev
-            delta = 0.0 + p[:, 0] + p[:, 1]  # einsum("mi,mi->m"): its sum starts at +0
-        else:
+        if s.shape[1] != 2 or dev.shape != s.shape:
             norm = np.linalg.norm(s, axis=1)
             s_hat = np.where(norm[:, None] > 1e-12, s / np.maximum(norm, 1e-12)[:, None], 0.0)
             delta = np.einsum("mi,mi->m", s_hat, dev)
-        return np.where(np.isfinite(delta), delta, 0.0)  # nan_to_num(nan=posinf=neginf=0), faster
+            return np.where(np.isfinite(delta), delta, 0.0).tolist()
+        out = []
+        for (s0, s1), (d0, d1) in zip(s.tolist(), dev.tolist()):
+            norm = math.sqrt(s0 * s0 + s1 * s1)
+            if norm > 1e-12:  # (then norm is no NaN and max(norm, 1e-12) is norm)
+                delta = 0.0 + (s0 / norm) * d0 + (s1 / norm) * d1
+            else:
+                delta = 0.0 + 0.0 * d0 + 0.0 * d1
+            out.append(delta if math.isfinite(delta) else 0.0)
+        return out
 
     def evaluate(self, ctx: TrustContext) -> TrustOutput:
+        """ρ_j for every neighbour (module docstring). Per car on plain floats (the same
+        operations, in the same order, with numpy's ``maximum``/``minimum`` semantics:
+        :func:`_np_max`, :func:`_np_min`); the tanh on arrays (numpy's tanh is not libm's)."""
         cfg = self.config
-        delta = self.deviation(ctx)
+        delta = self._deviation(ctx)
+        m = len(delta)
         if cfg.parallel_lanes == "pacing" and ctx.extras and ctx.extras.get("parallel") is not None:
             parallel = np.asarray(ctx.extras["parallel"], dtype=bool)
             pacing = np.asarray(ctx.extras.get("pacing_mps2", np.zeros(len(parallel))), float)
-            if parallel.shape != delta.shape or pacing.shape != delta.shape:
+            if parallel.shape != (m,) or pacing.shape != (m,):
                 raise ConfigError(
                     f"extras['parallel'] and extras['pacing_mps2'] need one entry per neighbour "
-                    f"({delta.shape[0]}); got {parallel.shape} and {pacing.shape}"
+                    f"({m}); got {parallel.shape} and {pacing.shape}"
                 )
-            adverse = np.minimum(np.minimum(delta, 0.0), pacing) + cfg.parallel_margin_mps2
-            delta = np.where(parallel, np.minimum(adverse, 0.0), delta)
+            margin = cfg.parallel_margin_mps2
+            delta = [
+                _np_min(_np_min(_np_min(d, 0.0), q) + margin, 0.0) if par else d
+                for d, q, par in zip(delta, pacing.tolist(), parallel.tolist())
+            ]  # fmt: skip
         if ctx.extras and "lateral_mps2" in ctx.extras:
-            delta = delta + np.asarray(ctx.extras["lateral_mps2"], dtype=float)
-        d0 = cfg.dead_zone_mps2
-        g = cfg.gain_positive * np.maximum(delta - d0, 0.0) - cfg.gain_negative * np.maximum(
-            -delta - d0, 0.0
-        )
+            lateral = np.asarray(ctx.extras["lateral_mps2"], dtype=float)
+            if lateral.shape == (m,):
+                delta = [d + q for d, q in zip(delta, lateral.tolist())]
+            else:  # broadcast as numpy does (or raise as it does)
+                delta = (np.asarray(delta, float) + lateral).tolist()
+        d0, k_pos, k_neg = cfg.dead_zone_mps2, cfg.gain_positive, cfg.gain_negative
+        g = [k_pos * _np_max(d - d0, 0.0) - k_neg * _np_max(-d - d0, 0.0) for d in delta]
         h0 = ctx.extras.get("h0") if ctx.extras else None
         if h0 is None:
-            weight = np.ones(len(ctx.ids))
+            weight = [1.0] * len(ctx.ids)
         else:
-            weight = 1.0 / (1.0 + np.maximum(np.asarray(h0, float), 0.0) / cfg.relevance_h0)
-        decay = np.exp(-ctx.dt / cfg.tau_s)
+            h_w = cfg.relevance_h0
+            weight = [1.0 / (1.0 + _np_max(h, 0.0) / h_w)
+                      for h in np.asarray(h0, float).reshape(-1).tolist()]  # fmt: skip
+        decay = float(np.exp(-ctx.dt / cfg.tau_s))
+        dt = float(ctx.dt)
         ids = [int(i) for i in np.asarray(ctx.ids).tolist()]
-        if len(set(ids)) == len(ids):  # one pass over the cars (the same operations per car)
-            get = self._evidence.get
-            e = np.array([get(i, 0.0) for i in ids], float) * decay + weight * g * ctx.dt
-            e = np.minimum(e, cfg.max_evidence)
-            rho = np.tanh(e / cfg.evidence_scale)
-            self._evidence.update(zip(ids, e.tolist()))
+        if len(set(ids)) == len(ids) and len(weight) == len(g) == len(ids):  # one pass
+            get, e_max = self._evidence.get, cfg.max_evidence
+            e = [_np_min(get(i, 0.0) * decay + w * gk * dt, e_max)
+                 for i, w, gk in zip(ids, weight, g)]  # fmt: skip
+            rho = np.tanh(np.array(e, dtype=float) / cfg.evidence_scale)
+            self._evidence.update(zip(ids, e))
             self._rho.update(zip(ids, rho.tolist()))
         else:  # a repeated id sees its own update
+            weight_a, g_a = np.asarray(weight, float), np.asarray(g, float)
+            weight_a, g_a = np.broadcast_arrays(weight_a, g_a)
             rho = np.empty(len(ids))
             for k, i in enumerate(ids):
-                e = self._evidence.get(i, 0.0) * decay + weight[k] * g[k] * ctx.dt
+                e = self._evidence.get(i, 0.0) * decay + weight_a[k] * g_a[k] * dt
                 e = min(e, cfg.max_evidence)
                 self._evidence[i] = e
                 rho[k] = np.tanh(e / cfg.evidence_scale)
                 self._rho[i] = float(rho[k])
-        rho_theta = 0.5 * (1.0 + np.tanh(cfg.direction_gain * delta))
+        rho_theta = 0.5 * (1.0 + np.tanh(cfg.direction_gain * np.asarray(delta, float)))
         nan = np.full(len(ctx.ids), np.nan)
         return TrustOutput(rho=rho, rho_d=nan, rho_theta=rho_theta, d=nan)
+
+
+def _np_max(a: float, b: float) -> float:
+    """``np.maximum(a, b)`` on floats: NaN if either is NaN, else ``a`` if ``a > b`` else ``b``
+    (so ``b`` on a tie, e.g. of ±0)."""
+    if a > b:
+        return a
+    return a if a != a else b
+
+
+def _np_min(a: float, b: float) -> float:
+    """``np.minimum(a, b)`` on floats: NaN if either is NaN, else ``a`` if ``a < b`` else ``b``."""
+    if a < b:
+        return a
+    return a if a != a else b
