@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -56,21 +57,24 @@ def _in_range(ego) -> tuple[list, np.ndarray]:
     """The other vehicles within ``sensing_range_m`` of ``ego``, by vid, and their positions (an
     (n, 2) array, rows in the same order).
 
-    One distance per car as ``np.linalg.norm(v.position - ego.position) <= range``; the
-    distances are computed for all cars at once and the per-car norm is evaluated only for
-    the cars within 1e-9 (relative) of the range, where the two roundings could disagree."""
+    One distance per car as ``np.linalg.norm(v.position - ego.position) <= range``: √(Δx² + Δy²)
+    on plain floats, and the per-car norm itself only for the cars within 1e-9 (relative) of
+    the range, where the two roundings could disagree."""
     rng = ego.ego_config.sensing_range_m
     others = [v for v in ego.road.vehicles if v is not ego]
     if not others:
         return [], np.zeros((0, 2))
     P = np.array([v.position for v in others], dtype=float)
-    r = P - ego.position
-    d = np.sqrt(r[:, 0] * r[:, 0] + r[:, 1] * r[:, 1])
-    near = np.abs(d - rng) <= 1e-9 * rng
-    rows = [
-        k for k, (v, dk, nk) in enumerate(zip(others, d.tolist(), near.tolist()))
-        if (np.linalg.norm(v.position - ego.position) <= rng if nk else dk <= rng)
-    ]  # fmt: skip
+    ex, ey = np.asarray(ego.position, dtype=float).tolist()
+    rows = []
+    for k, (px, py) in enumerate(P.tolist()):
+        rx, ry = px - ex, py - ey
+        d = math.sqrt(rx * rx + ry * ry)  # sqrt is correctly rounded: np.sqrt's value
+        if abs(d - rng) <= 1e-9 * rng:  # near the range: the per-car norm decides
+            if np.linalg.norm(others[k].position - ego.position) <= rng:
+                rows.append(k)
+        elif d <= rng:
+            rows.append(k)
     rows.sort(key=lambda k: getattr(others[k], "vid", id(others[k])))  # stable, as before
     return [others[k] for k in rows], P[rows]
 
@@ -154,22 +158,22 @@ class EgoBase(EgoDiagnostics):
     def _relevant_index(self, others: list, P: np.ndarray | None = None) -> list[int]:
         """Indices of ``others`` the QP considers: not directly behind in the same lane and
         direction (the ego cannot act on those), unless ``ignore_following`` is off. The
-        along/across offsets of all cars in one pass (the same products and sums as per car);
-        the heading test only for the cars behind and in line. ``P``: the cars' positions, if
+        along/across offsets on plain floats (the same products and sums as on arrays); the
+        heading test only for the cars behind and in line. ``P``: the cars' positions, if
         the caller has them."""
         if not self.ego_config.ignore_following or not others:
             return list(range(len(others)))
-        c, s = np.cos(self.heading), np.sin(self.heading)
-        if P is None:
-            P = np.array([v.position for v in others], dtype=float)
-        r = P - self.position
-        along = r[:, 0] * c + r[:, 1] * s
-        across = -r[:, 0] * s + r[:, 1] * c
-        behind = ((along < 0) & (np.abs(across) < 2.0)).tolist()
-        return [
-            k for k, v in enumerate(others)
-            if not (behind[k] and np.cos(v.heading - self.heading) > 0.7)
-        ]  # fmt: skip
+        c, s = float(np.cos(self.heading)), float(np.sin(self.heading))
+        rows = P.tolist() if P is not None else [v.position.tolist() for v in others]
+        ex, ey = np.asarray(self.position, dtype=float).tolist()
+        keep = []
+        for k, ((px, py), v) in enumerate(zip(rows, others)):
+            rx, ry = px - ex, py - ey  # on floats: the same products and sums as on arrays
+            if rx * c + ry * s < 0 and abs(-rx * s + ry * c) < 2.0:  # behind and in line
+                if np.cos(v.heading - self.heading) > 0.7:
+                    continue
+            keep.append(k)
+        return keep
 
     def _perceive(self) -> Perception:
         """Observe and track: the tracker sees every observed car, so that a car ignored for a
