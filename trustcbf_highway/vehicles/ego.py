@@ -34,10 +34,12 @@ reporting the same barrier diagnostics (h, gap, TTC) so metrics compare like wit
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any
 
 import numpy as np
+from highway_env import utils
 from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.controller import ControlledVehicle
 
@@ -135,6 +137,25 @@ class TrustCBFVehicle(EgoBase, ControlledVehicle):
             a = min(a, IDMVehicle.acceleration(_IDM_REFERENCE, self, front_vehicle=front_t))
         a = float(min(max(a, self.dynamics.a_min), self.dynamics.a_max))  # = np.clip, cheaper
         return np.array([a, float(omega_from_steering(delta, self.speed, self.LENGTH))])
+
+    def steering_control(self, target_lane_index) -> float:
+        """highway-env's ``ControlledVehicle.steering_control`` (lane-centre pursuit: lateral P
+        control → heading reference → heading P control → steering angle), the same operations
+        in the same order on plain floats: ``math``'s asin, atan and tan for numpy's (the same
+        values, ``tests/vehicles/test_ego_steering.py``) and :func:`_clip` for ``np.clip`` —
+        without numpy's per-call overhead on scalars (≈ 70 µs a call)."""
+        lane = self.road.network.get_lane(target_lane_index)
+        s, lateral = lane.local_coordinates(self.position)
+        future_heading = lane.heading_at(s + self.speed * self.TAU_PURSUIT)
+        lateral_speed_command = -self.KP_LATERAL * lateral
+        heading_command = math.asin(_clip(lateral_speed_command / utils.not_zero(self.speed), -1, 1))
+        heading_ref = future_heading + _clip(heading_command, -math.pi / 4, math.pi / 4)
+        heading_rate_command = self.KP_HEADING * utils.wrap_to_pi(heading_ref - self.heading)
+        slip_angle = math.asin(
+            _clip(self.LENGTH / 2 / utils.not_zero(self.speed) * heading_rate_command, -1, 1)
+        )
+        steering_angle = math.atan(2 * math.tan(slip_angle))
+        return float(_clip(steering_angle, -self.MAX_STEERING_ANGLE, self.MAX_STEERING_ANGLE))
 
     def _static_barriers(self, x: np.ndarray) -> list:
         """The profile's static barriers (road edges, lane ends) at ``x``."""
@@ -334,3 +355,12 @@ def make_ego_vehicle(
                              scenario=profile, ego_config=ego_cfg, dt=dt)  # fmt: skip
     return TrustCBFVehicle(road, position, heading, speed, lane_index, None, route,
                            scenario=profile, controller_config=ctrl, ego_config=ego_cfg, dt=dt)  # fmt: skip
+
+
+def _clip(x: float, lo: float, hi: float) -> float:
+    """``np.clip(x, lo, hi)`` for a scalar with ``lo < hi`` (non-zero bounds): NaN stays NaN."""
+    if x < lo:
+        return lo
+    if x > hi:
+        return hi
+    return x
