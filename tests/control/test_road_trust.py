@@ -1,4 +1,5 @@
 import math
+
 import numpy as np
 import pytest
 from hypothesis import given
@@ -167,8 +168,10 @@ def _evaluate_numpy(cfg, evidence, ctx, delta):
         -delta - d0, 0.0
     )
     h0 = ctx.extras.get("h0") if ctx.extras else None
-    weight = np.ones(len(ctx.ids)) if h0 is None else 1.0 / (
-        1.0 + np.maximum(np.asarray(h0, float), 0.0) / cfg.relevance_h0
+    weight = (
+        np.ones(len(ctx.ids))
+        if h0 is None
+        else 1.0 / (1.0 + np.maximum(np.asarray(h0, float), 0.0) / cfg.relevance_h0)
     )
     decay = np.exp(-ctx.dt / cfg.tau_s)
     e = np.array([evidence.get(int(i), 0.0) for i in ctx.ids], float) * decay + weight * g * ctx.dt
@@ -182,8 +185,9 @@ _values = st.one_of(st.floats(-20.0, 20.0), _special)
 
 
 @given(
-    st.lists(st.tuples(*[_values] * 7, st.booleans(), st.floats(-5.0, 5.0)), min_size=1,
-             max_size=12),  # fmt: skip
+    st.lists(
+        st.tuples(*[_values] * 7, st.booleans(), st.floats(-5.0, 5.0)), min_size=1, max_size=12
+    ),  # fmt: skip
     st.sampled_from([float("inf"), 0.5]),
     st.booleans(),
 )
@@ -201,8 +205,9 @@ def test_evaluate_on_floats_is_the_array_form_bit_for_bit(rows, max_evidence, wi
     est._evidence.update({k: 0.1 * k - 0.3 for k in range(0, m, 2)})  # some memory
     before = dict(est._evidence)
     ctx = _ctx(accel, nominal, ids=tuple(range(m)), extras=extras)
-    want_rho, want_theta, want_e = _evaluate_numpy(cfg, before, ctx, _deviation_numpy(
-        s, accel, nominal))
+    want_rho, want_theta, want_e = _evaluate_numpy(
+        cfg, before, ctx, _deviation_numpy(s, accel, nominal)
+    )
     out = est.evaluate(ctx)
     for got, want in ((out.rho, want_rho), (out.rho_theta, want_theta),
                       (np.array([est._evidence[k] for k in range(m)]), want_e)):  # fmt: skip

@@ -12,7 +12,8 @@ from highway_env.vehicle.controller import ControlledVehicle
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from trustcbf_highway.vehicles.ego import TrustCBFVehicle, _clip
+from trustcbf_highway.control.dynamics import steering_from_omega
+from trustcbf_highway.vehicles.ego import TrustCBFVehicle, _clip, _steering_angle
 
 LANES = [
     StraightLane([0.0, 0.0], [300.0, 0.0]),
@@ -58,3 +59,15 @@ def test_clip_is_np_clip_on_scalars_nan_included():
     for x in (-2.0, -1.0, -0.5, 0.0, -0.0, 0.5, 1.0, 2.0, math.inf, -math.inf):
         assert _clip(x, -1.0, 1.0) == float(np.clip(x, -1.0, 1.0))
     assert math.isnan(_clip(math.nan, -1.0, 1.0)) and math.isnan(float(np.clip(math.nan, -1, 1)))
+
+
+@settings(max_examples=400, deadline=None)
+@given(
+    st.one_of(st.floats(-3.0, 3.0), st.sampled_from([0.0, -0.0])),
+    st.one_of(st.floats(-40.0, 40.0), st.sampled_from([0.0, -0.0, 1e-3, -1e-3, 1e-4])),
+)
+def test_steering_angle_is_steering_from_omega_bit_for_bit(omega, speed):
+    got = _steering_angle(omega, speed, 5.0)
+    want = float(steering_from_omega(omega, speed, 5.0))
+    assert got == want and math.copysign(1.0, got) == math.copysign(1.0, want)
+    assert math.isnan(_steering_angle(omega, math.nan, 5.0))

@@ -53,7 +53,6 @@ from trustcbf_highway.control.controller import (
 from trustcbf_highway.control.dynamics import (
     KinematicBicycle,
     omega_from_steering,
-    steering_from_omega,
 )
 from trustcbf_highway.errors import ConfigError
 from trustcbf_highway.vehicles.ego_base import EgoBase, Perception, _or
@@ -148,7 +147,9 @@ class TrustCBFVehicle(EgoBase, ControlledVehicle):
         s, lateral = lane.local_coordinates(self.position)
         future_heading = lane.heading_at(s + self.speed * self.TAU_PURSUIT)
         lateral_speed_command = -self.KP_LATERAL * lateral
-        heading_command = math.asin(_clip(lateral_speed_command / utils.not_zero(self.speed), -1, 1))
+        heading_command = math.asin(
+            _clip(lateral_speed_command / utils.not_zero(self.speed), -1, 1)
+        )
         heading_ref = future_heading + _clip(heading_command, -math.pi / 4, math.pi / 4)
         heading_rate_command = self.KP_HEADING * utils.wrap_to_pi(heading_ref - self.heading)
         slip_angle = math.asin(
@@ -254,7 +255,7 @@ class TrustCBFVehicle(EgoBase, ControlledVehicle):
         # neighbour readings that were NaN/inf (those frames fell back), over the episode
         self.nonfinite_inputs = getattr(self, "nonfinite_inputs", 0) + dec.nonfinite_inputs
         a, omega = float(dec.u[0]), float(dec.u[1])
-        delta = float(steering_from_omega(omega, self.speed, self.LENGTH))
+        delta = _steering_angle(omega, float(self.speed), float(self.LENGTH))
         delta = float(min(max(delta, -self.MAX_STEERING_ANGLE), self.MAX_STEERING_ANGLE))
         self.action = {"steering": delta, "acceleration": a}
 
@@ -364,3 +365,15 @@ def _clip(x: float, lo: float, hi: float) -> float:
     if x > hi:
         return hi
     return x
+
+
+def _steering_angle(omega: float, speed: float, length: float) -> float:
+    """:func:`~trustcbf_highway.control.dynamics.steering_from_omega` for one ego, on plain
+    floats: the same operations (|v| floored at 1e-3, sin β clipped to ±0.99, δ = atan(2 tan β))
+    with ``math``'s asin/atan/tan for numpy's (the same values, ``tests/vehicles/
+    test_ego_steering.py``)."""
+    speed = abs(speed)
+    if not speed > 1e-3 and speed == speed:  # np.maximum(|v|, 1e-3): NaN stays NaN
+        speed = 1e-3
+    beta = math.asin(_clip(omega * length / (2.0 * speed), -0.99, 0.99))
+    return math.atan(2.0 * math.tan(beta))
