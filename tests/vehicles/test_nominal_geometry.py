@@ -9,7 +9,8 @@ from highway_env.road.lane import SineLane, StraightLane
 from hypothesis import given
 from hypothesis import strategies as st
 
-from trustcbf_highway.vehicles.nominal import _FrameGeometry, _lane_role
+from trustcbf_highway.vehicles.frame_geometry import _FrameGeometry
+from trustcbf_highway.vehicles.nominal import _lane_role
 from trustcbf_highway.vehicles.traffic_shared import merge_lane_role
 
 coords = st.floats(-2000.0, 2000.0, allow_nan=False)
