@@ -34,10 +34,12 @@ reporting the same barrier diagnostics (h, gap, TTC) so metrics compare like wit
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any
 
 import numpy as np
+from highway_env import utils
 from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.controller import ControlledVehicle
 
@@ -51,7 +53,6 @@ from trustcbf_highway.control.controller import (
 from trustcbf_highway.control.dynamics import (
     KinematicBicycle,
     omega_from_steering,
-    steering_from_omega,
 )
 from trustcbf_highway.errors import ConfigError
 from trustcbf_highway.vehicles.ego_base import EgoBase, Perception, _or
@@ -136,6 +137,27 @@ class TrustCBFVehicle(EgoBase, ControlledVehicle):
         a = float(min(max(a, self.dynamics.a_min), self.dynamics.a_max))  # = np.clip, cheaper
         return np.array([a, float(omega_from_steering(delta, self.speed, self.LENGTH))])
 
+    def steering_control(self, target_lane_index) -> float:
+        """highway-env's ``ControlledVehicle.steering_control`` (lane-centre pursuit: lateral P
+        control → heading reference → heading P control → steering angle), the same operations
+        in the same order on plain floats: ``math``'s asin, atan and tan for numpy's (the same
+        values, ``tests/vehicles/test_ego_steering.py``) and :func:`_clip` for ``np.clip`` —
+        without numpy's per-call overhead on scalars (≈ 70 µs a call)."""
+        lane = self.road.network.get_lane(target_lane_index)
+        s, lateral = lane.local_coordinates(self.position)
+        future_heading = lane.heading_at(s + self.speed * self.TAU_PURSUIT)
+        lateral_speed_command = -self.KP_LATERAL * lateral
+        heading_command = math.asin(
+            _clip(lateral_speed_command / utils.not_zero(self.speed), -1, 1)
+        )
+        heading_ref = future_heading + _clip(heading_command, -math.pi / 4, math.pi / 4)
+        heading_rate_command = self.KP_HEADING * utils.wrap_to_pi(heading_ref - self.heading)
+        slip_angle = math.asin(
+            _clip(self.LENGTH / 2 / utils.not_zero(self.speed) * heading_rate_command, -1, 1)
+        )
+        steering_angle = math.atan(2 * math.tan(slip_angle))
+        return float(_clip(steering_angle, -self.MAX_STEERING_ANGLE, self.MAX_STEERING_ANGLE))
+
     def _static_barriers(self, x: np.ndarray) -> list:
         """The profile's static barriers (road edges, lane ends) at ``x``."""
         return self.profile.static_rows(self, x, self.controller.config.kappa)
@@ -210,7 +232,10 @@ class TrustCBFVehicle(EgoBase, ControlledVehicle):
         estimate of every observed car) along each car's direction of motion, and the motion
         estimate's radius grown by the estimator's distrust."""
         keep = seen.keep
-        D = np.array([seen.motion[id(v)][1] for v in seen.relevant])
+        if seen.D is not None:
+            D = seen.D[keep]
+        else:
+            D = np.array([seen.motion[id(v)][1] for v in seen.relevant])
         radius = seen.est.radius + self.controller.estimator.extra_radius(seen.ids)
         return nom.accel[keep, None] * D, nom.nominal[keep, None] * D, radius
 
@@ -230,7 +255,7 @@ class TrustCBFVehicle(EgoBase, ControlledVehicle):
         # neighbour readings that were NaN/inf (those frames fell back), over the episode
         self.nonfinite_inputs = getattr(self, "nonfinite_inputs", 0) + dec.nonfinite_inputs
         a, omega = float(dec.u[0]), float(dec.u[1])
-        delta = float(steering_from_omega(omega, self.speed, self.LENGTH))
+        delta = _steering_angle(omega, float(self.speed), float(self.LENGTH))
         delta = float(min(max(delta, -self.MAX_STEERING_ANGLE), self.MAX_STEERING_ANGLE))
         self.action = {"steering": delta, "acceleration": a}
 
@@ -331,3 +356,24 @@ def make_ego_vehicle(
                              scenario=profile, ego_config=ego_cfg, dt=dt)  # fmt: skip
     return TrustCBFVehicle(road, position, heading, speed, lane_index, None, route,
                            scenario=profile, controller_config=ctrl, ego_config=ego_cfg, dt=dt)  # fmt: skip
+
+
+def _clip(x: float, lo: float, hi: float) -> float:
+    """``np.clip(x, lo, hi)`` for a scalar with ``lo < hi`` (non-zero bounds): NaN stays NaN."""
+    if x < lo:
+        return lo
+    if x > hi:
+        return hi
+    return x
+
+
+def _steering_angle(omega: float, speed: float, length: float) -> float:
+    """:func:`~trustcbf_highway.control.dynamics.steering_from_omega` for one ego, on plain
+    floats: the same operations (|v| floored at 1e-3, sin β clipped to ±0.99, δ = atan(2 tan β))
+    with ``math``'s asin/atan/tan for numpy's (the same values, ``tests/vehicles/
+    test_ego_steering.py``)."""
+    speed = abs(speed)
+    if not speed > 1e-3 and speed == speed:  # np.maximum(|v|, 1e-3): NaN stays NaN
+        speed = 1e-3
+    beta = math.asin(_clip(omega * length / (2.0 * speed), -0.99, 0.99))
+    return math.atan(2.0 * math.tan(beta))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -31,7 +32,8 @@ class Perception:
     ``cars`` are every observed car (by vid), ``keep`` the indices of those in the QP
     (``relevant``, :meth:`EgoBase._relevant_index`), ``ids`` and ``est`` their ids and motion
     estimate, ``P`` the positions of every observed car, ``motion`` each observed car's
-    ``(velocity, direction)`` by ``id`` (read once per frame)."""
+    ``(velocity, direction)`` by ``id`` (read once per frame), ``D`` the directions of every
+    observed car as an (n, 2) array (the rows of ``motion``; None if not given)."""
 
     cars: list
     keep: list[int]
@@ -40,6 +42,7 @@ class Perception:
     P: np.ndarray
     est: MotionEstimate
     motion: dict
+    D: np.ndarray | None = None
 
 
 def _take(est: MotionEstimate, keep: list[int]) -> MotionEstimate:
@@ -48,6 +51,46 @@ def _take(est: MotionEstimate, keep: list[int]) -> MotionEstimate:
         y=est.y[keep], y_hat=est.y_hat[keep], radius=est.radius[keep], uncertain=est.uncertain,
         accel=est.accel[keep],
     )  # fmt: skip
+
+
+def _in_range(ego) -> tuple[list, np.ndarray]:
+    """The other vehicles within ``sensing_range_m`` of ``ego``, by vid, and their positions (an
+    (n, 2) array, rows in the same order).
+
+    One distance per car as ``np.linalg.norm(v.position - ego.position) <= range``: √(Δx² + Δy²)
+    on plain floats, and the per-car norm itself only for the cars within 1e-9 (relative) of
+    the range, where the two roundings could disagree."""
+    rng = ego.ego_config.sensing_range_m
+    others = [v for v in ego.road.vehicles if v is not ego]
+    if not others:
+        return [], np.zeros((0, 2))
+    P = np.array([v.position for v in others], dtype=float)
+    ex, ey = np.asarray(ego.position, dtype=float).tolist()
+    rows = []
+    for k, (px, py) in enumerate(P.tolist()):
+        rx, ry = px - ex, py - ey
+        d = math.sqrt(rx * rx + ry * ry)  # sqrt is correctly rounded: np.sqrt's value
+        if abs(d - rng) <= 1e-9 * rng:  # near the range: the per-car norm decides
+            if np.linalg.norm(others[k].position - ego.position) <= rng:
+                rows.append(k)
+        elif d <= rng:
+            rows.append(k)
+    rows.sort(key=lambda k: getattr(others[k], "vid", id(others[k])))  # stable, as before
+    return [others[k] for k in rows], P[rows]
+
+
+def _motion(cars: list) -> tuple[np.ndarray, np.ndarray]:
+    """Every car's highway-env ``velocity`` and ``direction`` as (n, 2) arrays, in one pass: the
+    properties' own arithmetic (d = (cos ψ, sin ψ), v = speed · d) on all headings at once — the
+    same ufuncs, element by element, so the same values (``tests/vehicles/test_ego_base.py``)."""
+    if not cars:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    heading = np.array([v.heading for v in cars], dtype=float)
+    direction = np.empty((len(cars), 2))
+    direction[:, 0] = np.cos(heading)
+    direction[:, 1] = np.sin(heading)
+    speed = np.array([v.speed for v in cars], dtype=float)
+    return speed[:, None] * direction, direction
 
 
 class EgoBase(EgoDiagnostics):
@@ -84,24 +127,8 @@ class EgoBase(EgoDiagnostics):
 
     # -- observation ------------------------------------------------------------------------
     def _observed(self) -> list:
-        """The other vehicles within ``sensing_range_m`` of the ego, by vid.
-
-        One distance per car as ``np.linalg.norm(v.position - self.position) <= range``; the
-        distances are computed for all cars at once and the per-car norm is evaluated only for
-        the cars within 1e-9 (relative) of the range, where the two roundings could disagree."""
-        rng = self.ego_config.sensing_range_m
-        others = [v for v in self.road.vehicles if v is not self]
-        if not others:
-            return []
-        r = np.array([v.position for v in others], dtype=float) - self.position
-        d = np.sqrt(r[:, 0] * r[:, 0] + r[:, 1] * r[:, 1])
-        near = np.abs(d - rng) <= 1e-9 * rng
-        out = [
-            v for v, dk, nk in zip(others, d.tolist(), near.tolist())
-            if (np.linalg.norm(v.position - self.position) <= rng if nk else dk <= rng)
-        ]  # fmt: skip
-        out.sort(key=lambda v: getattr(v, "vid", id(v)))
-        return out
+        """The other vehicles within ``sensing_range_m`` of the ego, by vid (:func:`_in_range`)."""
+        return _in_range(self)[0]
 
     def _lane_frame(self) -> tuple[Any, float, float]:
         """The ego's lane, its arc length s on it and the lane's heading there, computed once per
@@ -128,40 +155,39 @@ class EgoBase(EgoDiagnostics):
             heading = self._frame_heading()
         return EllipseBarrier(self.semi_long, self.semi_lat, heading)
 
-    def _relevant_index(self, others: list) -> list[int]:
+    def _relevant_index(self, others: list, P: np.ndarray | None = None) -> list[int]:
         """Indices of ``others`` the QP considers: not directly behind in the same lane and
         direction (the ego cannot act on those), unless ``ignore_following`` is off. The
-        along/across offsets of all cars in one pass (the same products and sums as per car);
-        the heading test only for the cars behind and in line."""
+        along/across offsets on plain floats (the same products and sums as on arrays); the
+        heading test only for the cars behind and in line. ``P``: the cars' positions, if
+        the caller has them."""
         if not self.ego_config.ignore_following or not others:
             return list(range(len(others)))
-        c, s = np.cos(self.heading), np.sin(self.heading)
-        r = np.array([v.position for v in others], dtype=float) - self.position
-        along = r[:, 0] * c + r[:, 1] * s
-        across = -r[:, 0] * s + r[:, 1] * c
-        behind = ((along < 0) & (np.abs(across) < 2.0)).tolist()
-        return [
-            k for k, v in enumerate(others)
-            if not (behind[k] and np.cos(v.heading - self.heading) > 0.7)
-        ]  # fmt: skip
+        c, s = float(np.cos(self.heading)), float(np.sin(self.heading))
+        rows = P.tolist() if P is not None else [v.position.tolist() for v in others]
+        ex, ey = np.asarray(self.position, dtype=float).tolist()
+        keep = []
+        for k, ((px, py), v) in enumerate(zip(rows, others)):
+            rx, ry = px - ex, py - ey  # on floats: the same products and sums as on arrays
+            if rx * c + ry * s < 0 and abs(-rx * s + ry * c) < 2.0:  # behind and in line
+                if np.cos(v.heading - self.heading) > 0.7:
+                    continue
+            keep.append(k)
+        return keep
 
     def _perceive(self) -> Perception:
         """Observe and track: the tracker sees every observed car, so that a car ignored for a
         while (e.g. behind in the ego's lane) has a valid one-step finite difference when it
         becomes relevant; the estimate returned is that of the relevant cars."""
-        cars = self._observed()
-        keep = self._relevant_index(cars)
+        cars, P_all = _in_range(self)
+        keep = self._relevant_index(cars, P_all)
         ids_all = np.array([getattr(v, "vid", k) for k, v in enumerate(cars)], dtype=int)
-        motion = {id(v): (v.velocity, v.direction) for v in cars}
-        if cars:
-            P_all = np.array([v.position for v in cars])
-            V_all = np.array([motion[id(v)][0] for v in cars])
-        else:
-            P_all, V_all = np.zeros((0, 2)), np.zeros((0, 2))
+        V_all, D_all = _motion(cars)
+        motion = {id(v): (V_all[k], D_all[k]) for k, v in enumerate(cars)}
         est_all = self.tracker.update(ids_all, P_all, V_all, self.sim_dt)
         return Perception(cars=cars, keep=keep, relevant=[cars[k] for k in keep],
                           ids=ids_all[keep], P=P_all, est=_take(est_all, keep),
-                          motion=motion)  # fmt: skip
+                          motion=motion, D=D_all)  # fmt: skip
 
     def state_vector(self) -> np.ndarray:
         return np.array([self.position[0], self.position[1], self.heading, self.speed], float)
