@@ -142,3 +142,37 @@ def test_the_profile_role_not_its_name_decides_what_the_merge_ego_does(
     assert ("gap" in ego.last_info) is chooses_gap
     assert ("mergers_first" in ego.last_info) is watches_mergers
     env.close()
+
+
+def test_the_gap_reference_starts_at_follow_from_x(monkeypatch):
+    """Before ``follow_from_x_m`` the ramp ego keeps its own reference (IDM); from it on, the
+    chosen gap's reference decides (here a stub gap reference that brakes at 2 m/s²)."""
+    import trustcbf_highway.vehicles.merge_gaps as mg
+
+    register_envs()
+    monkeypatch.setattr(mg, "gap_reference", lambda *a, **k: (-2.0, 0.0, 0.0))
+
+    def reference(follow_from):
+        config = {"controller": "tactical", "duration": 5.0,
+                  "controller_config": {"gaps": {"follow_from_x_m": follow_from}}}  # fmt: skip
+        env = gym.make("trustcbf/merge-v0", config=config)
+        env.reset(seed=0)
+        ego = env.unwrapped.controlled_vehicles[0]
+        for _ in range(3):
+            env.step(None)
+        go = ego._gap_order()
+        assert go is not None and go.last_choice is not None and ego._merging()
+        x = float(ego.position[0])
+        u = ego.reference_input()
+        base = super(mg.MergeTacticalEgoVehicle, ego).reference_input()
+        env.close()
+        return x, u, base
+
+    x, u, base = reference(None)
+    assert u[0] == pytest.approx(-2.0)  # the gap reference from the ramp's start
+    _, u, base = reference(x + 50.0)
+    assert u[0] == pytest.approx(base[0]) and base[0] > -2.0  # not yet: the ego's own
+    _, u, _ = reference(x - 50.0)
+    assert u[0] == pytest.approx(-2.0)  # past the start: the gap's
+    with pytest.raises(ConfigError, match="follow_from_x"):
+        GapConfig(follow_from_x_m="far")

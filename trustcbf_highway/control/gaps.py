@@ -104,6 +104,10 @@ class GapConfig(ConfigBase):
     trust_weight: float = param(1.0, ge=0.0, doc="cost per unit of the lag's trust [-]")
     hysteresis: float = param(3.0, ge=0.0, doc="cost bonus of keeping the chosen gap [-]")
     open_gap_m: float = param(12.0, gt=0.0, doc="target ahead of a lag with no lead [m]")
+    follow_from_x_m: float | None = param(
+        None, doc="the speed reference follows the chosen gap only from this x on; before it, "
+        "the ego's own IDM (None: from the ramp's start) [m]",
+    )  # fmt: skip
     ref_kp: float = param(0.25, ge=0.0, doc="gap tracking: position gain [1/s²]")
     ref_kv: float = param(0.8, ge=0.0, doc="gap tracking: speed gain [1/s]")
     merger_yield_brake_mps2: float = param(

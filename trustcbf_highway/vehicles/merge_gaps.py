@@ -33,8 +33,10 @@ Ramp ego (merge-v0, ``tactical_role="ramp"``)
   conflict-point barrier), or towards the car ahead in the ego's own lane if that is nearer.
 * **Speed reference** follows the gap chosen at the last step
   (:func:`~trustcbf_highway.control.gaps.gap_reference`), under IDM towards the ego's own-lane
-  leader; **steering** aims for lane 1 only when the ego is on the merge lane and inside the
-  chosen gap's worst-case admissible interval now (or has already started to move over); the
+  leader — from ``GapConfig.follow_from_x_m`` on (:data:`MERGE_GAP_DEFAULTS`: 225 m, just before
+  the merge zone; before it the ego keeps its own IDM speed, as the Euclidean egos do);
+  **steering** aims for lane 1 only when the ego is on the merge lane and inside the chosen
+  gap's worst-case admissible interval now (or has already started to move over); the
   footprint backstop guards the move.
 * **Lane-end standstill**: slower than ``stall_speed`` for more than ``stall_time`` on the merge
   lane counts as one stall (added to the layer's ``stalls``).
@@ -95,6 +97,7 @@ __all__ = [
     "MERGE_ZONE_START",
     "MERGE_ZONE_END",
     "MERGE_TACTICAL_DEFAULTS",
+    "MERGE_GAP_DEFAULTS",
 ]
 
 MERGE_POINT_X = 235.0  # [m] the ramp's merge lane is fully beside lane 1 from here
@@ -110,6 +113,14 @@ LANE_CHANGE_STARTED_M = 1.0  # [m] lateral progress towards lane 1 after which t
 #: intersection's 1 s, and the QP's weight on ω as for the Euclidean merge egos (steering is
 #: costlier than braking). The order's margins and its trusted-yield test stay those the merge
 #: was tuned and measured with (the intersection's were changed after, docs/tactical.md).
+#: Defaults of the merge profile's gap choice under the user's ``controller_config["gaps"]``:
+#: the ramp ego keeps its own IDM speed until x = 225 m (7 m before the merge zone) and only then
+#: follows the chosen gap. Following from the ramp's start, the ego dropped back behind a
+#: distrusted lag long before the zone and a ``block`` attacker mirrored it to a standstill;
+#: tuned on seeds 0-8 (mixed + attack-heavy, 18 episodes: 9 from the start; 11 / 12 / 11 / 11
+#: from x = 200 / 225 / 232 / 245; all-cooperative and all-indifferent 18/18 either way).
+MERGE_GAP_DEFAULTS: dict[str, Any] = {"follow_from_x_m": 225.0}
+
 MERGE_TACTICAL_DEFAULTS: dict[str, Any] = {
     "tactical": {"headway_s": 0.5, "time_margin_s": 1.0, "hysteresis_s": 0.5,
                  "yield_margin_m": 1.0, "yield_needs_braking": False},  # fmt: skip
@@ -284,6 +295,9 @@ class MergeTacticalEgoVehicle(TacticalEgoVehicle):
         choice, cars = go.last_choice, go.last_cars
         if choice is None or cars is None:
             return u
+        start = self.gap_config.follow_from_x_m
+        if start is not None and float(self.position[0]) < start:
+            return u  # not yet: keep the ego's own speed (the block attack mirrors a drop-back)
         a_gap, _, _ = gap_reference(float(self.position[0]), float(self.speed), cars, choice,
                                     self.gap_config)  # fmt: skip
         if not np.isfinite(a_gap):
@@ -490,7 +504,7 @@ def make_merge_tactical_ego(
     from trustcbf_highway.vehicles.tactical_ego import tactical_settings
 
     ctrl_map = dict(getattr(config, "controller_config", None) or {})
-    gaps = GapConfig.from_dict(ctrl_map.pop("gaps", {}) or {})
+    gaps = GapConfig.from_dict({**MERGE_GAP_DEFAULTS, **dict(ctrl_map.pop("gaps", {}) or {})})
     for key, value in MERGE_TACTICAL_DEFAULTS.items():
         if isinstance(value, dict):
             ctrl_map[key] = {**value, **dict(ctrl_map.get(key) or {})}
