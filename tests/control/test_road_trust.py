@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from tactical_oracle import OracleRoadTrust
 
 from trustcbf_highway.control.estimators import TrustContext
 from trustcbf_highway.control.road_trust import RoadTrust, RoadTrustConfig
@@ -154,32 +155,6 @@ def test_deviation_is_the_einsum_of_unit_directions_bit_for_bit(rows):
     assert np.signbit(got).tolist() == np.signbit(want).tolist()
 
 
-def _evaluate_numpy(cfg, evidence, ctx, delta):
-    """ρ, ρ_θ and the new evidence as the array form computed them (the float loop's oracle)."""
-    if cfg.parallel_lanes == "pacing" and ctx.extras and ctx.extras.get("parallel") is not None:
-        parallel = np.asarray(ctx.extras["parallel"], dtype=bool)
-        pacing = np.asarray(ctx.extras["pacing_mps2"], float)
-        adverse = np.minimum(np.minimum(delta, 0.0), pacing) + cfg.parallel_margin_mps2
-        delta = np.where(parallel, np.minimum(adverse, 0.0), delta)
-    if ctx.extras and "lateral_mps2" in ctx.extras:
-        delta = delta + np.asarray(ctx.extras["lateral_mps2"], dtype=float)
-    d0 = cfg.dead_zone_mps2
-    g = cfg.gain_positive * np.maximum(delta - d0, 0.0) - cfg.gain_negative * np.maximum(
-        -delta - d0, 0.0
-    )
-    h0 = ctx.extras.get("h0") if ctx.extras else None
-    weight = (
-        np.ones(len(ctx.ids))
-        if h0 is None
-        else 1.0 / (1.0 + np.maximum(np.asarray(h0, float), 0.0) / cfg.relevance_h0)
-    )
-    decay = np.exp(-ctx.dt / cfg.tau_s)
-    e = np.array([evidence.get(int(i), 0.0) for i in ctx.ids], float) * decay + weight * g * ctx.dt
-    e = np.minimum(e, cfg.max_evidence)
-    rho = np.tanh(e / cfg.evidence_scale)
-    return rho, 0.5 * (1.0 + np.tanh(cfg.direction_gain * delta)), e
-
-
 _special = st.sampled_from([0.0, -0.0, 0.2, -0.2, 0.3, -0.3, 1e-300, float("nan")])
 _values = st.one_of(st.floats(-20.0, 20.0), _special)
 
@@ -205,9 +180,11 @@ def test_evaluate_on_floats_is_the_array_form_bit_for_bit(rows, max_evidence, wi
     est._evidence.update({k: 0.1 * k - 0.3 for k in range(0, m, 2)})  # some memory
     before = dict(est._evidence)
     ctx = _ctx(accel, nominal, ids=tuple(range(m)), extras=extras)
-    want_rho, want_theta, want_e = _evaluate_numpy(
-        cfg, before, ctx, _deviation_numpy(s, accel, nominal)
-    )
+    oracle = OracleRoadTrust(cfg)  # the array form (tests/control/tactical_oracle.py)
+    oracle._evidence.update(before)
+    want = oracle.evaluate(ctx)
+    want_rho, want_theta = want.rho, want.rho_theta
+    want_e = np.array([oracle._evidence[k] for k in range(m)])
     out = est.evaluate(ctx)
     for got, want in ((out.rho, want_rho), (out.rho_theta, want_theta),
                       (np.array([est._evidence[k] for k in range(m)]), want_e)):  # fmt: skip

@@ -7,6 +7,7 @@ from types import SimpleNamespace
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from stand_ins import StandIn
 
 from trustcbf_highway.vehicles.ego_base import EgoBase, _in_range, _motion
 
@@ -82,25 +83,10 @@ def test_positions_in_range_are_the_observed_cars_positions(ego_xyh, cars, rng):
     assert all((P[k] == v.position).all() for k, v in enumerate(seen))
 
 
-class _Moving:
-    """highway-env's ``direction`` and ``velocity`` properties on a heading and a speed."""
-
-    def __init__(self, heading, speed):
-        self.heading, self.speed = heading, speed
-
-    @property
-    def direction(self):
-        return np.array([np.cos(self.heading), np.sin(self.heading)])
-
-    @property
-    def velocity(self):
-        return self.speed * self.direction
-
-
 @settings(max_examples=200, deadline=None)
 @given(st.lists(st.tuples(st.floats(-50.0, 50.0), st.floats(-40.0, 60.0)), max_size=12))
 def test_batched_motion_is_the_per_car_properties_bit_for_bit(cars):
-    moving = [_Moving(h, v) for h, v in cars]
+    moving = [StandIn(heading=h, speed=v) for h, v in cars]
     V, D = _motion(moving)
     assert V.shape == D.shape == (len(moving), 2)
     for k, m in enumerate(moving):
