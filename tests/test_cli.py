@@ -383,3 +383,24 @@ def test_report_tables_of_an_empty_run_says_so(tmp_path, capsys):
     )
     assert main(["report", str(tmp_path), "--tables"]) == 2
     assert "holds no finished episode" in one_error_line(capsys.readouterr().err)
+
+
+def test_a_closed_stdout_pipe_stops_quietly():
+    """``trustcbf-highway envs | head -1``: no error text when the reader goes away."""
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-m", "trustcbf_highway", "envs"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
+    proc.stdout.close()  # before the child has imported anything: its first print fails
+    err = proc.stderr.read().decode()
+    code = proc.wait(timeout=120)
+    assert "Broken pipe" not in err and "Traceback" not in err
+    assert code in (0, 1)
+
+
+def test_verdict_help_has_no_doubled_percent(capsys):
+    from trustcbf_highway.cli import main
+
+    assert main(["verdict", "--help"]) == 0
+    assert "%%" not in capsys.readouterr().out

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from highway_env.road.lane import CircularLane, StraightLane
+from highway_env.road.lane import CircularLane, SineLane, StraightLane
 from highway_env.road.road import RoadNetwork
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -30,6 +30,45 @@ def test_same_index_as_highway_env_everywhere(x, y, heading):
     fast = ClosestLane(net)
     p = np.array([x, y])
     assert fast(p, heading) == RoadNetwork.get_closest_lane_index(net, p, heading)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.floats(0.5, 12.0), st.floats(0.05, 1.0), st.floats(-3.2, 3.2),
+    st.floats(-20.0, 40.0), st.floats(-25.0, 25.0), st.one_of(st.none(), st.floats(-4, 4)),
+)  # fmt: skip
+def test_sine_lanes_of_any_amplitude_and_pulsation(amplitude, pulsation, phase, x, y, heading):
+    net = RoadNetwork()
+    net.add_lane("a", "b", SineLane([0, 0], [10, 0], amplitude, pulsation, phase))
+    net.add_lane("x", "y", StraightLane([0, 8], [10, 8]))
+    net.add_lane("u", "v", StraightLane([0, -13], [30, -13]))
+    p = np.array([x, y])
+    assert ClosestLane(net)(p, heading) == RoadNetwork.get_closest_lane_index(net, p, heading)
+
+
+@pytest.mark.parametrize(
+    "sine, straight, p",
+    [  # a reviewer's counterexamples to a box sampled along the sine (aliasing; past the end)
+        ((5.0, np.pi, 0.0), ([0, 8], [10, 8]), [0.5, 5.0]),
+        ((10.0, np.pi / 10, 0.0), ([0, -13], [30, -13]), [13.0, 10 * np.sin(1.3 * np.pi)]),
+    ],
+)
+def test_sine_lane_counterexamples(sine, straight, p):
+    net = RoadNetwork()
+    net.add_lane("x", "y", StraightLane(*straight))
+    net.add_lane("a", "b", SineLane([0, 0], [10, 0], *sine))
+    p = np.array(p)
+    assert ClosestLane(net)(p, None) == RoadNetwork.get_closest_lane_index(net, p, None)
+    assert ClosestLane(net)(p, None) == ("a", "b", 0)
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # highway-env on a zero-length lane
+def test_a_lane_without_a_finite_box_is_always_evaluated():
+    net = RoadNetwork()
+    net.add_lane("a", "b", StraightLane([0, 0], [100, 0]))
+    net.add_lane("z", "z", StraightLane([500, 500], [500, 500]))  # zero length: NaN distances
+    p = np.array([5.0, 1.0])
+    assert ClosestLane(net)(p, 0.0) == RoadNetwork.get_closest_lane_index(net, p, 0.0)
 
 
 def test_ties_go_to_the_first_lane_and_the_boxes_follow_new_lanes():
@@ -67,6 +106,11 @@ def test_far_lanes_are_not_evaluated(monkeypatch):
 
 
 def test_install_is_idempotent_and_per_network():
+    from highway_env.road.partitioned_road import PartitionedRoadNetwork
+
+    part = PartitionedRoadNetwork()
+    assert not isinstance(install_closest_lane(part).__dict__.get("get_closest_lane_index"),
+                          ClosestLane)  # its own look-up stays  # fmt: skip
     net, other = _network(), _network()
     install_closest_lane(net)
     first = net.get_closest_lane_index

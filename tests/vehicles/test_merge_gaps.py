@@ -72,6 +72,24 @@ def test_bad_gap_key_is_named():
         gym.make("trustcbf/merge-v0", config=cfg).reset(seed=0)
 
 
+@pytest.mark.parametrize("bad", [5, "far", [("hysteresis", 2.0)]])
+def test_gaps_that_are_not_a_mapping_are_named(bad):
+    from trustcbf_highway.vehicles.merge_gaps import _gap_config
+
+    with pytest.raises(ConfigError, match=r"controller_config\['gaps'\] must be a mapping"):
+        _gap_config(bad)
+
+
+def test_gaps_defaults_sit_under_the_users_and_a_gap_config_is_taken_as_given():
+    from trustcbf_highway.vehicles.merge_gaps import MERGE_GAP_DEFAULTS, _gap_config
+
+    assert _gap_config(None).follow_from_x_m == MERGE_GAP_DEFAULTS["follow_from_x_m"]
+    assert _gap_config({"hysteresis": 2.0}).follow_from_x_m == MERGE_GAP_DEFAULTS["follow_from_x_m"]
+    assert _gap_config({"follow_from_x_m": None}).follow_from_x_m is None
+    mine = GapConfig(hysteresis=2.0)
+    assert _gap_config(mine) is mine
+
+
 def test_braking_ahead_of_the_gap_is_not_giving_way():
     from trustcbf_highway.control.controller import Neighbours
     from trustcbf_highway.control.dynamics import KinematicBicycle

@@ -46,7 +46,9 @@ Examples
 from __future__ import annotations
 
 import argparse
+import os
 import signal
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -214,7 +216,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="paired verdicts against one fixed alpha per road",
         description="For each scenario of a benchmark folder, compare every controller that is "
         "not a fixed alpha with one fixed-alpha baseline chosen across mixes, paired over seeds: "
-        "delta success, ego-at-fault collision rate and time to goal with 95 %% intervals "
+        "delta success, ego-at-fault collision rate and time to goal with 95 % intervals "
         "(Newcombe's hybrid score interval for the rates), pooled over mixes and per mix, and a "
         "verdict per target (better / not worse / worse / inconclusive, with the seeds needed). "
         "Prints the table and writes verdict.md and verdict.csv into DIR (docs/verdict.md).",
@@ -301,12 +303,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         _fail("interrupted; run the same command again to resume")
         return EXIT_INTERRUPTED
+    except BrokenPipeError:  # the reader of stdout went away (``| head``): stop quietly
+        _silence_stdout()
+        return EXIT_RUNTIME
     except OSError as exc:
         _fail(f"{exc.strerror or exc}: {exc.filename}" if exc.filename else str(exc))
         return EXIT_RUNTIME
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so that the interpreter's final flush of a closed pipe does not
+    print a second error (Python's documented recipe for SIGPIPE)."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):  # no real stdout (e.g. captured in tests)
+        pass
 
 
 def _raise_interrupt(signum: int, frame: Any) -> None:

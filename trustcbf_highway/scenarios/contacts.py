@@ -277,13 +277,13 @@ class ContactRecordingRegulatedRoad(RegulatedRoad, ContactRecordingRoad):
         vehicle n − 1 times, and nothing a prediction reads (position, speed, lane, route)
         changes within the pass (the pass only sets yielding vehicles' target speeds)."""
         shadowed = []
-        for v in self.vehicles:
-            if "predict_trajectory_constant_speed" not in v.__dict__:
-                v.__dict__["predict_trajectory_constant_speed"] = _PredictionMemo(
-                    v.predict_trajectory_constant_speed
-                )
-                shadowed.append(v)
         try:
+            for v in self.vehicles:
+                if "predict_trajectory_constant_speed" not in v.__dict__:
+                    v.__dict__["predict_trajectory_constant_speed"] = _PredictionMemo(
+                        v.predict_trajectory_constant_speed
+                    )
+                    shadowed.append(v)
             super().enforce_road_rules()
         finally:
             for v in shadowed:

@@ -65,6 +65,7 @@ front of a merging ego closes the gap and is not trusted for it.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -86,6 +87,7 @@ from trustcbf_highway.control.tactical import (
     TacticalConfig,
 )
 from trustcbf_highway.control.tactical_controller import TacticalController, TacticalScene
+from trustcbf_highway.errors import ConfigError
 from trustcbf_highway.vehicles.ego import MERGE_END_X, RAMP_LANES
 from trustcbf_highway.vehicles.tactical_ego import TacticalEgoVehicle
 
@@ -108,11 +110,6 @@ MERGE_LANE = ("b", "c", 2)
 MERGE_LOOKAHEAD_S = 1.0  # [s] merge-main: a merger enters lane 1 about this far ahead of it
 LANE_CHANGE_STARTED_M = 1.0  # [m] lateral progress towards lane 1 after which the ego goes on
 
-#: Defaults of the merge profile under the user's ``controller_config`` (tuned on seeds 0-99):
-#: the rear-end headway of the merge papers' conflict-point barrier, shorter than the
-#: intersection's 1 s, and the QP's weight on ω as for the Euclidean merge egos (steering is
-#: costlier than braking). The order's margins and its trusted-yield test stay those the merge
-#: was tuned and measured with (the intersection's were changed after, docs/tactical.md).
 #: Defaults of the merge profile's gap choice under the user's ``controller_config["gaps"]``:
 #: the ramp ego keeps its own IDM speed until x = 225 m (7 m before the merge zone) and only then
 #: follows the chosen gap. Following from the ramp's start, the ego dropped back behind a
@@ -121,6 +118,11 @@ LANE_CHANGE_STARTED_M = 1.0  # [m] lateral progress towards lane 1 after which t
 #: from x = 200 / 225 / 232 / 245; all-cooperative and all-indifferent 18/18 either way).
 MERGE_GAP_DEFAULTS: dict[str, Any] = {"follow_from_x_m": 225.0}
 
+#: Defaults of the merge profile under the user's ``controller_config`` (tuned on seeds 0-99):
+#: the rear-end headway of the merge papers' conflict-point barrier, shorter than the
+#: intersection's 1 s, and the QP's weight on ω as for the Euclidean merge egos (steering is
+#: costlier than braking). The order's margins and its trusted-yield test stay those the merge
+#: was tuned and measured with (the intersection's were changed after, docs/tactical.md).
 MERGE_TACTICAL_DEFAULTS: dict[str, Any] = {
     "tactical": {"headway_s": 0.5, "time_margin_s": 1.0, "hysteresis_s": 0.5,
                  "yield_margin_m": 1.0, "yield_needs_braking": False},  # fmt: skip
@@ -226,7 +228,7 @@ class MergeTacticalEgoVehicle(TacticalEgoVehicle):
 
     def __init__(self, *args, gap_config: GapConfig | None = None, **kwargs):
         super().__init__(*args, **kwargs)
-        self.gap_config = gap_config or GapConfig()
+        self.gap_config = gap_config or GapConfig.from_dict(MERGE_GAP_DEFAULTS)
         self.controller = MergeTacticalController(self.dynamics, self.controller.config,
                                                   self.tactical_config)  # fmt: skip
         if self.chooses_gap:
@@ -499,12 +501,13 @@ def make_merge_tactical_ego(
 ) -> MergeTacticalEgoVehicle:
     """The tactical ego of the merge scenarios (profiles with ``tactical_role`` ``"ramp"`` or
     ``"main-road"``): ``controller_config`` may also hold ``"gaps"``
-    (:class:`~trustcbf_highway.control.gaps.GapConfig`); :data:`MERGE_TACTICAL_DEFAULTS` sit
-    under the user's settings. ``mode``: ``"trust"`` or ``"fixed"``."""
+    (:class:`~trustcbf_highway.control.gaps.GapConfig`, or a mapping of its fields);
+    :data:`MERGE_TACTICAL_DEFAULTS` and :data:`MERGE_GAP_DEFAULTS` sit under the user's settings.
+    ``mode``: ``"trust"`` or ``"fixed"``."""
     from trustcbf_highway.vehicles.tactical_ego import tactical_settings
 
     ctrl_map = dict(getattr(config, "controller_config", None) or {})
-    gaps = GapConfig.from_dict({**MERGE_GAP_DEFAULTS, **dict(ctrl_map.pop("gaps", {}) or {})})
+    gaps = _gap_config(ctrl_map.pop("gaps", None))
     for key, value in MERGE_TACTICAL_DEFAULTS.items():
         if isinstance(value, dict):
             ctrl_map[key] = {**value, **dict(ctrl_map.get(key) or {})}
@@ -518,3 +521,18 @@ def make_merge_tactical_ego(
     return MergeTacticalEgoVehicle(road, position, heading, speed, lane_index, None, route,
                                    scenario=scenario, controller_config=ctrl, ego_config=ego_cfg,
                                    tactical_config=tac, dt=dt, gap_config=gaps)  # fmt: skip
+
+
+def _gap_config(raw: Any) -> GapConfig:
+    """``controller_config["gaps"]``: a :class:`GapConfig` as given, or a mapping of its fields
+    over :data:`MERGE_GAP_DEFAULTS` (None: the defaults)."""
+    if isinstance(raw, GapConfig):
+        return raw
+    if raw is None:
+        raw = {}
+    if not isinstance(raw, Mapping):
+        raise ConfigError(
+            f"controller_config['gaps'] must be a mapping of GapConfig fields or a GapConfig, "
+            f"got {type(raw).__name__} {raw!r}"
+        )
+    return GapConfig.from_dict({**MERGE_GAP_DEFAULTS, **dict(raw)})
