@@ -24,10 +24,13 @@ class PeerEgo:
     of this layer shares with, and decides against, the other egos of this layer.
 
     Egos of this layer share their routes and two values, as connected automated vehicles
-    would: ``held`` (standing while taking some traffic car second, from the last step) and
-    ``standing_since`` (when it began to stand, NaN while it moves). The host provides
-    ``table``, ``full_route``, ``_route_offsets``, ``_ego_path()``, ``tactical_config``,
-    ``speed``, ``time`` and ``vid``."""
+    would: ``held`` (standing while taking some traffic car second) and ``standing_since`` (when
+    it began to stand, NaN while it moves). Both are read **as of the previous frame**, for this
+    ego and the other alike (:meth:`_shared`): the egos act one after the other within a frame,
+    and an ego acting later would otherwise see an earlier one's new values while the earlier
+    one saw the later one's old ones — the two answers of a pair could then agree (both wait, or
+    both go) for a step. The host provides ``table``, ``full_route``, ``_route_offsets``,
+    ``_ego_path()``, ``tactical_config``, ``speed``, ``time``, ``road`` and ``vid``."""
 
     def _init_peer_state(self) -> None:
         self._peer_last: dict[int, int] = {}
@@ -36,12 +39,34 @@ class PeerEgo:
         self.standing_since = np.nan
         #: standing and waiting for traffic at the last step (shared with other egos' peer rule)
         self.held = False
+        #: (frame time, held, standing_since) of the last frames, for :meth:`_shared`
+        self._peer_hist: list[tuple[float, bool, float]] = []
+
+    def _frame_time(self) -> float:
+        """The frame being simulated [s] — the same for every ego acting in it (the road's
+        ``time_s``; the ego's own clock on a road without one)."""
+        t = getattr(getattr(self, "road", None), "time_s", None)
+        return round(float(self.time if t is None else t), 6)
+
+    def _shared(self, ego=None) -> tuple[bool, float]:
+        """``(held, standing_since)`` that ``ego`` (default: this one) published for the last
+        frame before this one; ``(False, NaN)`` if none (its first frame)."""
+        ego = self if ego is None else ego
+        now = self._frame_time()
+        for t, held, since in reversed(getattr(ego, "_peer_hist", ())):
+            if t < now:
+                return held, since
+        return False, np.nan
 
     def _update_peer_state(self, dec, scene: TacticalScene) -> None:
         """After the step's decision: the shared ``held`` bit and ``standing_since``."""
         self.held = self._held_by_traffic(dec, scene)
-        self.standing_since = standing_since(self.standing_since, float(self.time),
+        self.standing_since = standing_since(self.standing_since, self._frame_time(),
                                              float(self.speed), PEER_LIVENESS)  # fmt: skip
+        now = self._frame_time()
+        hist = [h for h in self._peer_hist if h[0] < now][-1:]  # the previous frame's stays
+        hist.append((now, bool(self.held), float(self.standing_since)))
+        self._peer_hist = hist
 
     def _peer_conflicts(self, v, path: tuple, ego_s: float, offset: float):
         """Conflicts with another ego of this layer, on *its* route, and the peer rule's order.
@@ -72,10 +97,12 @@ class PeerEgo:
         first = int(np.argmin(np.maximum(raw_e, 0.0) + np.maximum(raw_o, 0.0)))
         prio = int(np.sign(pc.ego_priority[keep][first] - pc.other_priority[keep][first]))
         turn = self._stall_turn(v, vid)
+        held_e, _ = self._shared()
+        held_o, _ = self._shared(v)
         decision = peer_order(float(raw_e[first]), float(raw_o[first]), float(self.speed),
                               float(v.speed), prio, int(getattr(self, "vid", -1)), vid,
                               self.tactical_config, self._peer_last.get(vid, 0),
-                              self.held, bool(getattr(v, "held", False)), turn)  # fmt: skip
+                              held_e, held_o, turn)  # fmt: skip
         self._peer_last[vid] = decision
         pr = np.sign(pc.ego_priority[keep] - pc.other_priority[keep]).astype(int)
         c = CarConflicts(e_in, e_out, o_in, o_out, pr, pc.ego_in[keep] + offset)
@@ -87,15 +114,15 @@ class PeerEgo:
         pair has no conflict left or one of the two is held by traffic: the ego that got the
         turn starts to move, and without the memory the arrival rule could hand the turn back
         before it is through."""
-        held_o = bool(getattr(v, "held", False))
-        if self.held or held_o:
+        held_e, since_e = self._shared()
+        held_o, since_o = self._shared(v)
+        if held_e or held_o:
             self._peer_turn.pop(vid, None)
             return 0
         turn = self._peer_turn.get(vid, 0)
         if not turn:
-            turn = stall_turn(self.standing_since, float(getattr(v, "standing_since", np.nan)),
-                              float(self.time), int(getattr(self, "vid", -1)), vid,
-                              PEER_LIVENESS)  # fmt: skip
+            turn = stall_turn(since_e, since_o, self._frame_time(), int(getattr(self, "vid", -1)),
+                              vid, PEER_LIVENESS)  # fmt: skip
             if turn:
                 self._peer_turn[vid] = turn
         return turn
