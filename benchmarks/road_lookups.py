@@ -27,6 +27,9 @@ from trustcbf_highway.analysis.episode import _without_observation, zero_action
 from trustcbf_highway.analysis.runner import BenchmarkSpec
 
 ENVS = ("trustcbf/intersection-v0", "trustcbf/merge-v0", "trustcbf/merge-main-v0")
+#: an untimed episode first, so that the first timed one does not pay the imports and caches
+#: (a tuning-range seed, not a held-out one)
+WARM_UP_SEED = 1000
 
 
 def _episode(env_id: str, controller: str, seed: int, steps: int, pruned: bool):
@@ -67,6 +70,7 @@ def main() -> None:
     print("|---|---|--:|--:|--:|")
     for env_id in args.envs.split(","):
         for ctrl in args.controllers.split(","):
+            _episode(env_id, ctrl, WARM_UP_SEED, min(args.steps, 10), True)  # imports, caches
             old = new = 0.0
             for seed in range(args.seeds):
                 t_new, s_new = _episode(env_id, ctrl, seed, args.steps, True)
