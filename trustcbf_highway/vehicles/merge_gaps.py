@@ -228,7 +228,7 @@ class MergeTacticalEgoVehicle(TacticalEgoVehicle):
 
     def __init__(self, *args, gap_config: GapConfig | None = None, **kwargs):
         super().__init__(*args, **kwargs)
-        self.gap_config = gap_config or GapConfig.from_dict(MERGE_GAP_DEFAULTS)
+        self.gap_config = gap_config or _gap_config(None)
         self.controller = MergeTacticalController(self.dynamics, self.controller.config,
                                                   self.tactical_config)  # fmt: skip
         if self.chooses_gap:

@@ -60,10 +60,10 @@ class PeerEgo:
 
     def _update_peer_state(self, dec, scene: TacticalScene) -> None:
         """After the step's decision: the shared ``held`` bit and ``standing_since``."""
-        self.held = self._held_by_traffic(dec, scene)
-        self.standing_since = standing_since(self.standing_since, self._frame_time(),
-                                             float(self.speed), PEER_LIVENESS)  # fmt: skip
         now = self._frame_time()
+        self.held = self._held_by_traffic(dec, scene)
+        self.standing_since = standing_since(self.standing_since, now, float(self.speed),
+                                             PEER_LIVENESS)  # fmt: skip
         hist = [h for h in self._peer_hist if h[0] < now][-1:]  # the previous frame's stays
         hist.append((now, bool(self.held), float(self.standing_since)))
         self._peer_hist = hist
@@ -96,9 +96,9 @@ class PeerEgo:
         raw_e, raw_o = e_in + t.widen_m, o_in + t.widen_other_m
         first = int(np.argmin(np.maximum(raw_e, 0.0) + np.maximum(raw_o, 0.0)))
         prio = int(np.sign(pc.ego_priority[keep][first] - pc.other_priority[keep][first]))
-        turn = self._stall_turn(v, vid)
-        held_e, _ = self._shared()
-        held_o, _ = self._shared(v)
+        mine, theirs_shared = self._shared(), self._shared(v)  # (held, standing_since) each
+        turn = self._stall_turn(vid, mine, theirs_shared)
+        held_e, held_o = mine[0], theirs_shared[0]
         decision = peer_order(float(raw_e[first]), float(raw_o[first]), float(self.speed),
                               float(v.speed), prio, int(getattr(self, "vid", -1)), vid,
                               self.tactical_config, self._peer_last.get(vid, 0),
@@ -108,14 +108,13 @@ class PeerEgo:
         c = CarConflicts(e_in, e_out, o_in, o_out, pr, pc.ego_in[keep] + offset)
         return c, decision
 
-    def _stall_turn(self, v, vid: int) -> int:
-        """The group liveness rule's order against the other ego ``v``
-        (:func:`~trustcbf_highway.control.peer_liveness.stall_turn`), kept once given until the
-        pair has no conflict left or one of the two is held by traffic: the ego that got the
-        turn starts to move, and without the memory the arrival rule could hand the turn back
-        before it is through."""
-        held_e, since_e = self._shared()
-        held_o, since_o = self._shared(v)
+    def _stall_turn(self, vid: int, mine: tuple[bool, float], theirs: tuple[bool, float]) -> int:
+        """The group liveness rule's order against the other ego ``vid``
+        (:func:`~trustcbf_highway.control.peer_liveness.stall_turn`) from the two egos'
+        :meth:`_shared` values, kept once given until the pair has no conflict left or one of
+        the two is held by traffic: the ego that got the turn starts to move, and without the
+        memory the arrival rule could hand the turn back before it is through."""
+        (held_e, since_e), (held_o, since_o) = mine, theirs
         if held_e or held_o:
             self._peer_turn.pop(vid, None)
             return 0
