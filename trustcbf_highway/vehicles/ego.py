@@ -232,10 +232,7 @@ class TrustCBFVehicle(EgoBase, ControlledVehicle):
         estimate of every observed car) along each car's direction of motion, and the motion
         estimate's radius grown by the estimator's distrust."""
         keep = seen.keep
-        if seen.D is not None:
-            D = seen.D[keep]
-        else:
-            D = np.array([seen.motion[id(v)][1] for v in seen.relevant])
+        D = seen.D[keep]
         radius = seen.est.radius + self.controller.estimator.extra_radius(seen.ids)
         return nom.accel[keep, None] * D, nom.nominal[keep, None] * D, radius
 

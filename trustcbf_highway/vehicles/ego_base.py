@@ -33,7 +33,7 @@ class Perception:
     (``relevant``, :meth:`EgoBase._relevant_index`), ``ids`` and ``est`` their ids and motion
     estimate, ``P`` the positions of every observed car, ``motion`` each observed car's
     ``(velocity, direction)`` by ``id`` (read once per frame), ``D`` the directions of every
-    observed car as an (n, 2) array (the rows of ``motion``; None if not given)."""
+    observed car as an (n, 2) array (the rows of ``motion``)."""
 
     cars: list
     keep: list[int]
@@ -42,7 +42,7 @@ class Perception:
     P: np.ndarray
     est: MotionEstimate
     motion: dict
-    D: np.ndarray | None = None
+    D: np.ndarray
 
 
 def _take(est: MotionEstimate, keep: list[int]) -> MotionEstimate:
